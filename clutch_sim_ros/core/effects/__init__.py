@@ -1,0 +1,72 @@
+"""Missing-physics effect plug-ins and their registry.
+
+The registry maps an effect id to ("module", "Class"), imported only when asked for (python-can's
+BACKENDS pattern); third-party effects register through the `clutch_sim_ros.effects` entry-point group.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Mapping
+
+from ...errors import ConfigError
+from .base import Effect, EffectParam
+
+__all__ = ["Effect", "EffectParam", "EFFECTS", "get_effect", "effect_ids", "validate_effects"]
+
+# id -> (module, class). Filled in by the effect catalogue (core/effects/catalogue.py).
+EFFECTS: dict[str, tuple[str, str]] = {}
+
+try:
+    from .catalogue import CATALOGUE as _CATALOGUE  # noqa: F401
+
+    EFFECTS.update(_CATALOGUE)
+except ImportError:  # catalogue not present yet
+    pass
+
+
+def _entry_points() -> None:
+    try:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group="clutch_sim_ros.effects"):
+            mod, _, cls = ep.value.partition(":")
+            EFFECTS.setdefault(ep.name, (mod, cls))
+    except Exception:  # noqa: BLE001 - a broken third-party entry point must not break the core
+        pass
+
+
+_entry_points()
+_cache: dict[str, Effect] = {}
+
+
+def effect_ids() -> list[str]:
+    return sorted(EFFECTS)
+
+
+def get_effect(effect_id: str) -> Effect:
+    if effect_id in _cache:
+        return _cache[effect_id]
+    if effect_id not in EFFECTS:
+        raise ConfigError(f"unknown effect '{effect_id}' (known: {', '.join(effect_ids()) or 'none'})")
+    mod, cls = EFFECTS[effect_id]
+    try:
+        obj = getattr(importlib.import_module(mod), cls)()
+    except Exception as exc:  # noqa: BLE001
+        raise ConfigError(f"effect '{effect_id}' could not be loaded from {mod}:{cls} ({exc})") from None
+    _cache[effect_id] = obj
+    return obj
+
+
+def validate_effects(effects: Mapping[str, Mapping[str, float]], src: str = "<memory>") -> None:
+    for eid, values in effects.items():
+        try:
+            eff = get_effect(eid)
+        except ConfigError as exc:
+            raise ConfigError(f"{src}: effects.{eid}: {exc}") from None
+        names = {p.name for p in eff.params}
+        for k, v in values.items():
+            if k not in names:
+                raise ConfigError(f"{src}: unknown key 'effects.{eid}.{k}' (parameters: {', '.join(sorted(names))})")
+            p = eff.param(k)
+            if not (p.min <= v <= p.max):
+                raise ConfigError(f"{src}: effects.{eid}.{k} = {v} lies outside [{p.min}, {p.max}] {p.unit}")
