@@ -1,0 +1,42 @@
+"""Test set-up shared by every test: loopback-only DDS, the ament prefix, a distinct ROS domain per test."""
+from __future__ import annotations
+
+import itertools
+import os
+import sys
+
+import pytest
+
+# Network rule: DDS must never send discovery traffic off loopback here.
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHARED = os.path.join(os.path.dirname(REPO), "shared")
+_counter = itertools.count()
+
+
+def _worker_index() -> int:
+    wid = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    return int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else 0
+
+
+@pytest.fixture
+def ros_domain(monkeypatch) -> int:
+    """A ROS_DOMAIN_ID no other concurrently running test uses (0..101 are valid with Fast DDS)."""
+    dom = 1 + (_worker_index() * 50 + next(_counter)) % 100
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
+    return dom
+
+
+@pytest.fixture(scope="session")
+def repo() -> str:
+    return REPO
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> str:
+    if not os.path.isdir(SHARED):
+        pytest.skip("../shared not present")
+    return SHARED
