@@ -10,6 +10,7 @@ Types (all from PyPI-installable interface packages), SI units:
 | /clutch/reduced_pressure  | sensor_msgs/FluidPressure         | Pa    | sensor data  |
 | /clutch/supply_pressure   | sensor_msgs/FluidPressure         | Pa    | sensor data  |
 | /clutch/state             | std_msgs/Float64MultiArray        | SI    | sensor data  |
+| /clutch/current_applied   | std_msgs/Float64                  | A     | sensor data  |
 | /clutch/shift_request     | std_msgs/Float64MultiArray        | Pa, s | reliable, 10 |
 | /bench/current_cmd        | std_msgs/Float64                  | A     | reliable, 10 |
 | /bench/pressure           | sensor_msgs/FluidPressure         | Pa    | sensor data  |
@@ -27,6 +28,8 @@ SUPPLY_PRESSURE = "/clutch/supply_pressure"
 STATE = "/clutch/state"  # [x_spool_m, x_piston_m, q_valve_m3s, current_A, v_spool_mps]
 STATE_FIELDS = ("x_spool_m", "x_piston_m", "q_valve_m3s", "current_A", "v_spool_mps")
 SHIFT_REQUEST = "/clutch/shift_request"
+# the current the plant actually applied in its last step (command after the watchdog), published with the pressure
+CURRENT_APPLIED = "/clutch/current_applied"
 BENCH_CURRENT_CMD = "/bench/current_cmd"
 BENCH_PRESSURE = "/bench/pressure"
 BENCH_SUPPLY_PRESSURE = "/bench/supply_pressure"

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_simulation"]
+__all__ = ["plot_simulation", "plot_comparison"]
 
 
 def _plt():
@@ -43,4 +43,45 @@ def plot_simulation(path: str, t: np.ndarray, sim: dict[str, np.ndarray], curren
         ax[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+_PHASE_COLOURS = {"rest": "#ffffff", "fill": "#dbe9f6", "stroke": "#fde4c8", "engagement": "#f8d0d0",
+                  "hold": "#e1f2dc", "release": "#ece0f4"}
+
+
+def plot_comparison(path: str, t: np.ndarray, measured: np.ndarray, sims: dict[str, np.ndarray],
+                    phase_segments: list[tuple[str, int, int]] | None = None, title: str = "",
+                    residual_of: str | None = None, noise_sigma: float | None = None) -> None:
+    """Measured vs simulated pressure(s) and the residual(s), clutch phases shaded (for compare/diagnose)."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.6]})
+    seen = set()
+    for name, a, b in phase_segments or []:
+        if name == "rest" or b <= a:
+            continue
+        for axis in ax:
+            axis.axvspan(t[a], t[min(b, t.size - 1)], color=_PHASE_COLOURS.get(name, "#eeeeee"), lw=0,
+                         label=name if (axis is ax[0] and name not in seen) else None)
+        seen.add(name)
+    ax[0].plot(t, measured / 1e5, color="0.35", lw=1.0, label="measured")
+    styles = ["C0", "C3", "C2", "C1"]
+    for k, (name, p) in enumerate(sims.items()):
+        ax[0].plot(t, p / 1e5, color=styles[k % len(styles)], lw=1.3, label=name)
+        if residual_of is None or name == residual_of or len(sims) <= 2:
+            ax[1].plot(t, (measured - p) / 1e5, color=styles[k % len(styles)], lw=0.9, label=f"residual ({name})")
+    if noise_sigma:
+        for sgn in (-3, 3):
+            ax[1].axhline(sgn * noise_sigma / 1e5, color="k", ls=":", lw=0.8)
+    ax[0].set_ylabel("clutch pressure [bar]")
+    ax[0].legend(loc="upper right", fontsize=7, ncol=2)
+    ax[0].grid(alpha=0.3)
+    ax[1].set_ylabel("measured - sim [bar]")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend(loc="upper right", fontsize=7)
+    ax[1].grid(alpha=0.3)
+    if title:
+        ax[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)

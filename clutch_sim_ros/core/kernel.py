@@ -16,9 +16,18 @@ Augmentation vector `aug` (NAUG entries, all zero = the nominal plant): the in-l
 missing-physics effect plug-ins (core/effects) set. Input/output-side effects (dead time, deadband,
 coil lag, sensor lag) act on the arrays around the kernel and need no hook.
 
-Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate), full Newton with the
-analytic Jacobian every iteration (no stale LU), a step-halving fallback, and NaN/divergence checks that
-return a status instead of writing NaN.
+Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Simplified Newton: one
+analytic Jacobian and one LU per step (shared by both stages, never reused across steps); the first
+stage-1 iteration reuses f(y_n) from the Jacobian call. A stalling stage restarts as full Newton
+(fresh Jacobian every iteration), and a failing step is retried as two halves (step-halving fallback).
+NaN/divergence checks return a status code instead of writing NaN.
+
+Speed notes (docs/core.md): every division by a parameter is precomputed once per parameter set into a
+derived-constant vector `D` (cached in the caller's `work` array, keyed by the parameter and hook
+vectors, so a changed parameter is always picked up); the clutch-pressure inversion V(p) = V_cl starts
+from the linear predictor p_k + (V - V_k)/C_k of its previous solution, so it usually needs one V(p)
+evaluation; the steady state of the first input is found by a short pseudo-transient with growing steps
+followed by Newton on f(y) = 0 (the original fixed 30 s schedule is the fallback).
 """
 from __future__ import annotations
 
@@ -64,6 +73,21 @@ ERR_DIVERGED = 3    # state left the physical envelope (|x| >> x_max, |p| >> 1e8
 
 GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
+# ---- derived constants (computed once per parameter set by _derive) ----
+D_KOR, D_DPTR2, D_INV_TAU, D_HKA, D_INV_MV, D_C1, D_C2, D_C3, D_C4, D_PPRE, D_PCON, D_INV_WS, D_VOFF, \
+    D_DC21, D_DC32, D_DC43, D_DC21W, D_DC32W, D_DC43W, D_SEAL_SH, D_PATM, D_INV_KR, D_INV_KRKP, D_INV_CV, \
+    D_INV_IL, D_INV_RS, D_INV_CSUP, D_INV_QE, D_INV_TSEAL, D_INV_VEPS, D_INV_WS2 = range(31)
+ND = 31
+
+# ---- layout of the `work` scratch array (6, WS, WS) ----
+# work[0, 0] f       work[1] J       work[2] M (LU)
+# work[3, 0..6] Y1, Y2, base, K1, r, inverse state scales, f(y_n)
+# work[4, 0..3] step-halving stack (start, length, depth) and the saved state
+# work[5, 0] f for outputs   work[5, 1] counters [rhs, jac, failed steps, steps]
+# work[5, 2] cached P        work[5, 3] cached aug (+ valid flag at [63])   work[5, 4] D
+# work[5, 5] inversion cache [V_k, p_k, C_k, valid]
+_KEY_FLAG = 63
+
 
 # ------------------------------------------------------------------------------------------------
 # scalar physics (also used directly by the Radau reference and the linearisation)
@@ -90,9 +114,109 @@ def _sig_sp(z):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _sig_only(z):
+    if z > 40.0:
+        return 1.0
+    if z < -40.0:
+        return 0.0
+    e = math.exp(-abs(z))
+    return 1.0 / (1.0 + e) if z >= 0.0 else e / (1.0 + e)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _softplus(z):
     # log(1 + e^z), stable for large |z|
     return _sig_sp(z)[1]
+
+
+@njit(cache=True, error_model="numpy")
+def _derive(P, aug, D):
+    """Fill the derived-constant vector D (reciprocals and stage constants) for parameters P and hooks aug."""
+    D[D_KOR] = P[C_D] * math.sqrt(2.0 / P[RHO])
+    D[D_DPTR2] = P[DP_TR] * P[DP_TR]
+    D[D_INV_TAU] = 1.0 / P[TAU_F]
+    D[D_HKA] = 0.5 * P[K_A]
+    D[D_INV_MV] = 1.0 / P[M_V]
+    c1 = P[V_DEAD] / P[P_FILL]
+    c2 = P[V0] / P[K_S]
+    c3 = c2 + P[A_P] * P[A_P] / P[K_R]
+    c4 = c2 + P[A_P] * P[A_P] / (P[K_R] + P[K_PACK])
+    p_pre = P[F_R0] / P[A_P]
+    p_con = (P[F_R0] + P[K_R] * P[X_C]) / P[A_P]
+    ws = P[W_S]
+    D[D_C1] = c1
+    D[D_C2] = c2
+    D[D_C3] = c3
+    D[D_C4] = c4
+    D[D_PPRE] = p_pre
+    D[D_PCON] = p_con
+    D[D_INV_WS] = 1.0 / ws
+    D[D_DC21] = c2 - c1
+    D[D_DC32] = c3 - c2
+    D[D_DC43] = c4 - c3
+    D[D_DC21W] = (c2 - c1) * ws
+    D[D_DC32W] = (c3 - c2) * ws
+    D[D_DC43W] = (c4 - c3) * ws
+    D[D_VOFF] = ((c2 - c1) * ws * _softplus(-P[P_FILL] / ws) + (c3 - c2) * ws * _softplus(-p_pre / ws)
+                 + (c4 - c3) * ws * _softplus(-p_con / ws))
+    D[D_SEAL_SH] = aug[AUG_F_SEAL] / P[A_P]
+    D[D_PATM] = aug[AUG_P_ATM] if aug[AUG_P_ATM] > 0.0 else 1.01325e5
+    D[D_INV_KR] = 1.0 / P[K_R]
+    D[D_INV_KRKP] = 1.0 / (P[K_R] + P[K_PACK])
+    D[D_INV_CV] = 1.0 / aug[AUG_C_VALVE] if aug[AUG_I_LINE] > 0.0 else 0.0
+    D[D_INV_IL] = 1.0 / aug[AUG_I_LINE] if aug[AUG_I_LINE] > 0.0 else 0.0
+    D[D_INV_RS] = 1.0 / aug[AUG_R_SUP] if aug[AUG_R_SUP] > 0.0 else 0.0
+    D[D_INV_CSUP] = aug[AUG_R_SUP] / aug[AUG_TAU_SUP] if aug[AUG_R_SUP] > 0.0 else 0.0
+    D[D_INV_QE] = 1.0 / (aug[AUG_Q_EPS] if aug[AUG_Q_EPS] > 0.0 else 1e-6)
+    D[D_INV_TSEAL] = 1.0 / aug[AUG_TAU_SEAL] if aug[AUG_F_SEAL] > 0.0 else 0.0
+    D[D_INV_VEPS] = 1.0 / (aug[AUG_V_EPS] if aug[AUG_V_EPS] > 0.0 else 1e-3)
+    D[D_INV_WS2] = D[D_INV_WS]
+
+
+@njit(cache=True, error_model="numpy")
+def _derived(P, aug, work):
+    """D for (P, aug), recomputed only when either differs from the copy cached in `work`."""
+    kp = work[5, 2]
+    ka = work[5, 3]
+    D = work[5, 4]
+    ok = ka[_KEY_FLAG] == 1.0
+    if ok:
+        for k in range(NPARAM):
+            if kp[k] != P[k]:
+                ok = False
+                break
+    if ok:
+        for k in range(NAUG):
+            if ka[k] != aug[k]:
+                ok = False
+                break
+    if not ok:
+        for k in range(NPARAM):
+            kp[k] = P[k]
+        for k in range(NAUG):
+            ka[k] = aug[k]
+        _derive(P, aug, D)
+        ka[_KEY_FLAG] = 1.0
+        work[5, 5, 3] = 0.0  # inversion cache belongs to the old parameters
+    return D
+
+
+@njit(cache=True, error_model="numpy")
+def _new_derived(P, aug):
+    D = np.empty(ND)
+    _derive(P, aug, D)
+    return D
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _orifice(D, area, dp):
+    """N8 with precomputed constants: (q, dq/ddp, dq/dA)."""
+    s = dp * dp + D[D_DPTR2]
+    kr = D[D_KOR] / math.sqrt(math.sqrt(s))
+    q = kr * area * dp
+    dq_ddp = kr * area * (0.5 * dp * dp + D[D_DPTR2]) / s
+    dq_da = kr * dp
+    return q, dq_ddp, dq_da
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,11 +224,8 @@ def orifice_flow(P, area, dp):
     """N8: q = Cd A sqrt(2/rho) dp / (dp^2 + dp_tr^2)^(1/4); returns (q, dq/ddp, dq/dA)."""
     k = P[C_D] * math.sqrt(2.0 / P[RHO])
     s = dp * dp + P[DP_TR] * P[DP_TR]
-    r4 = 1.0 / math.sqrt(math.sqrt(s))
-    q = k * area * dp * r4
-    dq_ddp = k * area * (0.5 * dp * dp + P[DP_TR] * P[DP_TR]) * r4 / s
-    dq_da = k * dp * r4
-    return q, dq_ddp, dq_da
+    kr = k / math.sqrt(math.sqrt(s))
+    return kr * area * dp, kr * area * (0.5 * dp * dp + P[DP_TR] * P[DP_TR]) / s, kr * dp
 
 
 @njit(cache=True, error_model="numpy")
@@ -118,83 +239,79 @@ def stage_compliances(P):
     return c1, c2, c3, c4, p_pre, p_con
 
 
-@njit(cache=True, error_model="numpy")
-def clutch_compliance(P, aug, p, s):
+@njit(cache=True, inline="always", error_model="numpy")
+def _compliance(D, P, aug, p, s):
     """N12 C_cl(p) (+ entrained air, + seal-friction threshold shift); returns (C, dC/dp, dV/ds)."""
-    c1, c2, c3, c4, p_pre, p_con = stage_compliances(P)
-    ws = P[W_S]
-    shift = s * aug[AUG_F_SEAL] / P[A_P]
-    s1, _ = _sig_sp((p - P[P_FILL]) / ws)
-    s2, _ = _sig_sp((p - p_pre - shift) / ws)
-    s3, _ = _sig_sp((p - p_con - shift) / ws)
-    c = c1 + (c2 - c1) * s1 + (c3 - c2) * s2 + (c4 - c3) * s3
-    dc = ((c2 - c1) * s1 * (1.0 - s1) + (c3 - c2) * s2 * (1.0 - s2) + (c4 - c3) * s3 * (1.0 - s3)) / ws
-    dv_ds = -(aug[AUG_F_SEAL] / P[A_P]) * ((c3 - c2) * s2 + (c4 - c3) * s3)
+    iw = D[D_INV_WS]
+    shift = s * D[D_SEAL_SH]
+    s1 = _sig_only((p - P[P_FILL]) * iw)
+    s2 = _sig_only((p - D[D_PPRE] - shift) * iw)
+    s3 = _sig_only((p - D[D_PCON] - shift) * iw)
+    c = D[D_C1] + D[D_DC21] * s1 + D[D_DC32] * s2 + D[D_DC43] * s3
+    dc = (D[D_DC21] * s1 * (1.0 - s1) + D[D_DC32] * s2 * (1.0 - s2) + D[D_DC43] * s3 * (1.0 - s3)) * iw
+    dv_ds = -D[D_SEAL_SH] * (D[D_DC32] * s2 + D[D_DC43] * s3)
     va = aug[AUG_V_AIR]
     if va > 0.0:
-        pa = aug[AUG_P_ATM] if aug[AUG_P_ATM] > 0.0 else 1.01325e5
+        pa = D[D_PATM]
         pab = max(p + pa, 0.05 * pa)
         c += va * pa / (pab * pab)
         dc += -2.0 * va * pa / (pab * pab * pab) if p + pa > 0.05 * pa else 0.0
     return c, dc, dv_ds
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _air_volume(D, va, p):
+    pa = D[D_PATM]
+    lo = 0.05 * pa
+    pab = p + pa
+    if pab >= lo:
+        return va * (1.0 - pa / pab)
+    # guard far below vacuum: continue linearly (never reached in practice)
+    return va * (1.0 - pa / lo) + va * pa / (lo * lo) * (pab - lo)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _volume_compliance(D, P, aug, p, s):
+    """V(p) (closed form of the integral of C_cl dp from 0) and C_cl(p), sharing the exponentials."""
+    iw = D[D_INV_WS]
+    shift = s * D[D_SEAL_SH]
+    sg1, sp1 = _sig_sp((p - P[P_FILL]) * iw)
+    sg2, sp2 = _sig_sp((p - D[D_PPRE] - shift) * iw)
+    sg3, sp3 = _sig_sp((p - D[D_PCON] - shift) * iw)
+    c = D[D_C1] + D[D_DC21] * sg1 + D[D_DC32] * sg2 + D[D_DC43] * sg3
+    v = D[D_C1] * p + D[D_DC21W] * sp1 + D[D_DC32W] * sp2 + D[D_DC43W] * sp3 - D[D_VOFF]
+    va = aug[AUG_V_AIR]
+    if va > 0.0:
+        v += _air_volume(D, va, p)
+        pa = D[D_PATM]
+        pab = max(p + pa, 0.05 * pa)
+        c += va * pa / (pab * pab)
+    return v, c
+
+
+@njit(cache=True, error_model="numpy")
+def clutch_compliance(P, aug, p, s):
+    """N12 C_cl(p) (+ entrained air, + seal-friction threshold shift); returns (C, dC/dp, dV/ds)."""
+    return _compliance(_new_derived(P, aug), P, aug, p, s)
+
+
 @njit(cache=True, error_model="numpy")
 def clutch_volume(P, aug, p, s):
     """Closed form of the integral of C_cl dp from 0 (so V(0, 0) = 0), the oil stored in the clutch node."""
-    c1, c2, c3, c4, p_pre, p_con = stage_compliances(P)
-    ws = P[W_S]
-    shift = s * aug[AUG_F_SEAL] / P[A_P]
-    v = c1 * p
-    v += (c2 - c1) * ws * (_softplus((p - P[P_FILL]) / ws) - _softplus(-P[P_FILL] / ws))
-    v += (c3 - c2) * ws * (_softplus((p - p_pre - shift) / ws) - _softplus(-p_pre / ws))
-    v += (c4 - c3) * ws * (_softplus((p - p_con - shift) / ws) - _softplus(-p_con / ws))
-    va = aug[AUG_V_AIR]
-    if va > 0.0:
-        pa = aug[AUG_P_ATM] if aug[AUG_P_ATM] > 0.0 else 1.01325e5
-        lo = 0.05 * pa
-        pab = p + pa
-        if pab >= lo:
-            v += va * (1.0 - pa / pab)
-        else:  # guard far below vacuum: continue linearly (never reached in practice)
-            v += va * (1.0 - pa / lo) + va * pa / (lo * lo) * (pab - lo)
-    return v
+    return _volume_compliance(_new_derived(P, aug), P, aug, p, s)[0]
 
 
 @njit(cache=True, error_model="numpy")
 def clutch_volume_compliance(P, aug, p, s):
     """V(p) and C_cl(p) together (shares the exponentials; the Newton inversion's inner loop)."""
-    c1, c2, c3, c4, p_pre, p_con = stage_compliances(P)
-    ws = P[W_S]
-    shift = s * aug[AUG_F_SEAL] / P[A_P]
-    sg1, sp1 = _sig_sp((p - P[P_FILL]) / ws)
-    sg2, sp2 = _sig_sp((p - p_pre - shift) / ws)
-    sg3, sp3 = _sig_sp((p - p_con - shift) / ws)
-    c = c1 + (c2 - c1) * sg1 + (c3 - c2) * sg2 + (c4 - c3) * sg3
-    v = c1 * p
-    v += (c2 - c1) * ws * (sp1 - _softplus(-P[P_FILL] / ws))
-    v += (c3 - c2) * ws * (sp2 - _softplus(-p_pre / ws))
-    v += (c4 - c3) * ws * (sp3 - _softplus(-p_con / ws))
-    va = aug[AUG_V_AIR]
-    if va > 0.0:
-        v = clutch_volume(P, aug, p, s)
-        c, _, _ = clutch_compliance(P, aug, p, s)
-    return v, c
+    return _volume_compliance(_new_derived(P, aug), P, aug, p, s)
 
 
 @njit(cache=True, error_model="numpy")
-def clutch_pressure(P, aug, vol, s, p_guess):
-    """Invert V(p) (strictly increasing) for p_r: Newton from the guess, bracketed bisection as fallback."""
+def _invert_bracket(D, P, aug, vol, s, p_guess):
+    """Robust inversion of V(p) = vol: bracket from the guess, then safeguarded Newton/bisection."""
     p = p_guess
-    for _ in range(8):  # the guess is the previous iterate: one or two Newton steps usually suffice
-        v, c = clutch_volume_compliance(P, aug, p, s)
-        dp = -(v - vol) / c
-        p += dp
-        if abs(dp) <= 1e-7 * (1.0 + abs(p)):
-            return p
-    # robust path: bracket and bisect/Newton
-    p = p_guess
-    f = clutch_volume(P, aug, p, s) - vol
+    f = _volume_compliance(D, P, aug, p, s)[0] - vol
     lo = p
     hi = p
     step = 1.0e3
@@ -202,17 +319,17 @@ def clutch_pressure(P, aug, vol, s, p_guess):
         for _ in range(80):
             lo = lo - step
             step *= 2.0
-            if clutch_volume(P, aug, lo, s) - vol <= 0.0:
+            if _volume_compliance(D, P, aug, lo, s)[0] - vol <= 0.0:
                 break
     else:
         for _ in range(80):
             hi = hi + step
             step *= 2.0
-            if clutch_volume(P, aug, hi, s) - vol >= 0.0:
+            if _volume_compliance(D, P, aug, hi, s)[0] - vol >= 0.0:
                 break
     for _ in range(200):
-        c, _dc, _ = clutch_compliance(P, aug, p, s)
-        f = clutch_volume(P, aug, p, s) - vol
+        v, c = _volume_compliance(D, P, aug, p, s)
+        f = v - vol
         if f > 0.0:
             hi = p
         else:
@@ -227,27 +344,75 @@ def clutch_pressure(P, aug, vol, s, p_guess):
 
 
 @njit(cache=True, error_model="numpy")
+def _invert(D, P, aug, vol, s, p_guess, ic):
+    """p_r = P(vol): Newton from the linear predictor of the cached previous solution ic = [V_k, p_k, C_k, ok].
+
+    V(p) is strictly increasing; with the predictor one V(p) evaluation usually suffices. The cache only
+    seeds the iteration (the result does not depend on it beyond the 1e-7 relative tolerance).
+    """
+    if ic[3] > 0.0:
+        p = ic[1] + (vol - ic[0]) / ic[2]
+        if not math.isfinite(p):
+            p = p_guess
+    else:
+        p = p_guess
+    for _ in range(8):
+        v, c = _volume_compliance(D, P, aug, p, s)
+        dp = -(v - vol) / c
+        p += dp
+        if abs(dp) <= 1e-7 * (1.0 + abs(p)):
+            ic[0] = vol
+            ic[1] = p
+            ic[2] = c
+            ic[3] = 1.0
+            return p
+    p = _invert_bracket(D, P, aug, vol, s, p_guess)
+    ic[3] = 0.0
+    return p
+
+
+@njit(cache=True, error_model="numpy")
+def clutch_pressure(P, aug, vol, s, p_guess):
+    """Invert V(p) (strictly increasing) for p_r: Newton from the guess, bracketed bisection as fallback."""
+    D = _new_derived(P, aug)
+    ic = np.zeros(4)
+    return _invert(D, P, aug, vol, s, p_guess, ic)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _piston(D, P, aug, p, s):
+    pe = p - s * D[D_SEAL_SH]
+    if pe < D[D_PPRE]:
+        return 0.0
+    if pe < D[D_PCON]:
+        return (P[A_P] * pe - P[F_R0]) * D[D_INV_KR]
+    return P[X_C] + (P[A_P] * pe - P[F_R0] - P[K_R] * P[X_C]) * D[D_INV_KRKP]
+
+
+@njit(cache=True, error_model="numpy")
 def piston_position(P, aug, p, s):
     """N13 piston stroke from the clutch pressure (with the seal-friction shift when active)."""
-    pe = p - s * aug[AUG_F_SEAL] / P[A_P]
-    _, _, _, _, p_pre, p_con = stage_compliances(P)
-    if pe < p_pre:
-        return 0.0
-    if pe < p_con:
-        return (P[A_P] * pe - P[F_R0]) / P[K_R]
-    return P[X_C] + (P[A_P] * pe - P[F_R0] - P[K_R] * P[X_C]) / (P[K_R] + P[K_PACK])
+    return _piston(_new_derived(P, aug), P, aug, p, s)
 
 
 # ------------------------------------------------------------------------------------------------
 # right-hand side and Jacobian
 # ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
-    """f = dy/dt at state y (clutch pressure pr = P(V_cl) already solved), J = df/dy when want_jac.
+@njit(cache=True, inline="always", error_model="numpy")
+def _metering(D, P, x, pn, pss):
+    """N7-N9: supply and tank edge flows, (qs, dqs/ddp, dqs/dA, qt, dqt/ddp, dqt/dA)."""
+    a_s = P[W] * max(x, 0.0) + P[A_LEAK]
+    a_t = P[W] * max(-x, 0.0) + P[A_LEAK]
+    qs, dqs_ddp, dqs_da = _orifice(D, a_s, pss - pn)
+    qt, dqt_ddp, dqt_da = _orifice(D, a_t, pn - P[P_T])
+    return qs, dqs_ddp, dqs_da, qt, dqt_ddp, dqt_da
 
-    `side` selects the one-sided derivative of the metering areas at x = 0 (+1 charging, -1
-    discharging; 0 = by the sign of x) — only the linearisation asks for a side.
-    Returns (Q_s - Q_t, C_cl(pr)) for outputs.
+
+@njit(cache=True, error_model="numpy")
+def _rhs(D, P, aug, y, pr, u, ps, f, J, want_jac, side):
+    """f = dy/dt (and J = df/dy when want_jac) with precomputed constants D. Returns (Q_s - Q_t, C_cl or 0).
+
+    C_cl(pr) is only evaluated for the Jacobian (the residual does not need it).
     """
     line = aug[AUG_I_LINE] > 0.0
     sup = aug[AUG_R_SUP] > 0.0
@@ -260,20 +425,16 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
     s = y[IX_S] if seal else 0.0
     pn = y[IX_PV] if line else pr          # pressure of the valve's controlled chamber
     pss = y[IX_PSUP] if sup else ps        # pressure at the valve supply port
-    if want_jac:
-        for a in range(NX):
-            f[a] = 0.0
-            for b in range(NX):
-                J[a, b] = 0.0
-    else:
-        for a in range(NX):
-            f[a] = 0.0
+    for a in range(NX):
+        f[a] = 0.0
 
     # N1 current filter
-    f[IX_I] = (u - i_f) / P[TAU_F]
+    inv_tau = D[D_INV_TAU]
+    f[IX_I] = (u - i_f) * inv_tau
     # N2 magnetic force
     g = P[K_B] + x
-    fmag = P[K_A] * i_f * i_f / (2.0 * g * g)
+    ig2 = 1.0 / (g * g)
+    fmag = D[D_HKA] * i_f * i_f * ig2
     # N3 hard stops
     fhs = 0.0
     dfhs_dx = 0.0
@@ -291,146 +452,149 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
     dffr_dv = 0.0
     fc = aug[AUG_F_COULOMB]
     if fc > 0.0:
-        ve = aug[AUG_V_EPS] if aug[AUG_V_EPS] > 0.0 else 1e-3
-        th = math.tanh(v / ve)
+        th = math.tanh(v * D[D_INV_VEPS])
         ffr = -fc * th
-        dffr_dv = -fc * (1.0 - th * th) / ve
+        dffr_dv = -fc * (1.0 - th * th) * D[D_INV_VEPS]
     # N4 spool motion
-    mv = P[M_V]
+    imv = D[D_INV_MV]
     f[IX_X] = v
-    f[IX_V] = (fmag - P[A_C] * pc + P[A_D] * pd - P[F_0] - P[K_E] * x - P[C_V] * v + fhs + ffr) / mv
+    f[IX_V] = (fmag - P[A_C] * pc + P[A_D] * pd - P[F_0] - P[K_E] * x - P[C_V] * v + fhs + ffr) * imv
     # N5/N6 sensing chambers
     qc = P[G_C] * (pn - pc)
     qd = P[G_D] * (pn - pd)
     vc = P[V_C] - P[A_C] * x
     vd = P[V_D] + P[A_D] * x
-    f[IX_PC] = P[BETA] / vc * (qc + P[A_C] * v)
-    f[IX_PD] = P[BETA] / vd * (qd - P[A_D] * v)
+    bc = P[BETA] / vc
+    bd = P[BETA] / vd
+    f[IX_PC] = bc * (qc + P[A_C] * v)
+    f[IX_PD] = bd * (qd - P[A_D] * v)
     # N7-N9 metering
-    xp = max(x, 0.0)
-    xm = max(-x, 0.0)
-    a_s = P[W] * xp + P[A_LEAK]
-    a_t = P[W] * xm + P[A_LEAK]
-    qs, dqs_ddp, dqs_da = orifice_flow(P, a_s, pss - pn)
-    qt, dqt_ddp, dqt_da = orifice_flow(P, a_t, pn - P[P_T])
+    qs, dqs_ddp, dqs_da, qt, dqt_ddp, dqt_da = _metering(D, P, x, pn, pss)
     # N10 net flow out of the valve chamber towards the clutch
     q_valve = qs - qt
     q_net = qs - qt - qc - qd
     q_leak = aug[AUG_G_LEAK] * pr
-    c_cl, dc_cl, dv_ds = clutch_compliance(P, aug, pr, s)
     if line:
         ql = y[IX_QL]
-        cv = aug[AUG_C_VALVE]
-        f[IX_PV] = (q_net - ql) / cv
-        f[IX_QL] = (pn - pr - aug[AUG_R_LINE] * ql) / aug[AUG_I_LINE]
+        f[IX_PV] = (q_net - ql) * D[D_INV_CV]
+        f[IX_QL] = (pn - pr - aug[AUG_R_LINE] * ql) * D[D_INV_IL]
         q_cl = ql - q_leak
     else:
         q_cl = q_net - q_leak
     f[IX_VOL] = q_cl
     if sup:
-        rs = aug[AUG_R_SUP]
-        csup = aug[AUG_TAU_SUP] / rs
-        f[IX_PSUP] = ((ps - pss) / rs - qs) / csup
+        f[IX_PSUP] = ((ps - pss) * D[D_INV_RS] - qs) * D[D_INV_CSUP]
+    th_s = 0.0
     if seal:
-        qe = aug[AUG_Q_EPS] if aug[AUG_Q_EPS] > 0.0 else 1e-6
-        th_s = math.tanh(q_cl / qe)
-        f[IX_S] = (th_s - s) / aug[AUG_TAU_SEAL]
+        th_s = math.tanh(q_cl * D[D_INV_QE])
+        f[IX_S] = (th_s - s) * D[D_INV_TSEAL]
+    if not want_jac:
+        return q_valve, 0.0
 
-    if want_jac:
-        # derivative of pr wrt the volume state (and wrt s when the seal hook is on)
-        dpr_dvol = 1.0 / c_cl
-        dpr_ds = -dv_ds / c_cl
-        inv_tau = 1.0 / P[TAU_F]
-        J[IX_I, IX_I] = -inv_tau
-        dfmag_di = P[K_A] * i_f / (g * g)
-        dfmag_dx = -P[K_A] * i_f * i_f / (g * g * g)
-        J[IX_X, IX_V] = 1.0
-        J[IX_V, IX_I] = dfmag_di / mv
-        J[IX_V, IX_X] = (dfmag_dx - P[K_E] + dfhs_dx) / mv
-        J[IX_V, IX_V] = (-P[C_V] + dfhs_dv + dffr_dv) / mv
-        J[IX_V, IX_PC] = -P[A_C] / mv
-        J[IX_V, IX_PD] = P[A_D] / mv
-        # sensing chambers
-        bc = P[BETA] / vc
-        bd = P[BETA] / vd
-        J[IX_PC, IX_X] = P[BETA] * P[A_C] / (vc * vc) * (qc + P[A_C] * v)
-        J[IX_PC, IX_V] = bc * P[A_C]
-        J[IX_PC, IX_PC] = -bc * P[G_C]
-        J[IX_PD, IX_X] = -P[BETA] * P[A_D] / (vd * vd) * (qd - P[A_D] * v)
-        J[IX_PD, IX_V] = -bd * P[A_D]
-        J[IX_PD, IX_PD] = -bd * P[G_D]
-        # metering flow derivatives
-        if side > 0:
-            das_dx = P[W]
-            dat_dx = 0.0
-        elif side < 0:
-            das_dx = 0.0
-            dat_dx = -P[W]
-        else:
-            das_dx = P[W] if x > 0.0 else 0.0
-            dat_dx = -P[W] if x < 0.0 else 0.0
-        dqnet_dx = dqs_da * das_dx - dqt_da * dat_dx
-        dqnet_dpn = -dqs_ddp - dqt_ddp - P[G_C] - P[G_D]
-        dqnet_dpc = P[G_C]
-        dqnet_dpd = P[G_D]
-        dqnet_dpss = dqs_ddp
-        # pn column: the valve-chamber pressure is either its own state or pr (via the volume)
-        if line:
-            jn = IX_PV
-            J[IX_PC, IX_PV] = bc * P[G_C]
-            J[IX_PD, IX_PV] = bd * P[G_D]
-            cv = aug[AUG_C_VALVE]
-            J[IX_PV, IX_X] = dqnet_dx / cv
-            J[IX_PV, IX_PC] = dqnet_dpc / cv
-            J[IX_PV, IX_PD] = dqnet_dpd / cv
-            J[IX_PV, IX_PV] = dqnet_dpn / cv
-            J[IX_PV, IX_QL] = -1.0 / cv
-            il = aug[AUG_I_LINE]
-            J[IX_QL, IX_PV] = 1.0 / il
-            J[IX_QL, IX_QL] = -aug[AUG_R_LINE] / il
-            J[IX_QL, IX_VOL] = -dpr_dvol / il
-            J[IX_VOL, IX_QL] = 1.0
-            J[IX_VOL, IX_VOL] = -aug[AUG_G_LEAK] * dpr_dvol
-            if sup:
-                J[IX_PV, IX_PSUP] = dqnet_dpss / cv
-            if seal:
-                J[IX_QL, IX_S] = -dpr_ds / il
-                J[IX_VOL, IX_S] = -aug[AUG_G_LEAK] * dpr_ds
-        else:
-            jn = IX_VOL
-            J[IX_PC, IX_VOL] = bc * P[G_C] * dpr_dvol
-            J[IX_PD, IX_VOL] = bd * P[G_D] * dpr_dvol
-            J[IX_VOL, IX_X] = dqnet_dx
-            J[IX_VOL, IX_PC] = dqnet_dpc
-            J[IX_VOL, IX_PD] = dqnet_dpd
-            J[IX_VOL, IX_VOL] = (dqnet_dpn - aug[AUG_G_LEAK]) * dpr_dvol
-            if sup:
-                J[IX_VOL, IX_PSUP] = dqnet_dpss
-            if seal:
-                J[IX_PC, IX_S] = bc * P[G_C] * dpr_ds
-                J[IX_PD, IX_S] = bd * P[G_D] * dpr_ds
-                J[IX_VOL, IX_S] = (dqnet_dpn - aug[AUG_G_LEAK]) * dpr_ds
+    for a in range(NX):
+        for b in range(NX):
+            J[a, b] = 0.0
+    c_cl, dc_cl, dv_ds = _compliance(D, P, aug, pr, s)
+    # derivative of pr wrt the volume state (and wrt s when the seal hook is on)
+    dpr_dvol = 1.0 / c_cl
+    dpr_ds = -dv_ds * dpr_dvol
+    J[IX_I, IX_I] = -inv_tau
+    dfmag_di = 2.0 * D[D_HKA] * i_f * ig2
+    dfmag_dx = -2.0 * fmag / g
+    J[IX_X, IX_V] = 1.0
+    J[IX_V, IX_I] = dfmag_di * imv
+    J[IX_V, IX_X] = (dfmag_dx - P[K_E] + dfhs_dx) * imv
+    J[IX_V, IX_V] = (-P[C_V] + dfhs_dv + dffr_dv) * imv
+    J[IX_V, IX_PC] = -P[A_C] * imv
+    J[IX_V, IX_PD] = P[A_D] * imv
+    # sensing chambers
+    J[IX_PC, IX_X] = bc * P[A_C] / vc * (qc + P[A_C] * v)
+    J[IX_PC, IX_V] = bc * P[A_C]
+    J[IX_PC, IX_PC] = -bc * P[G_C]
+    J[IX_PD, IX_X] = -bd * P[A_D] / vd * (qd - P[A_D] * v)
+    J[IX_PD, IX_V] = -bd * P[A_D]
+    J[IX_PD, IX_PD] = -bd * P[G_D]
+    # metering flow derivatives
+    if side > 0:
+        das_dx = P[W]
+        dat_dx = 0.0
+    elif side < 0:
+        das_dx = 0.0
+        dat_dx = -P[W]
+    else:
+        das_dx = P[W] if x > 0.0 else 0.0
+        dat_dx = -P[W] if x < 0.0 else 0.0
+    dqnet_dx = dqs_da * das_dx - dqt_da * dat_dx
+    dqnet_dpn = -dqs_ddp - dqt_ddp - P[G_C] - P[G_D]
+    dqnet_dpc = P[G_C]
+    dqnet_dpd = P[G_D]
+    dqnet_dpss = dqs_ddp
+    # pn column: the valve-chamber pressure is either its own state or pr (via the volume)
+    if line:
+        J[IX_PC, IX_PV] = bc * P[G_C]
+        J[IX_PD, IX_PV] = bd * P[G_D]
+        icv = D[D_INV_CV]
+        J[IX_PV, IX_X] = dqnet_dx * icv
+        J[IX_PV, IX_PC] = dqnet_dpc * icv
+        J[IX_PV, IX_PD] = dqnet_dpd * icv
+        J[IX_PV, IX_PV] = dqnet_dpn * icv
+        J[IX_PV, IX_QL] = -icv
+        iil = D[D_INV_IL]
+        J[IX_QL, IX_PV] = iil
+        J[IX_QL, IX_QL] = -aug[AUG_R_LINE] * iil
+        J[IX_QL, IX_VOL] = -dpr_dvol * iil
+        J[IX_VOL, IX_QL] = 1.0
+        J[IX_VOL, IX_VOL] = -aug[AUG_G_LEAK] * dpr_dvol
         if sup:
-            rs = aug[AUG_R_SUP]
-            csup = aug[AUG_TAU_SUP] / rs
-            J[IX_PSUP, IX_PSUP] = (-1.0 / rs - dqs_ddp) / csup
-            J[IX_PSUP, IX_X] = -(dqs_da * das_dx) / csup
-            if line:
-                J[IX_PSUP, IX_PV] = dqs_ddp / csup
-            else:
-                J[IX_PSUP, IX_VOL] = dqs_ddp * dpr_dvol / csup
-                if seal:
-                    J[IX_PSUP, IX_S] = dqs_ddp * dpr_ds / csup
+            J[IX_PV, IX_PSUP] = dqnet_dpss * icv
         if seal:
-            qe = aug[AUG_Q_EPS] if aug[AUG_Q_EPS] > 0.0 else 1e-6
-            th_s = math.tanh(q_cl / qe)
-            k = (1.0 - th_s * th_s) / qe / aug[AUG_TAU_SEAL]
-            # row of s: d tanh(q_cl)/dy = k * dq_cl/dy, where dq_cl/dy is the VOL row of J
-            for b in range(NX):
-                J[IX_S, b] = k * J[IX_VOL, b]
-            J[IX_S, IX_S] += -1.0 / aug[AUG_TAU_SEAL]
-        _ = jn
+            J[IX_QL, IX_S] = -dpr_ds * iil
+            J[IX_VOL, IX_S] = -aug[AUG_G_LEAK] * dpr_ds
+    else:
+        J[IX_PC, IX_VOL] = bc * P[G_C] * dpr_dvol
+        J[IX_PD, IX_VOL] = bd * P[G_D] * dpr_dvol
+        J[IX_VOL, IX_X] = dqnet_dx
+        J[IX_VOL, IX_PC] = dqnet_dpc
+        J[IX_VOL, IX_PD] = dqnet_dpd
+        J[IX_VOL, IX_VOL] = (dqnet_dpn - aug[AUG_G_LEAK]) * dpr_dvol
+        if sup:
+            J[IX_VOL, IX_PSUP] = dqnet_dpss
+        if seal:
+            J[IX_PC, IX_S] = bc * P[G_C] * dpr_ds
+            J[IX_PD, IX_S] = bd * P[G_D] * dpr_ds
+            J[IX_VOL, IX_S] = (dqnet_dpn - aug[AUG_G_LEAK]) * dpr_ds
+    if sup:
+        ics = D[D_INV_CSUP]
+        J[IX_PSUP, IX_PSUP] = (-D[D_INV_RS] - dqs_ddp) * ics
+        J[IX_PSUP, IX_X] = -(dqs_da * das_dx) * ics
+        if line:
+            J[IX_PSUP, IX_PV] = dqs_ddp * ics
+        else:
+            J[IX_PSUP, IX_VOL] = dqs_ddp * dpr_dvol * ics
+            if seal:
+                J[IX_PSUP, IX_S] = dqs_ddp * dpr_ds * ics
+    if seal:
+        k = (1.0 - th_s * th_s) * D[D_INV_QE] * D[D_INV_TSEAL]
+        # row of s: d tanh(q_cl)/dy = k * dq_cl/dy, where dq_cl/dy is the VOL row of J
+        for b in range(NX):
+            J[IX_S, b] = k * J[IX_VOL, b]
+        J[IX_S, IX_S] += -D[D_INV_TSEAL]
     return q_valve, c_cl
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
+    """f = dy/dt at state y (clutch pressure pr = P(V_cl) already solved), J = df/dy when want_jac.
+
+    `side` selects the one-sided derivative of the metering areas at x = 0 (+1 charging, -1
+    discharging; 0 = by the sign of x) — only the linearisation asks for a side.
+    Returns (Q_s - Q_t, C_cl(pr)) for outputs.
+    """
+    D = _new_derived(P, aug)
+    qv, c_cl = _rhs(D, P, aug, y, pr, u, ps, f, J, want_jac, side)
+    if not want_jac:
+        c_cl = _compliance(D, P, aug, pr, y[IX_S] if aug[AUG_F_SEAL] > 0.0 else 0.0)[0]
+    return qv, c_cl
 
 
 # ------------------------------------------------------------------------------------------------
@@ -438,7 +602,8 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
 # ------------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _lu_factor(A, n, piv):
-    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv). False if singular."""
+    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv); the diagonal is stored
+    inverted. False if singular."""
     for k in range(n):
         m = k
         amax = abs(A[k, k])
@@ -455,6 +620,7 @@ def _lu_factor(A, n, piv):
                 A[k, c] = A[m, c]
                 A[m, c] = tmp
         inv = 1.0 / A[k, k]
+        A[k, k] = inv
         for r in range(k + 1, n):
             fct = A[r, k] * inv
             A[r, k] = fct
@@ -475,13 +641,14 @@ def _lu_solve(A, b, n, piv):
             b[m] = tmp
     for k in range(n):
         bk = b[k]
-        for r in range(k + 1, n):
-            b[r] -= A[r, k] * bk
+        if bk != 0.0:
+            for r in range(k + 1, n):
+                b[r] -= A[r, k] * bk
     for k in range(n - 1, -1, -1):
         acc = b[k]
         for c in range(k + 1, n):
             acc -= A[k, c] * b[c]
-        b[k] = acc / A[k, k]
+        b[k] = acc * A[k, k]
 
 
 @njit(cache=True, error_model="numpy")
@@ -505,92 +672,107 @@ def active_states(aug, act):
     return n
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _inv_scale(y, c_cl, k):
+    # 1 / absolute tolerance per state: 1 uA, 1 nm, 1 um/s, 1 Pa, 1 Pa-equivalent of volume, 1e-12 m^3/s
+    if k == IX_I:
+        return 1.0 / (1e-6 + 1e-6 * abs(y[k]))
+    if k == IX_X:
+        return 1e9
+    if k == IX_V:
+        return 1.0 / (1e-6 + 1e-6 * abs(y[k]))
+    if k == IX_VOL:
+        return 1.0 / max(c_cl, 1e-15)
+    if k == IX_QL:
+        return 1e10
+    if k == IX_S:
+        return 1e6
+    return 1.0 / (1.0 + 1e-7 * abs(y[k]))
+
+
 @njit(cache=True, error_model="numpy")
 def _scale(P, y, c_cl, k):
-    # absolute tolerance per state: 1 uA, 1 nm, 1 um/s, 1 Pa, 1 Pa-equivalent of volume, 1e-12 m^3/s
-    if k == IX_I:
-        return 1e-6 + 1e-6 * abs(y[k])
-    if k == IX_X:
-        return 1e-9
-    if k == IX_V:
-        return 1e-6 + 1e-6 * abs(y[k])
-    if k == IX_VOL:
-        return max(c_cl, 1e-15) * 1.0
-    if k == IX_QL:
-        return 1e-10
-    if k == IX_S:
-        return 1e-6
-    return 1.0 + 1e-7 * abs(y[k])
+    return 1.0 / _inv_scale(y, c_cl, k)
 
 
 # ------------------------------------------------------------------------------------------------
 # one SDIRK step
 # ------------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _factor_iteration_matrix(P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
-    """M = I - hg J(Y) on the active block, LU-factored in place."""
-    rhs_jac(P, aug, Y, pr, u, ps, f, J, True, 0)
+def _factor(D, P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
+    """J(Y) (and f(Y) into f), then M = I - hg J on the active block, LU-factored in place.
+    Returns (ok, C_cl(pr))."""
+    _, c_cl = _rhs(D, P, aug, Y, pr, u, ps, f, J, True, 0)
     cnt[1] += 1.0
     for a in range(na):
         ia = act[a]
         for b in range(na):
             M[a, b] = -hg * J[ia, act[b]]
         M[a, a] += 1.0
-    return _lu_factor(M, na, piv)
+    return _lu_factor(M, na, piv), c_cl
 
 
 @njit(cache=True, error_model="numpy")
-def _stage_solve(P, aug, Y, base, hg, u, ps, pr_box, act, na, f, J, M, r, piv, scl, tol, maxit, fresh, cnt):
-    """Solve Y = base + hg f(Y) by Newton. Y holds the initial guess, pr_box[0] the pressure guess.
+def _factor_iteration_matrix(P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
+    """M = I - hg J(Y) on the active block, LU-factored in place (public form, derives D itself)."""
+    return _factor(_new_derived(P, aug), P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt)[0]
 
-    M holds the LU of I - hg J from the start of the step (simplified Newton, never reused across
-    steps). If the iteration stalls (contraction > 0.5) or runs out, it restarts once with a Jacobian
-    at the current iterate (`fresh`).
+
+@njit(cache=True, error_model="numpy")
+def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, isc, tol2, maxit, fresh,
+            first_f, ic, cnt, pr_out):
+    """Solve Y = base + hg f(Y) by Newton; Y holds the initial guess (on return the solution).
+
+    M holds the LU of I - hg J (simplified Newton). With `first_f` the first residual is hg * f[.]
+    already in `f` (Y == base == y_n, f = f(y_n) from the Jacobian call): no rhs call. `fresh` = full
+    Newton (Jacobian at every iterate after the first). Stalling (contraction > 0.5) in simplified
+    mode fails fast so the caller can restart as full Newton. pr_out[0] = last solved pressure.
     """
     seal = aug[AUG_F_SEAL] > 0.0
     err_prev = 1e300
+    pr = pr_guess
+    lim = tol2 * na
     for it in range(maxit):
-        s = Y[IX_S] if seal else 0.0
-        pr = clutch_pressure(P, aug, Y[IX_VOL], s, pr_box[0])
-        if not math.isfinite(pr):
-            return False
-        pr_box[0] = pr
-        if fresh and it > 0:
-            if not _factor_iteration_matrix(P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
+        if it == 0 and first_f:
+            for a in range(na):
+                r[a] = hg * f[act[a]]
+        else:
+            s = Y[IX_S] if seal else 0.0
+            pr = _invert(D, P, aug, Y[IX_VOL], s, pr, ic)
+            if not math.isfinite(pr):
                 return False
-        rhs_jac(P, aug, Y, pr, u, ps, f, J, False, 0)
-        cnt[0] += 1.0
-        for a in range(na):
-            ia = act[a]
-            r[a] = -(Y[ia] - base[ia] - hg * f[ia])
+            if fresh and it > 0:
+                ok, _ = _factor(D, P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt)
+                if not ok:
+                    return False
+            else:
+                _rhs(D, P, aug, Y, pr, u, ps, f, J, False, 0)
+                cnt[0] += 1.0
+            for a in range(na):
+                ia = act[a]
+                r[a] = hg * f[ia] - (Y[ia] - base[ia])
         _lu_solve(M, r, na, piv)
         err = 0.0
         for a in range(na):
             ia = act[a]
             dv = r[a]
-            if not math.isfinite(dv):
-                return False
             Y[ia] += dv
-            e = dv / scl[ia]
+            e = dv * isc[ia]
             err += e * e
-        err = math.sqrt(err / na)
-        if err < tol:
-            s = Y[IX_S] if seal else 0.0
-            pr_box[0] = clutch_pressure(P, aug, Y[IX_VOL], s, pr_box[0])
+        if not math.isfinite(err):
+            return False
+        pr_out[0] = pr
+        if err < lim:
             return True
-        if it >= 2 and err > 0.5 * err_prev and not fresh:
+        if it >= 2 and err > 0.25 * err_prev and not fresh:
             return False
         err_prev = err
     return False
 
 
 @njit(cache=True, error_model="numpy")
-def sdirk_step(P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
-    """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h.
-
-    `work` is a (6, WS, WS) scratch array: [0] f, [1] J, [2] M, [3] rows: Y1, Y2, base, K1, r, scl.
-    Both stages share one iteration matrix (same diagonal gamma), factored once per step at y_n.
-    """
+def _sdirk(D, P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
+    """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h."""
     f = work[0, 0]
     J = work[1]
     M = work[2]
@@ -599,49 +781,74 @@ def sdirk_step(P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, 
     base = work[3, 2]
     K1 = work[3, 3]
     r = work[3, 4]
-    scl = work[3, 5]
+    isc = work[3, 5]
+    prb = work[3, 7]
     cnt = work[5, 1]
+    ic = work[5, 5]
     hg = h * GAMMA
+    tol2 = tol * tol
     seal = aug[AUG_F_SEAL] > 0.0
-    c_cl, _, _ = clutch_compliance(P, aug, pr_box[0], y[IX_S] if seal else 0.0)
+    pr0 = pr_box[0]
+    # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it
+    ok, c_cl = _factor(D, P, aug, y, pr0, hg, u1, ps1, act, na, f, J, M, piv, cnt)
+    if not ok:
+        return False
     for k in range(NX):
-        scl[k] = _scale(P, y, c_cl, k)
+        isc[k] = _inv_scale(y, c_cl, k)
         Y1[k] = y[k]
         base[k] = y[k]
-    pr0 = pr_box[0]
-    for attempt in range(2):
-        fresh = attempt == 1
+    # stage 1: Y1 = y + hg f(Y1)
+    if not _newton(D, P, aug, Y1, base, hg, u1, ps1, pr0, act, na, f, J, M, r, piv, isc, tol2, maxit, False,
+                   True, ic, cnt, prb):
+        # restart as full Newton from y (M still holds the LU at y; f is recomputed at y)
+        ic[3] = 0.0
         for k in range(NX):
             Y1[k] = y[k]
-        pr_box[0] = pr0
-        if not _factor_iteration_matrix(P, aug, y, pr0, hg, u1, ps1, act, na, f, J, M, piv, cnt):
+        _rhs(D, P, aug, y, pr0, u1, ps1, f, J, False, 0)
+        if not _newton(D, P, aug, Y1, base, hg, u1, ps1, pr0, act, na, f, J, M, r, piv, isc, tol2, maxit, True,
+                       True, ic, cnt, prb):
             return False
-        if _stage_solve(P, aug, Y1, base, hg, u1, ps1, pr_box, act, na, f, J, M, r, piv, scl, tol, maxit, fresh, cnt):
-            break
-        if fresh:
-            pr_box[0] = pr0
+        # M now holds a Jacobian at an iterate of stage 1: refresh it for stage 2 below
+        pr1 = _invert(D, P, aug, Y1[IX_VOL], Y1[IX_S] if seal else 0.0, prb[0], ic)
+        ok, _ = _factor(D, P, aug, Y1, pr1, hg, u2, ps2, act, na, f, J, M, piv, cnt)
+        if not ok:
             return False
-    # K1 from the converged stage: K1 = (Y1 - y) / hg  (exact for the stage equation, avoids an rhs call)
-    pr1 = pr_box[0]
-    for attempt in range(2):
-        fresh = attempt == 1
+    pr1 = prb[0]
+    # stage 2: Y2 = y + h (1 - gamma) K1 + hg f(Y2), K1 = (Y1 - y) / hg exactly (no rhs call)
+    ihg = 1.0 / hg
+    for k in range(NX):
+        K1[k] = (Y1[k] - y[k]) * ihg
+        base[k] = y[k] + h * (1.0 - GAMMA) * K1[k]
+        Y2[k] = y[k] + h * K1[k]  # explicit-Euler guess
+    if not _newton(D, P, aug, Y2, base, hg, u2, ps2, pr1, act, na, f, J, M, r, piv, isc, tol2, maxit, False,
+                   False, ic, cnt, prb):
+        ic[3] = 0.0
+        pr1 = _invert(D, P, aug, Y1[IX_VOL], Y1[IX_S] if seal else 0.0, pr1, ic)
+        ok, _ = _factor(D, P, aug, Y1, pr1, hg, u2, ps2, act, na, f, J, M, piv, cnt)
+        if not ok:
+            return False
         for k in range(NX):
-            K1[k] = (Y1[k] - y[k]) / hg
-            base[k] = y[k] + h * (1.0 - GAMMA) * K1[k]
-            Y2[k] = y[k] + h * K1[k]  # explicit-Euler guess
-        pr_box[0] = pr1
-        if fresh:
-            if not _factor_iteration_matrix(P, aug, Y1, pr1, hg, u2, ps2, act, na, f, J, M, piv, cnt):
-                pr_box[0] = pr0
-                return False
-        if _stage_solve(P, aug, Y2, base, hg, u2, ps2, pr_box, act, na, f, J, M, r, piv, scl, tol, maxit, fresh, cnt):
-            break
-        if fresh:
-            pr_box[0] = pr0
+            Y2[k] = y[k] + h * K1[k]
+        if not _newton(D, P, aug, Y2, base, hg, u2, ps2, pr1, act, na, f, J, M, r, piv, isc, tol2, maxit, True,
+                       False, ic, cnt, prb):
             return False
     for k in range(NX):
         y[k] = Y2[k]
+    pr = _invert(D, P, aug, y[IX_VOL], y[IX_S] if seal else 0.0, prb[0], ic)
+    if not math.isfinite(pr):
+        return False
+    pr_box[0] = pr
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def sdirk_step(P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
+    """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h.
+
+    `work` is a (6, WS, WS) scratch array (layout at the top of this module). Both stages share one
+    iteration matrix (same diagonal gamma), factored once per step at y_n.
+    """
+    return _sdirk(_derived(P, aug, work), P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit)
 
 
 @njit(cache=True, error_model="numpy")
@@ -655,22 +862,46 @@ def _state_ok(P, y):
 
 
 @njit(cache=True, error_model="numpy")
-def advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
-    """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
+def _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
+    """advance() with the derived constants given."""
+    cnt = work[5, 1]
+    if nsub == 1:  # fast path: one step, halving only on failure
+        ysave = work[4, 3]
+        for k in range(NX):
+            ysave[k] = y[k]
+        pr_save = pr_box[0]
+        cnt[3] += 1.0
+        if _sdirk(D, P, aug, y, dt, u0 + (u1 - u0) * GAMMA, u1, ps0 + (ps1 - ps0) * GAMMA, ps1, pr_box, work,
+                  act, na, piv, tol, maxit):
+            return _state_ok(P, y)
+        cnt[2] += 1.0
+        for k in range(NX):
+            y[k] = ysave[k]
+        pr_box[0] = pr_save
+        work[5, 5, 3] = 0.0
+        if max_halvings <= 0:
+            return ERR_NEWTON
+        return _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, 2, 0.5, 1.0, max_halvings, work, act,
+                              na, piv, tol, maxit)
+    return _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, 1.0 / nsub, 0.0, max_halvings, work,
+                          act, na, piv, tol, maxit)
 
-    nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings
-    (an explicit stack, no recursion). Returns a status code; y and pr_box are updated in place.
-    """
-    # stack of (start fraction, length fraction, depth)
+
+@njit(cache=True, error_model="numpy")
+def _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nparts, ln0, d0, max_halvings, work, act, na, piv,
+                   tol, maxit):
+    """nparts equal sub-steps of length ln0 (fraction of dt) at depth d0; a failing sub-step is retried as two
+    halves, recursively up to max_halvings (an explicit stack, no recursion)."""
     stack_a = work[4, 0]
     stack_l = work[4, 1]
     stack_d = work[4, 2]
     ysave = work[4, 3]
+    cnt = work[5, 1]
     top = 0
-    for k in range(nsub - 1, -1, -1):
-        stack_a[top] = k / nsub
-        stack_l[top] = 1.0 / nsub
-        stack_d[top] = 0.0
+    for k in range(nparts - 1, -1, -1):
+        stack_a[top] = k * ln0
+        stack_l[top] = ln0
+        stack_d[top] = d0
         top += 1
     while top > 0:
         top -= 1
@@ -686,16 +917,19 @@ def advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, wor
         pb = ps0 + (ps1 - ps0) * fb
         for k in range(NX):
             ysave[k] = y[k]
-        ok = sdirk_step(P, aug, y, h, ua, ub, pa, pb, pr_box, work, act, na, piv, tol, maxit)
-        work[5, 1, 3] += 1.0
+        pr_save = pr_box[0]
+        ok = _sdirk(D, P, aug, y, h, ua, ub, pa, pb, pr_box, work, act, na, piv, tol, maxit)
+        cnt[3] += 1.0
         if ok:
             st = _state_ok(P, y)
             if st != OK:
                 return st
         else:
-            work[5, 1, 2] += 1.0
+            cnt[2] += 1.0
             for k in range(NX):
                 y[k] = ysave[k]
+            pr_box[0] = pr_save
+            work[5, 5, 3] = 0.0
             if d >= max_halvings or top + 2 > WS:
                 return ERR_NEWTON
             # push second half first so the first half runs next
@@ -711,6 +945,17 @@ def advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, wor
 
 
 @njit(cache=True, error_model="numpy")
+def advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
+    """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
+
+    nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings
+    (an explicit stack, no recursion). Returns a status code; y and pr_box are updated in place.
+    """
+    D = _derived(P, aug, work)
+    return _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit)
+
+
+@njit(cache=True, error_model="numpy")
 def rest_state(P, aug, y, ps):
     """The reference's start point: i_f = 0, spool on the discharging stop, v = 0, pressures 0."""
     for k in range(NX):
@@ -722,22 +967,91 @@ def rest_state(P, aug, y, ps):
 
 
 @njit(cache=True, error_model="numpy")
+def _newton_steady(D, P, aug, y, pr_box, u, ps, work, act, na, piv, maxit):
+    """Newton on f(y) = 0 from y (full Jacobian each iteration). True when the increment fell below 1e-6 of
+    the state scales and the result is finite; y, pr_box updated in place only on success."""
+    f = work[0, 0]
+    J = work[1]
+    M = work[2]
+    r = work[3, 4]
+    isc = work[3, 5]
+    yt = work[3, 6]
+    ic = work[5, 5]
+    seal = aug[AUG_F_SEAL] > 0.0
+    for k in range(NX):
+        yt[k] = y[k]
+    pr = pr_box[0]
+    for it in range(maxit):
+        if it > 0:
+            pr = _invert(D, P, aug, yt[IX_VOL], yt[IX_S] if seal else 0.0, pr, ic)
+        if not math.isfinite(pr):
+            return False
+        _, c_cl = _rhs(D, P, aug, yt, pr, u, ps, f, J, True, 0)
+        for a in range(na):
+            ia = act[a]
+            for b in range(na):
+                M[a, b] = -J[ia, act[b]]
+            r[a] = f[ia]
+        if not _lu_factor(M, na, piv):
+            return False
+        _lu_solve(M, r, na, piv)
+        err = 0.0
+        for a in range(na):
+            ia = act[a]
+            isc[ia] = _inv_scale(yt, c_cl, ia)
+            yt[ia] += r[a]
+            e = r[a] * isc[ia]
+            err += e * e
+        if not math.isfinite(err):
+            return False
+        if err < 1e-12 * na:
+            pr = _invert(D, P, aug, yt[IX_VOL], yt[IX_S] if seal else 0.0, pr, ic)
+            if not math.isfinite(pr) or _state_ok(P, yt) != OK:
+                return False
+            for k in range(NX):
+                y[k] = yt[k]
+            pr_box[0] = pr
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
 def equilibrate(P, aug, y, pr_box, u, ps, work, act, piv):
     """Steady state for constant input (the reference integrates 30 s from the rest state).
 
-    The L-stable scheme converges to f(y) = 0 with growing steps: 1 ms for 0.2 s, 20 ms to 2 s,
-    then 0.5 s to 30 s (a fixed point of the implicit step is an equilibrium). Returns a status code.
+    Fast path: a pseudo-transient from the rest state with steps growing 1.5x from 1 ms (L-stable, so
+    it heads to the attracting equilibrium), then Newton on f(y) = 0. Fallback (Newton did not
+    converge): the fixed schedule 1 ms for 0.2 s, 20 ms to 2 s, 0.5 s to 30 s (a fixed point of the
+    implicit step is an equilibrium). Returns a status code.
     """
+    D = _derived(P, aug, work)
     na = active_states(aug, act)
     rest_state(P, aug, y, ps)
     pr_box[0] = 0.0
+    work[5, 5, 3] = 0.0
+    t = 0.0
+    h = 1.0e-3
+    ok = True
+    while t < 30.0 - 1e-12:
+        st = _advance(D, P, aug, y, pr_box, h, u, u, ps, ps, 1, 10, work, act, na, piv, 1e-3, 12)
+        if st != OK:
+            ok = False
+            break
+        t += h
+        h = min(1.5 * h, 5.0)
+    if ok and _newton_steady(D, P, aug, y, pr_box, u, ps, work, act, na, piv, 30):
+        return OK
+    # fallback: the original fixed schedule from the rest state
+    rest_state(P, aug, y, ps)
+    pr_box[0] = 0.0
+    work[5, 5, 3] = 0.0
     t = 0.0
     sched_h = (1.0e-3, 2.0e-2, 5.0e-1)
     sched_t = (0.2, 2.0, 30.0)
     for j in range(3):
         h = sched_h[j]
         while t < sched_t[j] - 1e-12:
-            st = advance(P, aug, y, pr_box, t, h, u, u, ps, ps, 1, 10, work, act, na, piv, 1e-3, 12)
+            st = _advance(D, P, aug, y, pr_box, h, u, u, ps, ps, 1, 10, work, act, na, piv, 1e-3, 12)
             if st != OK:
                 return st
             t += h
@@ -745,22 +1059,29 @@ def equilibrate(P, aug, y, pr_box, u, ps, work, act, piv):
 
 
 @njit(cache=True, error_model="numpy")
-def write_outputs(P, aug, y, pr, u, ps, out, k, work):
-    f = work[5, 0]
-    J = work[1]
-    qv, _ = rhs_jac(P, aug, y, pr, u, ps, f, J, False, 0)
+def _write_outputs(D, P, aug, y, pr, ps, out, k):
+    line = aug[AUG_I_LINE] > 0.0
+    sup = aug[AUG_R_SUP] > 0.0
     seal = aug[AUG_F_SEAL] > 0.0
     s = y[IX_S] if seal else 0.0
+    pn = y[IX_PV] if line else pr
+    pss = y[IX_PSUP] if sup else ps
+    qs, _, _, qt, _, _ = _metering(D, P, y[IX_X], pn, pss)
     out[OUT_P_CLUTCH, k] = pr
-    out[OUT_P_REDUCED, k] = y[IX_PV] if aug[AUG_I_LINE] > 0.0 else pr
+    out[OUT_P_REDUCED, k] = pn
     out[OUT_X, k] = y[IX_X]
-    out[OUT_XP, k] = piston_position(P, aug, pr, s)
-    out[OUT_Q, k] = qv
+    out[OUT_XP, k] = _piston(D, P, aug, pr, s)
+    out[OUT_Q, k] = qs - qt
     out[OUT_I, k] = y[IX_I]
     out[OUT_V, k] = y[IX_V]
     out[OUT_PC, k] = y[IX_PC]
     out[OUT_PD, k] = y[IX_PD]
-    out[OUT_PSUP, k] = y[IX_PSUP] if aug[AUG_R_SUP] > 0.0 else ps
+    out[OUT_PSUP, k] = pss
+
+
+@njit(cache=True, error_model="numpy")
+def write_outputs(P, aug, y, pr, u, ps, out, k, work):
+    _write_outputs(_derived(P, aug, work), P, aug, y, pr, ps, out, k)
 
 
 @njit(cache=True, error_model="numpy")
@@ -778,15 +1099,16 @@ def simulate_kernel(P, aug, t, u, ps, nsub, max_halvings, tol, maxit, out, y_fin
     st = equilibrate(P, aug, y, pr_box, u[0], ps[0], work, act, piv)
     if st != OK:
         return st, 0
+    D = _derived(P, aug, work)
     na = active_states(aug, act)
-    write_outputs(P, aug, y, pr_box[0], u[0], ps[0], out, 0, work)
+    _write_outputs(D, P, aug, y, pr_box[0], ps[0], out, 0)
     for k in range(n - 1):
         dt = t[k + 1] - t[k]
-        st = advance(P, aug, y, pr_box, t[k], dt, u[k], u[k + 1], ps[k], ps[k + 1], nsub, max_halvings,
-                     work, act, na, piv, tol, maxit)
+        st = _advance(D, P, aug, y, pr_box, dt, u[k], u[k + 1], ps[k], ps[k + 1], nsub, max_halvings,
+                      work, act, na, piv, tol, maxit)
         if st != OK:
             return st, k
-        write_outputs(P, aug, y, pr_box[0], u[k + 1], ps[k + 1], out, k + 1, work)
+        _write_outputs(D, P, aug, y, pr_box[0], ps[k + 1], out, k + 1)
     return OK, -1
 
 
@@ -794,7 +1116,8 @@ def simulate_kernel(P, aug, t, u, ps, nsub, max_halvings, tol, maxit, out, y_fin
 def simulate_batch_kernel(Pb, augb, t_all, u_all, ps_all, offsets, job_log, nsub, max_halvings, tol, maxit,
                           out_p, status):
     """Many (parameter set, log) jobs in parallel: job j uses Pb[j], augb[j] and log job_log[j], whose samples
-    are t_all[offsets[l]:offsets[l+1]]; clutch pressure goes to out_p[j, :len]. status[j] = (code, index)."""
+    are t_all[offsets[l]:offsets[l+1]]; clutch pressure goes to out_p[j, 0, :len], spool position to
+    out_p[j, 1, :len]. status[j] = (code, failing sample index or -1)."""
     nj = Pb.shape[0]
     for j in prange(nj):
         lg = job_log[j]
@@ -815,10 +1138,11 @@ def simulate_batch_kernel(Pb, augb, t_all, u_all, ps_all, offsets, job_log, nsub
 @njit(cache=True, error_model="numpy")
 def step_kernel(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, tol, maxit, work, act, piv, out):
     """Real-time step for the nodes: advance one interval in place, write the outputs into out[:, 0]."""
+    D = _derived(P, aug, work)
     na = active_states(aug, act)
-    st = advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit)
+    st = _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit)
     if st == OK:
-        write_outputs(P, aug, y, pr_box[0], u1, ps1, out, 0, work)
+        _write_outputs(D, P, aug, y, pr_box[0], ps1, out, 0)
     return st
 
 
@@ -829,15 +1153,23 @@ def rhs_pressure_form(P, aug, z, u, ps, f6, J6):
     Used by the Radau reference solver and the linearisation; nominal plant only (aug hooks off except
     spool friction/leakage, which do not add states). Returns nothing; fills f6 (6,) and J6 (6, 6).
     """
+    rhs_pressure_form_side(P, aug, z, u, ps, f6, J6, 0)
+
+
+@njit(cache=True, error_model="numpy")
+def rhs_pressure_form_side(P, aug, z, u, ps, f6, J6, side):
+    """rhs_pressure_form with the one-sided metering-area derivative `side` (+1 charging, -1 discharging,
+    0 by the sign of x) — the linearisation's charging/discharging Jacobians."""
+    D = _new_derived(P, aug)
     y = np.zeros(NX)
     f = np.zeros(NX)
     J = np.zeros((NX, NX))
     for k in range(5):
         y[k] = z[k]
     pr = z[5]
-    y[IX_VOL] = clutch_volume(P, aug, pr, 0.0)
-    rhs_jac(P, aug, y, pr, u, ps, f, J, True, 0)
-    c_cl, dc, _ = clutch_compliance(P, aug, pr, 0.0)
+    y[IX_VOL] = _volume_compliance(D, P, aug, pr, 0.0)[0]
+    _, c_cl = _rhs(D, P, aug, y, pr, u, ps, f, J, True, side)
+    _, dc, _ = _compliance(D, P, aug, pr, 0.0)
     for a in range(5):
         f6[a] = f[a]
         for b in range(5):

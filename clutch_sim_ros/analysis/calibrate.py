@@ -1,0 +1,229 @@
+"""Bounded least squares of plant and effect parameters jointly over several logs.
+
+Each parameter is fitted in a unit coordinate z in [0, 1] across its stated range (log-spaced when it spans
+decades), so one finite-difference step and one trust region suit every parameter. The residual of log l is
+(y_meas - y_sim) / span_l / sqrt(n_l), so the cost is the sum of the per-log NRMSE^2 (plant reference §7)
+and every log weighs the same whatever its length. The Jacobian is a forward difference whose columns are
+simulated together in one parallel batch (BatchSimulator), the point itself re-used from the cost call.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..core.effects import get_effect
+from ..core.params import ModelConfig
+from ..errors import FitError
+from .batchsim import BatchSimulator, Model
+
+__all__ = ["FitParam", "FitProblem", "FitResult", "uncertain_fit_params", "effect_fit_params", "calibrate",
+           "bound_flags"]
+
+FD_STEP = 0.02        # finite-difference step in unit coordinates (2 % of a range): well above solver noise
+FAIL_RESIDUAL = 1.0   # normalised residual of a failed simulation (NRMSE 100 %): the optimiser backs off
+
+
+@dataclass(frozen=True)
+class FitParam:
+    """One fitted parameter: a plant parameter (effect None) or a parameter of `effect`."""
+
+    name: str
+    lo: float
+    hi: float
+    effect: str | None = None
+    scale: str = "lin"   # "lin", "log" (parameters spanning decades) or "sq" (strengths from an off value 0)
+    unit: str = ""
+
+    @property
+    def key(self) -> str:
+        return self.name if self.effect is None else f"{self.effect}.{self.name}"
+
+    def value(self, z: float) -> float:
+        z = min(max(float(z), 0.0), 1.0)
+        if self.scale == "log":
+            return float(math.exp(math.log(self.lo) + z * (math.log(self.hi) - math.log(self.lo))))
+        if self.scale == "sq":  # resolves small strengths: value ~ z^2 near the off value
+            return float(self.lo + z * z * (self.hi - self.lo))
+        return float(self.lo + z * (self.hi - self.lo))
+
+    def unit_coord(self, v: float) -> float:
+        v = min(max(float(v), self.lo), self.hi)
+        if self.scale == "log":
+            return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+        if self.scale == "sq":
+            return math.sqrt((v - self.lo) / (self.hi - self.lo))
+        return (v - self.lo) / (self.hi - self.lo)
+
+
+def uncertain_fit_params(config: ModelConfig, names: Sequence[str] | None = None) -> list[FitParam]:
+    """The config's uncertain parameters (plant reference §4 table) within their ranges."""
+    out = []
+    for n, r in config.uncertain.items():
+        if names is None or n in names:
+            out.append(FitParam(n, r.min, r.max))
+    return out
+
+
+MAX_EFFECT_PARAMS = 2  # fit at most the first two parameters of an effect (the rest stay at their defaults)
+
+
+def effect_fit_params(effect_id: str, max_params: int = MAX_EFFECT_PARAMS) -> list[FitParam]:
+    """An effect's parameters as fit parameters: log-scaled when flagged, square-scaled when they start at 0."""
+    eff = get_effect(effect_id)
+    out = []
+    for p in eff.params[:max_params]:
+        if p.log_scale and p.min > 0:
+            sc = "log"
+        elif p.min == 0.0 and p.default == 0.0:
+            sc = "sq"
+        else:
+            sc = "lin"
+        out.append(FitParam(p.name, p.min, p.max, effect=effect_id, scale=sc, unit=p.unit))
+    return out
+
+
+@dataclass
+class FitResult:
+    params: list[FitParam]
+    z: np.ndarray
+    model: Model
+    nrmse: list[float]            # per fitted log
+    cost: float                   # sum of NRMSE^2 over the fitted logs
+    n_sims: int = 0
+    history: list[float] = field(default_factory=list)
+
+    @property
+    def values(self) -> dict[str, float]:
+        return {p.key: p.value(z) for p, z in zip(self.params, self.z)}
+
+    @property
+    def mean_nrmse(self) -> float:
+        return float(np.mean(self.nrmse)) if self.nrmse else float("nan")
+
+
+class FitProblem:
+    """Residuals of a parametrised model on a subset of the simulator's logs."""
+
+    def __init__(self, sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log_indices: Sequence[int]):
+        self.sim = sim
+        self.params = list(params)
+        self.fixed = fixed
+        self.log_indices = list(log_indices)
+        self._cache: dict[bytes, np.ndarray] = {}
+
+    def model(self, z: np.ndarray) -> Model:
+        plant = dict(self.fixed.params)
+        effects = {k: dict(v) for k, v in self.fixed.effects.items()}
+        for p, zi in zip(self.params, z):
+            if p.effect is None:
+                plant[p.name] = p.value(zi)
+            else:
+                effects.setdefault(p.effect, {})[p.name] = p.value(zi)
+        return Model(plant, effects)
+
+    def _residual(self, sims: Sequence[np.ndarray | None]) -> np.ndarray:
+        parts = []
+        for li, ps in zip(self.log_indices, sims):
+            log = self.sim.logs[li]
+            if ps is None:
+                parts.append(np.full(log.n, FAIL_RESIDUAL / math.sqrt(log.n)))
+            else:
+                parts.append((log.p_meas - ps) / (log.span * math.sqrt(log.n)))
+        return np.concatenate(parts)
+
+    def residuals_many(self, Z: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Residual vectors of many points in one batch (cached by point)."""
+        keys = [np.asarray(z, dtype=np.float64).tobytes() for z in Z]
+        todo = [k for k in dict.fromkeys(keys) if k not in self._cache]
+        if todo:
+            models = [self.model(np.frombuffer(k)) for k in todo]
+            out = self.sim.run(models, self.log_indices)
+            for k, sims in zip(todo, out):
+                self._cache[k] = self._residual(sims)
+        if len(self._cache) > 64:  # keep memory bounded: drop the oldest
+            for k in list(self._cache)[: len(self._cache) - 64]:
+                if k not in keys:
+                    del self._cache[k]
+        return [self._cache[k] for k in keys]
+
+    def fun(self, z: np.ndarray) -> np.ndarray:
+        return self.residuals_many([z])[0]
+
+    def jac(self, z: np.ndarray) -> np.ndarray:
+        z = np.asarray(z, dtype=np.float64)
+        pts, steps = [], []
+        for k in range(z.size):
+            h = FD_STEP if z[k] + FD_STEP <= 1.0 else -FD_STEP
+            zk = z.copy()
+            zk[k] += h
+            pts.append(zk)
+            steps.append(h)
+        res = self.residuals_many([z] + pts)
+        r0 = res[0]
+        return np.column_stack([(rk - r0) / h for rk, h in zip(res[1:], steps)])
+
+    def per_log_nrmse(self, z: np.ndarray) -> list[float]:
+        r = self.fun(z)
+        out, a = [], 0
+        for li in self.log_indices:
+            n = self.sim.logs[li].n
+            out.append(float(np.sqrt(np.sum(r[a:a + n] ** 2))))
+            a += n
+        return out
+
+
+def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log_indices: Sequence[int],
+              z0: np.ndarray | None = None, max_nfev: int = 12, on_iter: Callable[[], None] | None = None) -> FitResult:
+    """Bounded least squares (trust-region reflective) from z0 (default: the fixed model's values / mid-range)."""
+    prob = FitProblem(sim, params, fixed, log_indices)
+    if not prob.params:
+        z = np.zeros(0)
+        nr = prob.per_log_nrmse(z)
+        return FitResult([], z, prob.model(z), nr, float(np.sum(np.square(nr))), 0)
+    if z0 is None:
+        z0 = np.array([p.unit_coord(fixed.params.get(p.name, 0.5 * (p.lo + p.hi))) if p.effect is None else 0.5
+                       for p in prob.params])
+    z0 = np.clip(np.asarray(z0, dtype=np.float64), 0.0, 1.0)
+    n0 = sim.n_sims
+    history: list[float] = []
+
+    def fun(z):
+        r = prob.fun(z)
+        history.append(float(r @ r))
+        return r
+
+    def jac(z):
+        J = prob.jac(z)
+        if on_iter is not None:
+            on_iter()
+        return J
+
+    try:
+        sol = least_squares(fun, z0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0, max_nfev=max_nfev,
+                            ftol=1e-4, xtol=1e-3, gtol=1e-8)
+        z = np.clip(sol.x, 0.0, 1.0)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise FitError(f"least-squares fit of {', '.join(p.key for p in prob.params)} failed: {exc}") from None
+    # least_squares returns its best point; make sure it is no worse than the start
+    if prob.fun(z) @ prob.fun(z) > prob.fun(z0) @ prob.fun(z0):
+        z = z0
+    nr = prob.per_log_nrmse(z)
+    return FitResult(prob.params, z, prob.model(z), nr, float(np.sum(np.square(nr))), sim.n_sims - n0, history)
+
+
+def bound_flags(result: FitResult, tol: float = 0.02) -> list[dict]:
+    """Parameters that ended within `tol` (unit coordinate) of a bound: evidence of missing physics (seed 002)."""
+    out = []
+    for p, z in zip(result.params, result.z):
+        if z <= tol or z >= 1.0 - tol:
+            out.append({"parameter": p.key, "value": p.value(z), "bound": "min" if z <= tol else "max",
+                        "range": [p.lo, p.hi], "unit": p.unit})
+    return out
+
+
+def fixed_model(values: Mapping[str, float], effects: Mapping[str, Mapping[str, float]] | None = None) -> Model:
+    return Model(dict(values), {k: dict(v) for k, v in (effects or {}).items()})

@@ -1,0 +1,408 @@
+"""Model-vs-bench diagnosis: calibrate, locate the mismatch, rank missing-physics candidates out of sample.
+
+    result = diagnose(load_config(), load_logs(paths, p_s), DiagnoseOptions(jobs=2))
+
+1. Base calibration: the uncertain parameters (plant reference §4, within their ranges) jointly over the
+   fit logs, and again over all logs for the report (warm start).
+2. Locate: residual windows of the calibrated base model (locate.py).
+3. Candidates, coarse to fine: every effect's strength on a grid (others at their typical values, uncertain
+   parameters at the base calibration), all in one parallel batch; then a short bounded least-squares
+   polish of effect + uncertain parameters from the best grid point, for the promising candidates.
+4. Ranking by out-of-sample evidence: each fitted candidate is simulated on the held-out log(s) it never
+   saw. score = NRMSE_validation * exp(dBIC_fit / (2 N_eff)), dBIC against the calibrated base on the fit
+   logs with N_eff the number of independent residual samples (residual correlation length accounted for):
+   held-out error, times the penalised in-sample gain. The answer is `none` unless the best candidate removes
+   a clear part of the base model's error *above the noise floor* on the held-out data.
+5. Uncertain parameters that the base calibration drives to a bound are flagged (seed 002's lesson: a fit
+   that needs C_d at its limit is compensating for physics the model lacks).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..core.effects import effect_ids, get_effect
+from ..core.params import ModelConfig
+from ..errors import FitError
+from .batchsim import BatchSimulator, Model, set_jobs
+from .calibrate import FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params, uncertain_fit_params
+from .dataset import LogData
+from .locate import Window, locate_windows
+from .metrics import noise_floor, nrmse
+
+__all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
+
+GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)   # x the effect's typical strength
+MIN_EXCESS = 0.5          # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
+MIN_GAIN = 0.35           # the winner must remove >= 35 % of the base error power above noise (held out)
+MIN_DBIC = -10.0          # ... and improve the penalised fit (BIC) by at least 10
+
+
+@dataclass
+class DiagnoseOptions:
+    candidates: Sequence[str] | None = None      # effect ids (default: the whole catalogue)
+    validation: Sequence[int] | None = None      # indices of held-out logs (default: the last, if >= 2 logs)
+    jobs: int | None = None                      # numba threads (None: all cores)
+    base_nfev: int = 12
+    polish_nfev: int = 7
+    final_nfev: int = 5
+    polish_top: int = 10                         # polish at most this many screened candidates
+    progress: bool = True
+    uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
+
+
+@dataclass
+class Candidate:
+    effect: str
+    params: dict[str, float]
+    uncertain: dict[str, float]
+    nrmse_fit: float
+    nrmse_validation: float
+    bic: float
+    dbic: float
+    score: float
+    n_params: int
+    screened_only: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"effect": self.effect, "params": self.params, "nrmse_fit": self.nrmse_fit,
+                "nrmse_validation": self.nrmse_validation, "score": self.score, "bic": self.bic,
+                "delta_bic": self.dbic, "n_params": self.n_params, "uncertain": self.uncertain,
+                "polished": not self.screened_only}
+
+
+@dataclass
+class Diagnosis:
+    effect: str
+    explanation: str
+    ranking: list[Candidate]
+    base: Candidate
+    nrmse_before: float
+    nrmse_calibrated: float
+    nrmse_after: float
+    per_log: list[dict[str, Any]]
+    windows: list[Window]
+    calibrated: dict[str, float]
+    final_model: Model
+    flags: list[dict[str, Any]]
+    fit_logs: list[str]
+    validation_logs: list[str]
+    noise_floor: dict[str, float]
+    decision: dict[str, Any]
+    n_simulations: int
+    sims_nominal: list[np.ndarray] = field(repr=False, default_factory=list)
+    sims_calibrated: list[np.ndarray] = field(repr=False, default_factory=list)
+    sims_final: list[np.ndarray] = field(repr=False, default_factory=list)
+
+
+def model_config(config: ModelConfig, model: Model) -> ModelConfig:
+    """A complete ModelConfig of a fitted model (base + effects + fitted values), for FITTED.yaml."""
+    cfg = config.with_params(**{k: float(v) for k, v in model.params.items()})
+    return cfg.with_effects({k: dict(v) for k, v in model.effects.items()})
+
+
+def _typical(effect_id: str) -> dict[str, float]:
+    eff = get_effect(effect_id)
+    typ = dict(getattr(eff, "typical", {}) or {})
+    out = {}
+    for p in eff.params:
+        v = typ.get(p.name)
+        if v is None:
+            v = p.default if p.default != p.min else p.min + 0.05 * (p.max - p.min)
+        out[p.name] = min(max(float(v), p.min), p.max)
+    return out
+
+
+def _grid(effect_id: str, fps: list[FitParam]) -> list[dict[str, float]]:
+    """Strength grid of the effect's first parameter around its typical value; the others at typical."""
+    typ = _typical(effect_id)
+    p0 = fps[0]
+    vals = sorted({min(max(typ[p0.name] * f, p0.lo), p0.hi) for f in GRID_FACTORS})
+    if p0.scale == "log" or typ[p0.name] <= 0:
+        vals = [p0.value(z) for z in np.linspace(0.05, 0.95, len(GRID_FACTORS))]
+    out = []
+    for v in vals:
+        d = dict(typ)
+        d[p0.name] = v
+        out.append(d)
+    return out
+
+
+def _corr_length(r: np.ndarray) -> float:
+    """Samples to the first zero of the residual autocorrelation (>= 1): how many samples are one."""
+    r = r - np.mean(r)
+    n = r.size
+    if n < 8 or not np.any(r):
+        return 1.0
+    f = np.fft.rfft(r, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac /= ac[0]
+    neg = np.nonzero(ac < 0.0)[0]
+    return float(max(1, min(neg[0] if neg.size else n // 10, n // 10)))
+
+
+def _fmt_value(v: float, unit: str) -> str:
+    if unit == "s":
+        return f"{v * 1e3:.3g} ms"
+    if unit == "A":
+        return f"{v * 1e3:.3g} mA"
+    if unit == "Pa":
+        return f"{v / 1e5:.3g} bar"
+    return f"{v:.3g} {unit}".strip()
+
+
+class _Bar:
+    """tqdm on stderr (or nothing): one tick per fitting stage, simulation count in the postfix."""
+
+    def __init__(self, total: int, enabled: bool, sim: BatchSimulator):
+        self.sim = sim
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="diagnose", unit="stage", leave=False, dynamic_ncols=True, mininterval=0.5,
+                            disable=None)  # None: off when stderr is not a terminal
+
+    def tick(self, what: str, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{what}, {self.sim.n_sims} sims")
+            self.bar.update(n)
+
+    def note(self, what: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{what}, {self.sim.n_sims} sims")
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOptions | None = None,
+             on_stage: Callable[[str], None] | None = None) -> Diagnosis:
+    opt = options or DiagnoseOptions()
+    logs = list(logs)
+    if not logs:
+        raise FitError("diagnose needs at least one log")
+    set_jobs(opt.jobs)
+    known = effect_ids()
+    cands = list(known if opt.candidates is None else opt.candidates)
+    for c in cands:
+        if c not in known:
+            raise FitError(f"unknown candidate effect '{c}' (known: {', '.join(known)})")
+    cands = [c for c in cands if c not in config.effects]
+    n = len(logs)
+    if opt.validation is not None:
+        val_idx = sorted(set(int(v) for v in opt.validation))
+        if any(v < 0 or v >= n for v in val_idx) or len(val_idx) >= n:
+            raise FitError(f"validation log indices {val_idx} must leave at least one of the {n} logs for fitting")
+    else:
+        val_idx = [n - 1] if n >= 2 else []
+    fit_idx = [k for k in range(n) if k not in val_idx]
+    check_idx = val_idx or fit_idx  # with one log the "validation" is in-sample (reported as such)
+
+    sim = BatchSimulator(config, logs)
+    unc = uncertain_fit_params(config, opt.uncertain)
+    base_effects = {k: dict(v) for k, v in config.effects.items()}
+    nominal = Model({p.name: getattr(config.params, p.name) for p in unc}, base_effects)
+    sigma = [noise_floor(lg.p_meas) for lg in logs]
+    noise_n = [s / lg.span for s, lg in zip(sigma, logs)]
+    bar = _Bar(4 + min(opt.polish_top, len(cands)), opt.progress, sim)
+    try:
+        # ---- 0. nominal ------------------------------------------------------------------------
+        nom_sims = sim.run([nominal])[0]
+        if any(s is None for s in nom_sims):
+            bad = [logs[k].name for k, s in enumerate(nom_sims) if s is None]
+            raise FitError(f"the given model does not simulate {', '.join(bad)}")
+        # ---- 1. base calibration on the fit logs, then on all logs ---------------------------
+        base_fit = calibrate(sim, unc, nominal, fit_idx, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit"))
+        bar.tick("base calibrated")
+        base_all = base_fit if not val_idx else calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z,
+                                                          max_nfev=max(3, opt.final_nfev),
+                                                          on_iter=lambda: bar.note("base, all logs"))
+        cal_sims = sim.run([base_all.model])[0]
+        base_val_sims = sim.run([base_fit.model], check_idx)[0]
+        base_val = [nrmse(logs[k].p_meas, s) for k, s in zip(check_idx, base_val_sims)]
+        n_fit = sum(logs[k].n for k in fit_idx)
+        r_base = FitProblem(sim, unc, nominal, fit_idx).fun(base_fit.z)
+        corr = _corr_length(r_base)
+        n_eff = max(10.0, n_fit / corr)
+
+        def bic(cost: float, k: int) -> float:
+            return n_eff * math.log(max(cost, 1e-300) / len(fit_idx)) + k * math.log(n_eff)
+
+        bic_base = bic(base_fit.cost, len(unc))
+        base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, float(np.mean(base_val)), bic_base,
+                              0.0, float(np.mean(base_val)), len(unc))
+        bar.tick("base on all logs")
+        # ---- 2. locate -----------------------------------------------------------------------
+        windows: list[Window] = []
+        cal_cfg = model_config(config, base_all.model)
+        for k, lg in enumerate(logs):
+            windows += locate_windows(lg, cal_sims[k], cal_cfg.params, sigma[k])
+        windows.sort(key=lambda w: -w.rms / max(logs[0].span, 1.0))
+        # ---- 3a. screening -------------------------------------------------------------------
+        screen_models, owners = [], []
+        fps_of: dict[str, list[FitParam]] = {}
+        for c in cands:
+            fps = effect_fit_params(c)
+            if not fps:
+                continue
+            fps_of[c] = fps
+            for g in _grid(c, fps):
+                eff = dict(base_effects)
+                eff[c] = g
+                screen_models.append(Model(dict(base_fit.model.params), eff))
+                owners.append(c)
+        screen = sim.run(screen_models, fit_idx) if screen_models else []
+        best_screen: dict[str, tuple[float, dict[str, float]]] = {}
+        for m, c, sims in zip(screen_models, owners, screen):
+            if any(s is None for s in sims):
+                continue
+            cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
+            if c not in best_screen or cost < best_screen[c][0]:
+                best_screen[c] = (cost, dict(m.effects[c]))
+        bar.tick("screened")
+        # ---- 3b. polish ----------------------------------------------------------------------
+        order = sorted(best_screen, key=lambda c: best_screen[c][0])
+        fitted: dict[str, FitResult] = {}
+        for c in order[: opt.polish_top]:
+            cost0, start = best_screen[c]
+            fps = fps_of[c]
+            fixed_eff = dict(base_effects)
+            fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
+            fixed = Model(dict(base_fit.model.params), fixed_eff)
+            params = fps + unc
+            z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(base_fit.z))
+            if cost0 >= base_fit.cost:  # no grid point beats the base: a short polish only
+                res = calibrate(sim, params, fixed, fit_idx, z0=z0, max_nfev=2)
+            else:
+                res = calibrate(sim, params, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
+                                on_iter=lambda c=c: bar.note(f"polish {c}"))
+            fitted[c] = res
+            bar.tick(f"polished {c}")
+        # ---- 4. validation and ranking -------------------------------------------------------
+        names = list(fitted)
+        val_out = sim.run([fitted[c].model for c in names], check_idx) if names else []
+        ranking: list[Candidate] = []
+        for c, sims in zip(names, val_out):
+            res = fitted[c]
+            vals = [nrmse(logs[k].p_meas, s) if s is not None else 1.0 for k, s in zip(check_idx, sims)]
+            k_par = len(res.params)
+            b = bic(res.cost, k_par)
+            db = b - bic_base
+            v = float(np.mean(vals))
+            score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0))
+            eff_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect == c}
+            eff_vals = {**res.model.effects[c], **eff_vals}
+            unc_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect is None}
+            ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par))
+        for c in cands:  # screened but not polished (or not simulable): listed for completeness
+            if c not in fitted:
+                start = best_screen.get(c, (float("nan"), _typical(c)))[1]
+                cost = best_screen.get(c, (float("nan"),))[0]
+                ranking.append(Candidate(c, start, {}, math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
+                                         float("nan"), float("nan"), float("nan"), float("inf"), 0, True))
+        ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf")))
+        # ---- decision ----------------------------------------------------------------------------
+        noise_val = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in check_idx])))
+        base_ms = float(np.mean(np.square(base_val)))
+        e_base2 = max(base_ms - noise_val ** 2, 0.0)
+        best = ranking[0] if ranking and math.isfinite(ranking[0].score) else None
+        decision: dict[str, Any] = {"noise_nrmse": noise_val, "base_excess_nrmse": math.sqrt(e_base2),
+                                    "validation": "held-out" if val_idx else "in-sample (one log)",
+                                    "rule": f"base error above noise > {MIN_EXCESS} sigma, winner removes >= "
+                                            f"{100 * MIN_GAIN:.0f} % of it held out, dBIC < {MIN_DBIC}"}
+        chosen = None
+        if best is not None:
+            cand_ms = float(np.mean(np.square([best.nrmse_validation])))
+            e_c2 = max(cand_ms - noise_val ** 2, 0.0)
+            gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
+            decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
+            if math.sqrt(e_base2) > MIN_EXCESS * noise_val and gain >= MIN_GAIN and best.dbic < MIN_DBIC:
+                chosen = best
+        # ---- 5. final model on all logs ------------------------------------------------------
+        if chosen is not None:
+            c = chosen.effect
+            res = fitted[c]
+            final = res if not val_idx else calibrate(sim, res.params, res.model, list(range(n)), z0=res.z,
+                                                      max_nfev=opt.final_nfev, on_iter=lambda: bar.note("final fit"))
+            final_model = final.model
+            final_params = {p.name: p.value(z) for p, z in zip(final.params, final.z) if p.effect == c}
+            final_params = {**final.model.effects[c], **final_params}
+            flags_fit = final
+        else:
+            final_model = base_all.model
+            final_params = {}
+            flags_fit = base_all
+        fin_sims = sim.run([final_model])[0]
+        bar.tick("final model")
+    finally:
+        bar.close()
+    fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_sims)]
+    flags = []
+    for f in bound_flags(base_all):
+        f["evidence"] = ("calibrated base parameter at its range limit: the base model compensates for "
+                         "physics it lacks (seed 002)")
+        f["stage"] = "base calibration"
+        flags.append(f)
+    if chosen is not None:
+        for f in bound_flags(flags_fit):
+            if f["parameter"].startswith(chosen.effect + "."):
+                f["evidence"] = "fitted effect parameter at its bound: the effect's form may not match the rig"
+            else:
+                f["evidence"] = "uncertain parameter still at its limit with the effect added"
+            f["stage"] = "final fit"
+            flags.append(f)
+    per_log = []
+    for k, lg in enumerate(logs):
+        per_log.append({"log": lg.name, "path": lg.path, "role": "validation" if k in val_idx else "fit",
+                        "nrmse_before": nrmse(lg.p_meas, nom_sims[k]), "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
+                        "nrmse_after": nrmse(lg.p_meas, fin_sims[k]), "noise_floor_Pa": sigma[k],
+                        "noise_nrmse": noise_n[k], "supply_Pa": lg.supply})
+    before = float(np.mean([p["nrmse_before"] for p in per_log]))
+    calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
+    after = float(np.mean([p["nrmse_after"] for p in per_log]))
+    calibrated = dict(base_all.values)
+    eff_name = chosen.effect if chosen is not None else "none"
+    diag = Diagnosis(eff_name, "", ranking, base_cand, before, calib, after, per_log, windows, calibrated,
+                     final_model, flags, [logs[k].name for k in fit_idx], [logs[k].name for k in val_idx],
+                     {lg.name: s for lg, s in zip(logs, sigma)}, decision, sim.n_sims, nom_sims, cal_sims, fin_sims)
+    diag.explanation = explain(diag, final_params, logs)
+    return diag
+
+
+def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData]) -> str:
+    """One or two sentences: what was left out, fitted values with units, where it shows."""
+    where = ""
+    if d.windows:
+        w = d.windows[0]
+        phases = []
+        for x in d.windows[:4]:
+            if x.phase not in phases:
+                phases.append(x.phase)
+        where = (f"; it shows as {w.shape} in the {' and '.join(phases[:2])} phase"
+                 f"{'s' if len(phases[:2]) > 1 else ''} (largest in {w.log} at {w.t_start:.2f}-{w.t_end:.2f} s, "
+                 f"{w.rms / 1e5:.2f} bar RMS)")
+    if d.effect == "none":
+        s = (f"No candidate effect explains the mismatch beyond the sensor noise: the calibrated base model fits "
+             f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
+             f"{100 * d.decision['noise_nrmse']:.2f} %)")
+        if d.flags:
+            s += (". Note: " + ", ".join(f"{f['parameter']} ran to its {f['bound']}" for f in d.flags[:3])
+                  + " in the calibration, a hint of physics the catalogue does not cover")
+        return s + "."
+    eff = get_effect(d.effect)
+    units = {p.name: p.unit for p in eff.params}
+    vals = ", ".join(f"{k} = {_fmt_value(v, units.get(k, ''))}" for k, v in final_params.items()
+                     if k in {p.name for p in eff.params[:2]})
+    title = eff.title or d.effect
+    held = d.ranking[0]
+    s = (f"The model left out the {title} ({d.effect}): fitted {vals}{where}. Adding it takes the NRMSE from "
+         f"{100 * d.nrmse_calibrated:.2f} % (calibrated base; nominal {100 * d.nrmse_before:.2f} %) to "
+         f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
+         f"{100 * held.nrmse_validation:.2f} %.")
+    return s

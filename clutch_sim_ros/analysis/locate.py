@@ -1,0 +1,149 @@
+"""Where the residual stands out of the noise floor, and what it looks like there.
+
+The residual r = measured - simulated is smoothed over a short window (the sensor noise averages out, model
+error does not); a window is a run where its moving RMS exceeds K_NOISE times the noise floor and a small
+fraction of the log's range. The shape is read from a regression of r on the simulated pressure rate and
+a constant (plant reference output only, no effect model needed):
+
+    lag        r ~ -tau dp/dt with tau > 0: the rig responds later than the model
+    lead       the rig responds earlier than the model
+    offset+ / offset-   r roughly constant: the rig sits above / below the model
+    overshoot / undershoot   the rig's transient peak is higher / lower than the model's
+    hysteresis the rig sits on opposite sides of the model after raising and after lowering the command
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..core.params import PlantParams
+from .dataset import LogData
+from .metrics import noise_floor
+from .phases import PHASES, label_phases
+
+__all__ = ["Window", "locate_windows", "moving_rms"]
+
+K_NOISE = 3.0          # residual moving RMS must exceed this many noise sigmas ...
+MIN_FRACTION = 0.01    # ... and 1 % of the log's range
+SMOOTH_S = 0.015       # moving-RMS window [s]
+MIN_LEN_S = 0.010      # shortest window reported [s]
+MERGE_GAP_S = 0.030    # windows closer than this are merged [s]
+
+
+@dataclass(frozen=True)
+class Window:
+    log: str
+    t_start: float
+    t_end: float
+    phase: str
+    rms: float          # residual RMS in the window [Pa]
+    mean: float         # mean residual (measured - simulated) [Pa]
+    shape: str
+    lag_s: float        # least-squares time shift: + = rig later than model [s]
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["rms_bar"] = self.rms / 1e5
+        return d
+
+
+def moving_rms(r: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return np.abs(r)
+    k = np.ones(n) / n
+    pad = np.pad(r * r, (n // 2, n - 1 - n // 2), mode="edge")
+    return np.sqrt(np.convolve(pad, k, mode="valid"))
+
+
+def _shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, phase: str) -> tuple[str, float]:
+    dp = np.gradient(p_sim, t)
+    A = np.column_stack([-dp, np.ones_like(dp)])
+    coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+    tau, off = float(coef[0]), float(coef[1])
+    ss = float(r @ r) or 1.0
+    lag_expl = 1.0 - float(np.sum((r - A[:, 0] * tau) ** 2)) / ss
+    off_expl = 1.0 - float(np.sum((r - off) ** 2)) / ss
+    moving = float(np.sqrt(np.mean(dp ** 2))) * (t[-1] - t[0] + 1e-3)
+    if lag_expl > 0.5 and lag_expl >= off_expl and moving > 3.0 * np.sqrt(np.mean(r * r)):
+        return ("lag" if tau > 0 else "lead"), tau
+    if phase in ("engagement", "stroke") and np.ptp(p_sim) > 0:
+        k_sim = int(np.argmax(p_sim))
+        k_meas = int(np.argmax(p_meas))
+        if 0 < k_sim < p_sim.size - 1 or 0 < k_meas < p_meas.size - 1:
+            d_peak = float(p_meas[k_meas] - p_sim[k_sim])
+            if abs(d_peak) > 2.0 * np.sqrt(np.mean(r * r)) or off_expl < 0.5:
+                return ("overshoot" if d_peak > 0 else "undershoot"), tau
+    if off_expl > 0.6:  # (hysteresis is decided across windows, see _mark_hysteresis)
+        return ("offset+" if off > 0 else "offset-"), tau
+    return ("oscillation" if np.mean(np.diff(np.sign(r)) != 0) > 0.05 else "mismatch"), tau
+
+
+def locate_windows(log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: float | None = None,
+                   max_windows: int = 12) -> list[Window]:
+    """Residual windows of one log, largest residual RMS first (at most max_windows)."""
+    t, pm = log.t, log.p_meas
+    r = pm - p_sim
+    dt = float(np.median(np.diff(t)))
+    sigma = noise_floor(pm) if sigma is None else sigma
+    thr = max(K_NOISE * sigma, MIN_FRACTION * log.span)
+    mrms = moving_rms(r, max(1, int(round(SMOOTH_S / dt))))
+    above = mrms > thr
+    runs = []
+    k = 0
+    n = t.size
+    while k < n:
+        if above[k]:
+            j = k
+            while j < n and above[j]:
+                j += 1
+            runs.append([k, j])
+            k = j
+        else:
+            k += 1
+    merged: list[list[int]] = []
+    gap = int(round(MERGE_GAP_S / dt))
+    for a, b in runs:
+        if merged and a - merged[-1][1] <= gap:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    labels = label_phases(t, log.current, p_sim, params)
+    out = []
+    for a, b in merged:
+        if (b - a) * dt < MIN_LEN_S:
+            continue
+        seg = labels[a:b]
+        phase = PHASES[int(np.bincount(seg, minlength=len(PHASES)).argmax())]
+        rw = r[a:b]
+        shape, tau = _shape(t[a:b], rw, p_sim[a:b], pm[a:b], phase)
+        out.append(Window(log.name, float(t[a]), float(t[b - 1]), phase, float(np.sqrt(np.mean(rw * rw))),
+                          float(np.mean(rw)), shape, tau))
+    out = [w for w in out if w.t_end > w.t_start]
+    _mark_hysteresis(out, log, p_sim)
+    out.sort(key=lambda w: -w.rms)
+    return out[:max_windows]
+
+
+def _mark_hysteresis(windows: list[Window], log: LogData, p_sim: np.ndarray) -> None:
+    """Offsets of opposite sign after raising vs after lowering the command are one hysteresis, not two offsets."""
+    cur = log.current
+    dcur = np.diff(cur, prepend=cur[0])
+    last = np.zeros(cur.size)
+    d = 0.0
+    for k in range(cur.size):
+        if dcur[k] > 1e-6:
+            d = 1.0
+        elif dcur[k] < -1e-6:
+            d = -1.0
+        last[k] = d
+    t = log.t
+    ups = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) > 0.5]
+    downs = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) < -0.5]
+    if ups and downs:
+        su = np.sign(np.mean([windows[i].mean for i in ups]))
+        sd = np.sign(np.mean([windows[i].mean for i in downs]))
+        if su != sd and su != 0 and sd != 0:
+            for i in ups + downs:
+                w = windows[i]
+                windows[i] = Window(w.log, w.t_start, w.t_end, w.phase, w.rms, w.mean, "hysteresis", w.lag_s)

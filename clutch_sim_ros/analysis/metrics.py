@@ -1,0 +1,65 @@
+"""Error metric and noise floor.
+
+NRMSE is the plant reference's §7 (seed 004 eq. 12): the RMS of the error normalised by the *measured*
+range of the log, over all samples; over several logs the mean of the per-log values. The noise floor is
+estimated from the measurement alone, so a "beyond the noise" decision never needs a model.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["nrmse", "mean_nrmse", "noise_floor", "residual_stats"]
+
+_MAD_TO_SIGMA = 1.0 / 0.6744897501960817
+
+
+def nrmse(measured: np.ndarray, simulated: np.ndarray) -> float:
+    """sqrt(mean(((y_meas - y_sim) / (max(y_meas) - min(y_meas)))^2)); inf when the range is zero."""
+    y = np.asarray(measured, dtype=np.float64)
+    s = np.asarray(simulated, dtype=np.float64)
+    if y.shape != s.shape:
+        raise ValueError(f"measured ({y.shape}) and simulated ({s.shape}) differ in shape")
+    span = float(np.max(y) - np.min(y))
+    if span <= 0.0:
+        return float("inf")
+    return float(np.sqrt(np.mean(((y - s) / span) ** 2)))
+
+
+def mean_nrmse(measured: Sequence[np.ndarray], simulated: Sequence[np.ndarray]) -> float:
+    """Mean of the per-log NRMSE (plant reference §7, several logs)."""
+    vals = [nrmse(m, s) for m, s in zip(measured, simulated)]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def noise_floor(y: np.ndarray) -> float:
+    """Sensor-noise standard deviation [same unit as y] from the data alone.
+
+    The second difference of a smooth signal is ~0 except at a few knees, while for white noise it has
+    variance 6 sigma^2; the median absolute deviation ignores the knees (steps, stage switches). 12-bit
+    quantization adds its uniform q^2/12 like any other white noise, so it is included.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    if y.size < 5:
+        return 0.0
+    d2 = np.diff(y, 2)
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    sigma = mad * _MAD_TO_SIGMA / np.sqrt(6.0)
+    if sigma == 0.0:  # heavily quantized flat signal: fall back to the RMS of d2 over its non-zero part
+        nz = d2[d2 != 0.0]
+        sigma = float(np.sqrt(np.mean(nz ** 2) / 6.0)) * np.sqrt(nz.size / d2.size) if nz.size else 0.0
+    return float(sigma)
+
+
+def residual_stats(measured: np.ndarray, simulated: np.ndarray) -> dict[str, float]:
+    """Residual (measured - simulated) summary in Pa, with the NRMSE and the noise floor."""
+    r = np.asarray(measured, dtype=np.float64) - np.asarray(simulated, dtype=np.float64)
+    return {
+        "nrmse": nrmse(measured, simulated),
+        "rms_Pa": float(np.sqrt(np.mean(r ** 2))),
+        "mean_Pa": float(np.mean(r)),
+        "max_abs_Pa": float(np.max(np.abs(r))),
+        "p95_abs_Pa": float(np.percentile(np.abs(r), 95)),
+        "noise_floor_Pa": noise_floor(measured),
+    }

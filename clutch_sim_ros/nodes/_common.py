@@ -1,0 +1,146 @@
+"""Shared helpers of the ROS nodes: QoS profiles, parameter declaration, message builders, the `main()` wrapper.
+
+Nodes are thin adapters: everything numeric lives in `core/`; these helpers only move values between ROS
+messages and Python floats (SI units both sides).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import FluidPressure
+
+from ..errors import ClutchSimError, ConfigError
+
+__all__ = ["SENSOR_QOS", "COMMAND_QOS", "REPLAY_COMMAND_QOS", "DIAG_QOS", "CLOCK_QOS", "declare", "check_overrides",
+           "time_msg", "stamp_seconds", "fluid_pressure", "diagnostic_array", "OK", "WARN", "ERROR", "STALE",
+           "LEVEL_NAMES", "level_of", "run_main"]
+
+#: measurements: best effort, keep last 5 (a late sample is worth nothing; never block the 1 kHz loop)
+SENSOR_QOS: QoSProfile = qos_profile_sensor_data
+#: commands and requests: reliable, keep last 10
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: replayed commands come in bursts at rate × speed: a deeper reliable history so none is overwritten unsent
+REPLAY_COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock: reliable publisher, matched by rclpy's best-effort clock subscription as well
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+# diagnostic levels as ints (DiagnosticStatus stores them as one byte)
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+def level_of(status: DiagnosticStatus) -> int:
+    lv = status.level
+    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
+
+
+def declare(node: Node, name: str, default: Any, description: str, *, lo: float | None = None,
+            hi: float | None = None, read_only: bool = False, additional: str = "") -> Any:
+    """Declare a parameter with a descriptor (range enforced by rclpy) and return its value.
+
+    An override outside the range raises ConfigError naming the node, parameter and range, instead of
+    rclpy's InvalidParameterValueException traceback.
+    """
+    desc = ParameterDescriptor(name=name, description=description, read_only=read_only,
+                               additional_constraints=additional)
+    if lo is not None and hi is not None:
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise TypeError(f"range given for non-numeric parameter {name}")
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    try:
+        return node.declare_parameter(name, default, desc).value
+    except rclpy.exceptions.InvalidParameterValueException as exc:
+        rng = f" (allowed {lo}..{hi})" if lo is not None else ""
+        raise ConfigError(f"node {node.get_name()}: parameter '{name}': invalid value{rng}: {exc}") from None
+    except rclpy.exceptions.InvalidParameterTypeException as exc:
+        raise ConfigError(f"node {node.get_name()}: parameter '{name}': expected {type(default).__name__}: "
+                          f"{exc}") from None
+
+
+def check_overrides(node: Node) -> None:
+    """Unknown parameter names from a params file / -p are a configuration error, not silently ignored."""
+    declared = set(node._parameters)  # noqa: SLF001 - rclpy keeps declared parameters here
+    unknown = sorted(set(node._parameter_overrides) - declared)  # noqa: SLF001
+    if unknown:
+        raise ConfigError(f"node {node.get_name()}: unknown parameter(s) {', '.join(unknown)} "
+                          f"(declared: {', '.join(sorted(declared))})")
+
+
+def time_msg(ns: int) -> TimeMsg:
+    return TimeMsg(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def stamp_seconds(stamp: TimeMsg) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def fluid_pressure(stamp: TimeMsg, pressure_Pa: float, frame_id: str, variance: float = 0.0) -> FluidPressure:
+    msg = FluidPressure()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.fluid_pressure = float(pressure_Pa)
+    msg.variance = float(variance)
+    return msg
+
+
+def _kv(key: str, value: Any) -> KeyValue:
+    if isinstance(value, float):
+        text = f"{value:.6g}" if math.isfinite(value) else str(value)
+    else:
+        text = str(value)
+    return KeyValue(key=key, value=text)
+
+
+def diagnostic_array(stamp: TimeMsg, name: str, hardware_id: str, level: int, message: str,
+                     values: Mapping[str, Any]) -> DiagnosticArray:
+    """One-status DiagnosticArray (diagnostic_msgs conventions: level OK/WARN/ERROR/STALE, key=value strings)."""
+    st = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
+    st.values = [_kv(k, v) for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status = [st]
+    return arr
+
+
+def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Callable[[Node], None] | None = None) -> int:
+    """Common `main()`: init, build the node, run it (default: spin), clean shutdown; ClutchSimError -> 1 line, exit 2."""
+    from rclpy.executors import ExternalShutdownException
+
+    prog = getattr(factory, "__name__", "node")
+    try:
+        with rclpy.init(args=list(args) if args is not None else None):
+            node = factory()
+            try:
+                if run is None:
+                    rclpy.spin(node)
+                else:
+                    run(node)
+            finally:
+                close = getattr(node, "close", None)
+                if close is not None:
+                    close()
+                node.destroy_node()
+    except ClutchSimError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    return 0
+
+
+def iter_floats(values: Iterable[Any]) -> list[float]:
+    return [float(v) for v in values]

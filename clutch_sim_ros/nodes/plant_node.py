@@ -1,0 +1,340 @@
+"""`valve_plant`: the valve + clutch plant as a ROS 2 node (a thin adapter over `core.plant.Stepper`).
+
+Publishes clutch / reduced / supply pressure (sensor_msgs/FluidPressure, Pa, stamped), the state vector
+(topics.STATE_FIELDS) and the applied current (after the watchdog); subscribes the solenoid current command
+and optionally the supply-pressure command.
+
+Time:
+* wall clock (default): a dedicated loop with `time.perf_counter` deadlines steps the plant at `rate_hz`
+  and services ROS callbacks with `executor.spin_once(timeout)` between the steps (an rclpy 1 kHz timer
+  cannot hold the rate). Periods, deadline misses and step cost go to /diagnostics at `diagnostics_rate_hz`.
+* sim time (`use_sim_time: true`): the plant is the clock source; it publishes /clock and stamps with its
+  own time. With `lockstep: true` it advances one step per received current command (the TCU answers each
+  pressure sample once), so a closed loop is deterministic; with `lockstep: false` it runs as fast as it can.
+
+Watchdog: no command for `watchdog_timeout_s` -> safe state (0 A), ERROR on /diagnostics, recovery on the
+next command.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Sequence
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64, Float64MultiArray
+
+from .. import topics
+from ..core import kernel as K
+from ..core.params import load_config
+from ..core.plant import Plant
+from ..errors import ConfigError
+from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, SENSOR_QOS, WARN, check_overrides,
+                      declare, diagnostic_array, fluid_pressure, run_main, time_msg)
+
+__all__ = ["ValvePlantNode", "main"]
+
+SAFE_CURRENT_A = 0.0
+
+
+class _Stats:
+    """Loop period / step-cost statistics over a diagnostics window and the whole run."""
+
+    def __init__(self, capacity: int, keep_all: bool):
+        self.win_period = np.empty(capacity)
+        self.win_cost = np.empty(capacity)
+        self.n = 0
+        self.total_steps = 0
+        self.total_misses = 0
+        self.keep_all = keep_all
+        self.all_period: list[float] = []
+        self.all_cost: list[float] = []
+
+    def add(self, period: float, cost: float, miss: bool) -> None:
+        if self.n < self.win_period.size:
+            self.win_period[self.n] = period
+            self.win_cost[self.n] = cost
+            self.n += 1
+        self.total_steps += 1
+        self.total_misses += int(miss)
+        if self.keep_all:
+            self.all_period.append(period)
+            self.all_cost.append(cost)
+
+    def window(self) -> dict[str, float]:
+        if self.n == 0:
+            return {}
+        per = self.win_period[: self.n]
+        cost = self.win_cost[: self.n]
+        out = {"period_mean_s": float(per.mean()), "period_p99_s": float(np.percentile(per, 99)),
+               "period_max_s": float(per.max()), "step_cost_median_s": float(np.median(cost)),
+               "step_cost_max_s": float(cost.max()), "window_steps": self.n}
+        self.n = 0
+        return out
+
+
+class ValvePlantNode(Node):
+    """The plant node; `run()` is its loop (wall-clock or sim-time), usable in-process."""
+
+    def __init__(self, node_name: str = "valve_plant", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.config_path = declare(self, "config_path", "", "model YAML; empty = bundled config/valve_clutch.yaml",
+                                   read_only=True)
+        self.rate_hz = declare(self, "rate_hz", 1000.0, "plant step rate [Hz] (step dt = 1/rate)", lo=10.0,
+                               hi=10000.0, read_only=True)
+        supply = declare(self, "supply_Pa", 0.0, "initial supply pressure [Pa]; 0 = the model's p_s_nominal",
+                         lo=0.0, hi=5.0e7)
+        self.watchdog_s = declare(self, "watchdog_timeout_s", 0.05, "no command for this long -> 0 A safe state [s]",
+                                  lo=1e-3, hi=60.0)
+        self.diag_rate = declare(self, "diagnostics_rate_hz", 2.0, "diagnostics publication rate [Hz]", lo=0.1,
+                                 hi=50.0)
+        self.publish_every = declare(self, "publish_every", 1, "publish measurements every N steps", lo=1, hi=1000)
+        self.lockstep = declare(self, "lockstep", True, "sim time only: advance one step per received command",
+                                read_only=True)
+        self.lockstep_timeout_s = declare(self, "lockstep_timeout_s", 0.2,
+                                          "sim time, lockstep: re-publish the last sample after this wall time "
+                                          "without a command (lost message, late subscriber) [s]", lo=0.001, hi=10.0)
+        self.duration_s = declare(self, "duration_s", 0.0, "stop after this much plant time [s]; 0 = run forever",
+                                  lo=0.0, hi=1e6)
+        self.spin_margin_s = declare(self, "spin_margin_s", 1.5e-4,
+                                     "wall clock: stop servicing callbacks this long before a deadline and wait "
+                                     "for it precisely [s]", lo=0.0, hi=1e-3)
+        self.executor_kind = declare(self, "executor", "events", "executor of the loop: 'events' "
+                                     "(rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor)",
+                                     read_only=True, additional="one of: events, single")
+        self.timing_log = declare(self, "timing_log_path", "", "wall clock: write every period and step cost "
+                                  "(npz) here at exit (benchmarks)", read_only=True)
+        self.frame_id = declare(self, "frame_id", "clutch", "header.frame_id of the pressure messages")
+        check_overrides(self)
+        if self.executor_kind not in ("events", "single"):
+            raise ConfigError(f"node {self.get_name()}: parameter 'executor' must be 'events' or 'single', "
+                              f"got {self.executor_kind!r}")
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+
+        self.plant = Plant(load_config(self.config_path or None))
+        self.supply_Pa = float(supply) if supply > 0 else float(self.plant.config.params.p_s_nominal)
+        self.dt = 1.0 / self.rate_hz
+        self.plant.stepper(SAFE_CURRENT_A, self.supply_Pa).step(SAFE_CURRENT_A, self.supply_Pa, self.dt)  # warm-up
+        self.stepper = self.plant.stepper(SAFE_CURRENT_A, self.supply_Pa)
+        self.step_index = 0
+
+        self._cmd_A = SAFE_CURRENT_A
+        self._cmd_count = 0
+        self._new_cmd = False
+        self._last_cmd_wall = -math.inf
+        self._last_cmd_sim = -math.inf
+        self._tripped = True          # safe state until the first command
+        self._trip_count = 0
+        self._applied_A = SAFE_CURRENT_A
+        self._stop = False
+        self._sim_ns = 0
+
+        self.pub_p = self.create_publisher(FluidPressure, topics.PRESSURE, SENSOR_QOS)
+        self.pub_pr = self.create_publisher(FluidPressure, topics.REDUCED_PRESSURE, SENSOR_QOS)
+        self.pub_ps = self.create_publisher(FluidPressure, topics.SUPPLY_PRESSURE, SENSOR_QOS)
+        self.pub_state = self.create_publisher(Float64MultiArray, topics.STATE, SENSOR_QOS)
+        self.pub_applied = self.create_publisher(Float64, topics.CURRENT_APPLIED, SENSOR_QOS)
+        self.pub_diag = self.create_publisher(type(diagnostic_array(time_msg(0), "", "", OK, "", {})),
+                                              topics.DIAGNOSTICS, DIAG_QOS)
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, CLOCK_QOS) if self.sim_time else None
+        self.create_subscription(Float64, topics.CURRENT_CMD, self._on_current, COMMAND_QOS)
+        self.create_subscription(Float64, topics.SUPPLY_CMD, self._on_supply, COMMAND_QOS)
+        if self.sim_time:
+            # the plant *is* the clock: drop rclpy's /clock subscription and set the node clock itself
+            self._time_source.detach_node()
+        self.stats = _Stats(int(self.rate_hz / self.diag_rate) * 4 + 16, keep_all=bool(self.timing_log))
+        self._state_msg = Float64MultiArray()
+        self._state_msg.data = [0.0] * len(topics.STATE_FIELDS)
+        self.get_logger().info(
+            f"plant {'sim time (' + ('lockstep' if self.lockstep else 'free-running') + ')' if self.sim_time else 'wall clock'}"
+            f" at {self.rate_hz:g} Hz, supply {self.supply_Pa / 1e5:.2f} bar, watchdog {self.watchdog_s * 1e3:g} ms")
+
+    # ---- callbacks --------------------------------------------------------------------------
+    def _on_current(self, msg: Float64) -> None:
+        value = float(msg.data)
+        if not math.isfinite(value):
+            self.get_logger().warning(f"ignored non-finite current command {value}")
+            return
+        self._cmd_A = value
+        self._cmd_count += 1
+        self._new_cmd = True
+        self._last_cmd_wall = time.perf_counter()
+        self._last_cmd_sim = self.stepper.t
+
+    def _on_supply(self, msg: Float64) -> None:
+        value = float(msg.data)
+        if math.isfinite(value) and value >= 0.0:
+            self.supply_Pa = value
+        else:
+            self.get_logger().warning(f"ignored invalid supply command {value}")
+
+    # ---- one step ---------------------------------------------------------------------------
+    def _command_age(self) -> float:
+        if self.sim_time:
+            return self.stepper.t - self._last_cmd_sim
+        return time.perf_counter() - self._last_cmd_wall
+
+    def _watchdog(self) -> float:
+        age = self._command_age()
+        tripped = age > self.watchdog_s
+        if tripped != self._tripped:
+            self._tripped = tripped
+            if tripped:
+                self._trip_count += 1
+                self.get_logger().warning(f"command watchdog: no current command for {age * 1e3:.1f} ms "
+                                          f"-> safe state {SAFE_CURRENT_A} A")
+            else:
+                self.get_logger().info("command watchdog: commands back, leaving the safe state")
+            self.publish_diagnostics()
+        return SAFE_CURRENT_A if tripped else self._cmd_A
+
+    def step(self) -> None:
+        """Advance the plant by one dt with the watchdog-checked command."""
+        self._applied_A = self._watchdog()
+        self.stepper.step(self._applied_A, self.supply_Pa, self.dt)
+        self.step_index += 1
+        self._sim_ns = int(round(self.stepper.t * 1e9))
+
+    def _stamp(self):
+        if self.sim_time:
+            return time_msg(self._sim_ns)
+        return self.get_clock().now().to_msg()
+
+    def publish_outputs(self) -> None:
+        stamp = self._stamp()
+        if self.pub_clock is not None:
+            clock = Clock()
+            clock.clock = stamp
+            self.pub_clock.publish(clock)
+            self._time_source.clock_callback(clock)
+        s = self.stepper
+        self.pub_p.publish(fluid_pressure(stamp, s.output(K.OUT_P_CLUTCH), self.frame_id))
+        self.pub_pr.publish(fluid_pressure(stamp, s.output(K.OUT_P_REDUCED), self.frame_id))
+        self.pub_ps.publish(fluid_pressure(stamp, s.output(K.OUT_PSUP), self.frame_id))
+        self._state_msg.data = [s.output(K.OUT_X), s.output(K.OUT_XP), s.output(K.OUT_Q), s.output(K.OUT_I),
+                                s.output(K.OUT_V)]
+        self.pub_state.publish(self._state_msg)
+        self.pub_applied.publish(Float64(data=float(self._applied_A)))
+
+    def publish_diagnostics(self) -> None:
+        w = self.stats.window()
+        level, msg = OK, "running"
+        if self._tripped:
+            if self._cmd_count == 0:
+                level, msg = WARN, "waiting for the first current command (safe state 0 A)"
+            else:
+                level, msg = ERROR, (f"command watchdog expired (no command for > {self.watchdog_s * 1e3:g} ms): "
+                                     f"safe state {SAFE_CURRENT_A} A")
+        elif not self.sim_time and self.stats.total_steps and \
+                self.stats.total_misses > 1e-3 * self.stats.total_steps:
+            level, msg = WARN, "deadline misses above 0.1 %"
+        values = {"mode": "sim" if self.sim_time else "wall", "rate_hz": self.rate_hz, "t_plant_s": self.stepper.t,
+                  "steps": self.step_index, "commands": self._cmd_count, "applied_current_A": self._applied_A,
+                  "watchdog_tripped": self._tripped, "watchdog_trips": self._trip_count,
+                  "deadline_misses": self.stats.total_misses, "p_clutch_Pa": self.stepper.p_clutch,
+                  "level_name": LEVEL_NAMES[level]}
+        values.update(w)
+        self.pub_diag.publish(diagnostic_array(self._stamp(), f"{self.get_name()}: plant", "clutch_sim_ros/plant",
+                                               level, msg, values))
+
+    # ---- loops ------------------------------------------------------------------------------
+    def make_executor(self):
+        if self.executor_kind == "events":
+            from rclpy.experimental import EventsExecutor
+
+            ex = EventsExecutor(context=self.context)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+
+            ex = SingleThreadedExecutor(context=self.context)
+        ex.add_node(self)
+        return ex
+
+    def stop(self) -> None:
+        self._stop = True
+
+    def _done(self) -> bool:
+        return self._stop or not self.context.ok() or (0.0 < self.duration_s <= self.stepper.t + 1e-12)
+
+    def run(self, executor=None) -> None:
+        """Run until shutdown, `stop()` or `duration_s` of plant time."""
+        ex = executor or self.make_executor()
+        try:
+            if self.sim_time:
+                self._run_sim(ex)
+            else:
+                self._run_wall(ex)
+        finally:
+            self.publish_diagnostics()
+            if self.timing_log:
+                np.savez(self.timing_log, period_s=np.array(self.stats.all_period),
+                         step_cost_s=np.array(self.stats.all_cost), misses=self.stats.total_misses)
+            if executor is None:
+                ex.shutdown()
+
+    def _run_wall(self, ex) -> None:
+        period = self.dt
+        miss_threshold = 2.0 * period
+        diag_every = max(1, int(round(self.rate_hz / self.diag_rate)))
+        clock = time.perf_counter
+        margin = self.spin_margin_s
+        self.publish_outputs()
+        t_next = clock()
+        t_prev = None
+        while not self._done():
+            t_next += period
+            while True:
+                remaining = t_next - clock()
+                if remaining <= margin:
+                    break
+                ex.spin_once(timeout_sec=remaining - margin)
+            while clock() < t_next:
+                pass  # the last <= spin_margin_s: wait precisely
+            t_wake = clock()
+            if t_wake - t_next > period:  # more than a whole period late: resynchronise instead of bursting
+                t_next = t_wake
+            self.step()
+            if self.step_index % self.publish_every == 0:
+                self.publish_outputs()
+            t_end = clock()
+            if t_prev is not None:
+                per = t_wake - t_prev
+                self.stats.add(per, t_end - t_wake, per > miss_threshold)
+            t_prev = t_wake
+            if self.step_index % diag_every == 0:
+                self.publish_diagnostics()
+
+    def _run_sim(self, ex) -> None:
+        diag_every = max(1, int(round(self.rate_hz / self.diag_rate)))
+        self.publish_outputs()
+        t_sent = time.perf_counter()
+        while not self._done():
+            if self.lockstep:
+                if not self._new_cmd:
+                    ex.spin_once(timeout_sec=self.lockstep_timeout_s)
+                    if not self._new_cmd:
+                        if time.perf_counter() - t_sent >= self.lockstep_timeout_s:
+                            self.publish_outputs()  # nobody answered: say it again (discovery, lost sample)
+                            t_sent = time.perf_counter()
+                        continue
+                self._new_cmd = False
+            else:
+                ex.spin_once(timeout_sec=0.0)
+            self.step()
+            if self.step_index % self.publish_every == 0 or self.lockstep:
+                self.publish_outputs()
+                t_sent = time.perf_counter()
+            if self.step_index % diag_every == 0:
+                self.publish_diagnostics()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_main(ValvePlantNode, args if args is not None else sys.argv, run=lambda node: node.run())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""The truth generator ("a rig"): isolation from the diagnosis code, bench-log format, none = nominal within
+noise, every concealed effect visible, determinism."""
+from __future__ import annotations
+
+import ast
+import filecmp
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clutch_sim_ros.core.params import load_config
+from clutch_sim_ros.core.plant import Inputs, Plant
+from clutch_sim_ros.errors import ConfigError
+from clutch_sim_ros.io.benchlog import read_log
+from clutch_sim_ros.truth import EFFECT_IDS, SENSOR_FULL_SCALE_PA, generate_case, generate_suite
+
+FORBIDDEN = ("clutch_sim_ros.core.effects", "clutch_sim_ros.analysis")
+TRUTH_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                         "clutch_sim_ros", "truth")
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    """One case per concealed effect plus a no-effect case (seed 7)."""
+    root = tmp_path_factory.mktemp("truth")
+    return {eff: generate_case(eff, 7, str(root / eff)) for eff in ("none",) + EFFECT_IDS}
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def _residuals(info):
+    """Per log: measured minus the nominal plant with the case's (drawn) base parameters."""
+    plant = Plant(load_config().with_params(**info.truth["base_params"]))
+    out = []
+    for path in info.logs:
+        log = read_log(path)
+        sim = plant.simulate(Inputs.make(log.t, log.current_cmd, log.supply_setpoint(1e6))).p_clutch
+        out.append(log.p_clutch - sim)
+    return out
+
+
+def test_truth_never_imports_the_candidates_or_the_diagnosis(tmp_path):
+    code = ("import sys, json\n"
+            "import clutch_sim_ros.truth as tr\n"
+            f"tr.generate_case('sensor_lag', 3, {str(tmp_path)!r})\n"
+            f"print(json.dumps([m for m in sys.modules if m.startswith({FORBIDDEN!r})]))\n")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300,
+                         cwd=os.path.dirname(os.path.dirname(TRUTH_DIR)))
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_truth_source_has_no_forbidden_imports():
+    for name in os.listdir(TRUTH_DIR):
+        if not name.endswith(".py"):
+            continue
+        tree = ast.parse(open(os.path.join(TRUTH_DIR, name), encoding="utf-8").read())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = ("clutch_sim_ros.truth." * 0) + (node.module or "")
+                if node.level == 1:
+                    base = "clutch_sim_ros.truth." + base
+                elif node.level == 2:
+                    base = "clutch_sim_ros." + base
+                mods = [base.rstrip(".")] + [f"{base.rstrip('.')}.{a.name}" for a in node.names]
+            else:
+                continue
+            for m in mods:
+                assert not m.startswith(FORBIDDEN), f"{name}:{node.lineno} imports {m}"
+
+
+def test_logs_parse_and_look_like_a_bench(cases):
+    lsb = SENSOR_FULL_SCALE_PA / 4095
+    for eff, info in cases.items():
+        assert len(info.logs) == 4
+        for path in info.logs:
+            log = read_log(path)
+            assert set(log.columns) == {"time_s", "current_cmd_A", "p_supply_Pa", "p_clutch_Pa"}
+            assert np.allclose(np.diff(log.t), 1e-3)
+            assert 2.0 <= log.t[-1] <= 3.0
+            assert np.allclose(log.current_cmd * 1000, np.round(log.current_cmd * 1000))
+            q = log.p_clutch / lsb
+            assert np.allclose(q, np.round(q), atol=1e-3)          # 12-bit steps on 0-25 bar
+            assert log.p_clutch.min() >= 0 and log.p_clutch.max() <= SENSOR_FULL_SCALE_PA
+            assert log.metadata["sample_rate_Hz"] == "1000"
+            assert float(log.metadata["p_supply_setpoint_bar"]) in (8.0, 10.0, 12.0)
+            text = open(path, encoding="utf-8").read().lower()
+            header = "".join(line for line in text.splitlines(True) if line.startswith("#"))
+            for word in EFFECT_IDS + ("none", "effect", "truth"):
+                assert word not in header, f"{path}: metadata reveals '{word}'"
+        truth = json.load(open(info.truth_path, encoding="utf-8"))
+        assert truth["effect"] == eff
+        assert os.path.dirname(info.truth_path) == os.path.dirname(info.logs[0])
+        assert 0.01e5 <= truth["noise_rms_Pa"] <= 0.03e5
+        rngs = load_config().uncertain
+        for name, val in truth["base_params"].items():
+            assert rngs[name].min <= val <= rngs[name].max
+
+
+def test_no_effect_case_matches_the_nominal_plant_within_noise(cases):
+    info = cases["none"]
+    noise = info.truth["noise_rms_Pa"]
+    for r in _residuals(info):
+        assert _rms(r) < 1.15 * noise + 300.0    # quantisation adds ~lsb/sqrt(12) = 176 Pa
+        assert abs(np.mean(r)) < 0.25 * noise
+
+
+@pytest.mark.parametrize("eff", EFFECT_IDS)
+def test_each_concealed_effect_deviates_measurably(cases, eff):
+    info = cases[eff]
+    noise = info.truth["noise_rms_Pa"]
+    worst = max(_rms(r) for r in _residuals(info))
+    assert worst > 2.5 * noise, f"{eff}: residual {worst:.0f} Pa vs noise {noise:.0f} Pa"
+
+
+def test_generation_is_deterministic(cases, tmp_path):
+    again = generate_case("dead_time", 7, str(tmp_path / "again"))
+    for a, b in zip(cases["dead_time"].logs, again.logs):
+        assert filecmp.cmp(a, b, shallow=False)
+    other = generate_case("dead_time", 8, str(tmp_path / "other"))
+    assert not filecmp.cmp(cases["dead_time"].logs[0], other.logs[0], shallow=False)
+
+
+def test_suite_layout_hides_the_effect(tmp_path):
+    infos = generate_suite(1, 11, str(tmp_path), n_none=1, effects=["leakage"])
+    assert sorted(i.effect for i in infos) == ["leakage", "none"]
+    index = json.load(open(tmp_path / "suite.json", encoding="utf-8"))
+    assert index["cases"] == ["case_000", "case_001"]
+    assert "leakage" not in json.dumps(index)
+    for i in infos:
+        assert os.path.basename(i.case_dir).startswith("case_")
+
+
+def test_unknown_truth_effect_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="valve_wobble"):
+        generate_case("valve_wobble", 1, str(tmp_path))
