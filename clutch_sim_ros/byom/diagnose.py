@@ -74,11 +74,12 @@ class DiagnosisReport:
         u = f" [{self.output_unit}]" if self.output_unit else ""
         lines = [f"diagnosis of {self.model} on {self.data}", f"protocol: {self.protocol}",
                  f"noise floor (from data): {self.noise_floor:.4g}{u}; NRMSE from {self.nrmse_source}", "",
+                 "(ok: * beats the current model by the rule, > adopted)",
                  f"{'stage':>5}  {'candidate':<26}{'RMSE fit':>10}{'RMSE val':>10}{'NRMSE val':>10}{'dBIC':>10}  ok  params"]
         for r in self.ranking:
             ps = ", ".join(f"{k}={v:.3g}" for k, v in r["params"].items())
             lines.append(f"{r['stage']:>5}  {r['effect']:<26}{r['rmse_fit']:>10.4g}{r['rmse_validation']:>10.4g}"
-                         f"{100 * r['nrmse_validation']:>9.2f}%{r['delta_bic']:>10.1f}  {'*' if r['eligible'] else ' '}"
+                         f"{100 * r['nrmse_validation']:>9.2f}%{r['delta_bic']:>10.1f}  {'>' if r['adopted'] else ('*' if r['eligible'] else ' ')}"
                          f"   {ps}")
         lines += ["", f"held-out (validation) RMSE{u}: before {self.rmse_before:.4g} -> after {self.rmse_after:.4g}"
                   f"   (NRMSE {100 * self.nrmse_before:.2f}% -> {100 * self.nrmse_after:.2f}%)"]
@@ -112,7 +113,7 @@ def _entry(stage: int, eff: Effect, res: FitResult, current: FitResult, eligible
             "rmse_fit": res.rmse_fit, "rmse_validation": res.rmse_validation, "nrmse_fit": res.nrmse_fit,
             "nrmse_validation": res.nrmse_validation, "delta_aic": res.aic - current.aic,
             "delta_bic": res.bic - current.bic, "score": res.rmse_validation / max(current.rmse_validation, 1e-300),
-            "eligible": eligible, "at_bounds": list(res.at_bounds)}
+            "eligible": eligible, "adopted": False, "at_bounds": list(res.at_bounds)}
 
 
 def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None = None,
@@ -169,6 +170,9 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         # near-tie (validation within 1 %): prefer the simpler candidate, then the lower BIC
         ties = [(cc, rr) for cc, rr in winners if rr.rmse_validation <= 1.01 * res.rmse_validation]
         c, res = min(ties, key=lambda w: (w[1].n_params, w[1].bic))
+        for r in ranking:
+            if r["stage"] == stage and r["effect"] == c.id:
+                r["adopted"] = True
         chain.append(c)
         explained.append(c.describe(res.effect_values[-1], scale))
         current = res

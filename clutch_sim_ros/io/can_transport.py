@@ -240,7 +240,7 @@ class CanTransport:
             return False
         self.stats["tx_frames"] += 1
         if self.writers:
-            logged = can.Message(timestamp=msg.timestamp or time.time(), arbitration_id=msg.arbitration_id,
+            logged = can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id,
                                  is_extended_id=msg.is_extended_id, data=bytes(msg.data), is_fd=msg.is_fd,
                                  is_rx=False, channel=self.channel)
             self._log(logged)

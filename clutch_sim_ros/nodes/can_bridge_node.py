@@ -211,8 +211,7 @@ class BridgeCore:
                 due = now
             self.next_due[name] = due + cyc
             data = self.senders[name].frame(self._values(name, now), saturate=True)
-            out.append(can.Message(arbitration_id=self.frame_ids[name], is_extended_id=False, data=data,
-                                   timestamp=now))
+            out.append(can.Message(arbitration_id=self.frame_ids[name], is_extended_id=False, data=data))
             self.tx_sent[name] += 1
         return out
 

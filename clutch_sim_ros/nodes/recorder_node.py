@@ -140,8 +140,19 @@ class RecorderNode(Node):
         self.writer.close()
         counts = self.writer.counts()
         return (f"recorded {sum(counts.values())} messages on {len(counts)} topics in "
-                f"{time.monotonic() - self.t_start:.1f} s -> {self.out}"
+                f"{time.monotonic() - self.t_start:.1f} s (cpu {time.process_time():.2f} s) -> {self.out}"
                 + "".join(f"\n  {t}: {n}" for t, n in counts.items()))
+
+
+def _make_executor():
+    """rclpy's C++ EventsExecutor: several times less CPU per message than SingleThreadedExecutor."""
+    import os
+
+    if os.environ.get("CLUTCH_SIM_EXECUTOR", "events") == "single":
+        return rclpy.executors.SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
 
 
 def run_recorder(topics: Sequence[str] | None, out: str, duration: float = 0.0, chunk_duration_s: float = 1.0,
@@ -159,7 +170,7 @@ def run_recorder(topics: Sequence[str] | None, out: str, duration: float = 0.0, 
         node = RecorderNode(topics, out, chunk_duration_s=chunk_duration_s, qos_depth=qos_depth)
         if duration:
             node.duration = float(duration)
-        executor = rclpy.executors.SingleThreadedExecutor()
+        executor = _make_executor()
         executor.add_node(node)
         while not stop["flag"] and not node.stop_requested:
             executor.spin_once(timeout_sec=0.05)

@@ -213,7 +213,7 @@ def _rest_state(P: np.ndarray, code: int, E: np.ndarray, u0: float, ps: float) -
 
 
 def rig_simulate(P: np.ndarray, code: int, E: np.ndarray, t: np.ndarray, tu: np.ndarray, uu: np.ndarray,
-                 ps: float, rtol: float = 1e-6) -> dict[str, np.ndarray]:
+                 ps: float, rtol: float = 1e-6, method: str = "Radau") -> dict[str, np.ndarray]:
     """Integrate the rig over the log's time stamps t; the command is (tu, uu) linearly interpolated.
 
     Starts from 30 s at the first command value (the reference's steady state), restarts at the
@@ -258,7 +258,7 @@ def rig_simulate(P: np.ndarray, code: int, E: np.ndarray, t: np.ndarray, tu: np.
         te = t[idx]
         if te.size == 0 or te[-1] < b:  # b is not an output time: stop there too, to restart on the edge
             te = np.concatenate((te, [b]))
-        sol = solve_ivp(fun, (a, b), y, method="Radau", jac=jac, rtol=rtol, atol=atol, t_eval=te,
+        sol = solve_ivp(fun, (a, b), y, method=method, jac=jac, rtol=rtol, atol=atol, t_eval=te,
                         args=(tu, uu), first_step=min(1e-5, b - a))
         if not sol.success or sol.y.shape[1] != te.size:
             raise SimulationError(f"rig solver failed between t = {a:.4f} and {b:.4f} s: {sol.message}")

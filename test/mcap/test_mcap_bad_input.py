@@ -6,7 +6,27 @@ import shutil
 
 import pytest
 
+from clutch_sim_ros.cli import main as cli_main
+
 from .helpers import REPO, cli
+
+
+class _Result:
+    def __init__(self, returncode: int, stdout: str, stderr: str):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+@pytest.fixture
+def run(capsys):
+    """`clutch-sim ARGS` in this process (same entry point as the console script; fast)."""
+
+    def _run(*args: str) -> _Result:
+        capsys.readouterr()
+        rc = cli_main(list(args))
+        out, err = capsys.readouterr()
+        return _Result(rc, out, err)
+
+    return _run
 
 STEP_MCAP = os.path.join(REPO, "bags", "step_630mA_10bar.mcap")
 STEP_CSV = os.path.join(REPO, "bags", "step_630mA_10bar.csv")
@@ -73,13 +93,21 @@ def _not_mcap(tmp_path) -> str:
     (_not_mcap, ("text.mcap", "not an MCAP file")),
 ])
 @pytest.mark.parametrize("command", ["convert", "simulate"])
-def test_mcap_bad_mcap_one_line_exit2_nothing_written(tmp_path, make, needles, command):
+def test_mcap_bad_mcap_one_line_exit2_nothing_written(tmp_path, make, needles, command, run):
     bad = make(tmp_path)
     before = sorted(os.listdir(tmp_path))
     out = str(tmp_path / "out.csv")
-    r = cli("convert", bad, out) if command == "convert" else cli("simulate", bad, "--out", out)
+    r = run("convert", bad, out) if command == "convert" else run("simulate", bad, "--out", out)
     _assert_one_line_error(r, *needles)
     _only(tmp_path, *before)
+
+
+def test_mcap_bad_mcap_from_the_console_no_traceback(tmp_path):
+    """The same through a real `python -m clutch_sim_ros` process (exit status and stderr as a user sees them)."""
+    bad = _truncated(tmp_path)
+    r = cli("simulate", bad, "--out", str(tmp_path / "o.csv"))
+    _assert_one_line_error(r, "cut.mcap", "truncated MCAP")
+    _only(tmp_path, "cut.mcap")
 
 
 def _csv(tmp_path, name: str, text: str) -> str:
@@ -95,14 +123,14 @@ def _csv(tmp_path, name: str, text: str) -> str:
     ("unit.csv", "time_s,current_cmd_A,p_clutch_atm\n0,0,1\n0.001,0,1\n", ("unit.csv:1", "p_clutch_atm", "unknown unit")),
 ])
 @pytest.mark.parametrize("out_name", ["out.mcap", "outdir"])
-def test_mcap_bad_csv_to_mcap_one_line_exit2_nothing_written(tmp_path, name, text, needles, out_name):
+def test_mcap_bad_csv_to_mcap_one_line_exit2_nothing_written(tmp_path, name, text, needles, out_name, run):
     src = _csv(tmp_path, name, text)
-    r = cli("convert", src, str(tmp_path / out_name))
+    r = run("convert", src, str(tmp_path / out_name))
     _assert_one_line_error(r, *needles)
     _only(tmp_path, name)
 
 
-def test_mcap_nan_inside_mcap_names_topic_and_message(tmp_path):
+def test_mcap_nan_inside_mcap_names_topic_and_message(tmp_path, run):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
@@ -113,12 +141,12 @@ def test_mcap_nan_inside_mcap_names_topic_and_message(tmp_path):
         c = bag.add_channel("/bench/current_cmd", "std_msgs/msg/Float64")
         for k in range(10):
             bag.write(c, serialize_message(Float64(data=float("nan") if k == 6 else 0.1)), k * 1_000_000)
-    r = cli("convert", path, str(tmp_path / "o.csv"))
+    r = run("convert", path, str(tmp_path / "o.csv"))
     _assert_one_line_error(r, "nan.mcap", "/bench/current_cmd", "message 6", "nan")
     _only(tmp_path, "nan.mcap")
 
 
-def test_mcap_missing_required_topic_lists_what_is_there(tmp_path):
+def test_mcap_missing_required_topic_lists_what_is_there(tmp_path, run):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import FluidPressure
 
@@ -129,19 +157,19 @@ def test_mcap_missing_required_topic_lists_what_is_there(tmp_path):
         c = bag.add_channel("/bench/pressure", "sensor_msgs/msg/FluidPressure")
         for k in range(10):
             bag.write(c, serialize_message(FluidPressure(fluid_pressure=1.0)), k * 1_000_000)
-    r = cli("simulate", path, "--out", str(tmp_path / "o.csv"))
+    r = run("simulate", path, "--out", str(tmp_path / "o.csv"))
     _assert_one_line_error(r, "nocur.mcap", "current_cmd_A", "/bench/current_cmd", "topics present: /bench/pressure")
 
 
-def test_mcap_existing_output_is_refused_and_kept(tmp_path):
+def test_mcap_existing_output_is_refused_and_kept(tmp_path, run):
     out = tmp_path / "o.mcap"
     out.write_bytes(b"keep")
-    r = cli("convert", STEP_CSV, str(out))
+    r = run("convert", STEP_CSV, str(out))
     _assert_one_line_error(r, "o.mcap", "exists")
     assert out.read_bytes() == b"keep"
 
 
-def test_mcap_empty_directory_is_not_a_bag(tmp_path):
+def test_mcap_empty_directory_is_not_a_bag(tmp_path, run):
     (tmp_path / "empty").mkdir()
-    r = cli("convert", str(tmp_path / "empty"), str(tmp_path / "o.csv"))
+    r = run("convert", str(tmp_path / "empty"), str(tmp_path / "o.csv"))
     _assert_one_line_error(r, "empty", "expected one .mcap file")
