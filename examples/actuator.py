@@ -26,7 +26,7 @@ from scipy.signal import lfilter, lfilter_zi
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))  # run from a checkout without installing
 
-from clutch_sim_ros.byom import BaseModel, Dataset, Param, diagnose, rmse  # noqa: E402
+from clutch_sim_ros.byom import BaseModel, Dataset, Param, catalogue, diagnose, plot_report, predict, rmse  # noqa: E402
 from clutch_sim_ros.errors import CodecError  # noqa: E402
 
 DATA = os.path.join(HERE, "data", "hydraulic-actuator", "actuator.csv")
@@ -76,16 +76,18 @@ def dataset(u: np.ndarray, p: np.ndarray) -> Dataset:
 
 
 def arx_free_run(u: np.ndarray, y: np.ndarray, na: int = 3, nb: int = 2, nk: int = 1, n_fit: int = N_FIT) -> np.ndarray:
-    """Least-squares ARX(na, nb, nk) on the fit part, then simulated free (own past outputs) over all."""
+    """Least-squares ARX(na, nb, nk) on the fit part, then simulated free (its own past outputs, zero
+    initial state) over the whole record:  y(k) = -a1 y(k-1) - ... - a_na y(k-na) + b1 u(k-nk) + ..."""
+
+    def regressor(yy: np.ndarray, k: int) -> np.ndarray:
+        return np.r_[[-yy[k - i] for i in range(1, na + 1)], [u[k - nk - j] for j in range(nb)]]
+
     m = max(na, nb + nk - 1)
-    rows = [np.r_[-y[k - 1::-1][:na] if k - na >= 0 else np.zeros(na), u[k - nk::-1][:nb]] for k in range(m, n_fit)]
-    phi = np.array([np.r_[[-y[k - i] for i in range(1, na + 1)], [u[k - nk - j] for j in range(nb)]]
-                    for k in range(m, n_fit)])
-    del rows
+    phi = np.array([regressor(y, k) for k in range(m, n_fit)])
     theta = np.linalg.lstsq(phi, y[m:n_fit], rcond=None)[0]
     ys = np.zeros_like(y)
     for k in range(m, y.size):
-        ys[k] = np.r_[[-ys[k - i] for i in range(1, na + 1)], [u[k - nk - j] for j in range(nb)]] @ theta
+        ys[k] = regressor(ys, k) @ theta
     return ys
 
 
@@ -96,23 +98,47 @@ def baselines(u: np.ndarray, p: np.ndarray) -> dict[str, float]:
             "ARX(3,2,1) least squares, free run": rmse(p[val], arx_free_run(u, p)[val])}
 
 
+def rgp_window_rmse(report, u: np.ndarray, p: np.ndarray) -> float:
+    """The diagnosed model scored the way the RGP benchmark code (zhenwendai/RGP, autoreg/benchmark) scores
+    this split: free run on the validation input ALONE (started at rest at sample 513, not carried over from
+    the fit part), RMSE in raw units over samples 533-1024 (it drops win_in + win_out = 20 samples)."""
+    ds = dataset(u, p)
+    effects = catalogue(ds.scale, report.effects)
+    values = [{k: v["value"] for k, v in report.fitted_params[e.id].items()} for e in effects]
+    t = np.arange(u.size - N_FIT, dtype=float)
+    y = predict(base_model(), effects, report.fitted_params["base"], values, t, u[N_FIT:])
+    return rmse(p[N_FIT + 20:], y[20:])
+
+
 def run(json_path: str | None = None, progress: bool = False, max_effects: int = 2):
     u, p = load()
-    report = diagnose(base_model(), dataset(u, p), baselines=baselines(u, p), max_effects=max_effects, progress=progress)
-    report.notes.append("published black-box results on this split are NOT verified here (source and "
-                        "normalisation not checked); see docs/byom.md")
+    report = diagnose(base_model(), dataset(u, p), baselines=baselines(u, p), max_effects=max_effects,
+                      progress=progress)
+    key = "diagnosed model, RGP-code window (free run from 513, RMSE on 533-1024)"
+    report.baselines[key] = rgp_window_rmse(report, u, p)
+    report.notes.append("published GP / recurrent state-space figures on this split (reported ~0.4-0.8) are NOT "
+                        "verified here: the benchmark code's protocol (raw units, free run on the validation input, "
+                        "first 20 validation samples dropped) was checked, the papers' tables were not; docs/byom.md")
     if json_path:
         report.write_json(json_path)
     return report
 
 
+def _data() -> Dataset:
+    return dataset(*load())
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the JSON report here")
+    ap.add_argument("--plot", help="write a PNG: measured vs base vs diagnosed model, validation shaded")
     ap.add_argument("--max-effects", type=int, default=2, help="effects adopted at most (greedy stages)")
     args = ap.parse_args(argv)
     report = run(args.json, progress=True, max_effects=args.max_effects)
     print(report.table())
+    if args.plot:
+        plot_report(report, _data(), args.plot)
+        print(f"plot -> {args.plot}")
     return 0
 
 

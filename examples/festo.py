@@ -25,7 +25,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))  # run from a checkout without installing
 
-from clutch_sim_ros.byom import BaseModel, Dataset, Param, diagnose  # noqa: E402
+from clutch_sim_ros.byom import BaseModel, Dataset, Param, diagnose, plot_report  # noqa: E402
 from clutch_sim_ros.errors import CodecError  # noqa: E402
 
 DATA = os.path.join(HERE, "data", "festo-bench", "MotorRotation.csv")
@@ -71,7 +71,7 @@ def dataset(t: np.ndarray, i: np.ndarray, w: np.ndarray) -> Dataset:
                             "validate on the odd ones (levels 1,3,5,7); free run from t=0; RMSE in the raw signal unit")
 
 
-def run(json_path: str | None = None, progress: bool = False, max_effects: int = 2):
+def run(json_path: str | None = None, progress: bool = False, max_effects: int = 3):
     t, i, w = load()
     report = diagnose(base_model(), dataset(t, i, w), max_effects=max_effects, progress=progress)
     if json_path:
@@ -79,13 +79,21 @@ def run(json_path: str | None = None, progress: bool = False, max_effects: int =
     return report
 
 
+def _data() -> Dataset:
+    return dataset(*load())
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the JSON report here")
-    ap.add_argument("--max-effects", type=int, default=2, help="effects adopted at most (greedy stages)")
+    ap.add_argument("--plot", help="write a PNG: measured vs base vs diagnosed model, validation shaded")
+    ap.add_argument("--max-effects", type=int, default=3, help="effects adopted at most (greedy stages)")
     args = ap.parse_args(argv)
     report = run(args.json, progress=True, max_effects=args.max_effects)
     print(report.table())
+    if args.plot:
+        plot_report(report, _data(), args.plot)
+        print(f"plot -> {args.plot}")
     return 0
 
 

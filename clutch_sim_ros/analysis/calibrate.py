@@ -23,7 +23,8 @@ from .batchsim import BatchSimulator, Model
 __all__ = ["FitParam", "FitProblem", "FitResult", "uncertain_fit_params", "effect_fit_params", "calibrate",
            "bound_flags"]
 
-FD_STEP = 0.02        # finite-difference step in unit coordinates (2 % of a range): well above solver noise
+FD_STEP = 0.01        # finite-difference step in unit coordinates (1 % of a range): above solver noise, small
+                      # enough for the strongly curved fill-timing valley (C_d vs V_dead); 2 % stalls there
 FAIL_RESIDUAL = 1.0   # normalised residual of a failed simulation (NRMSE 100 %): the optimiser backs off
 
 
@@ -177,7 +178,7 @@ class FitProblem:
 
 
 def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log_indices: Sequence[int],
-              z0: np.ndarray | None = None, max_nfev: int = 12, on_iter: Callable[[], None] | None = None) -> FitResult:
+              z0: np.ndarray | None = None, max_nfev: int = 30, on_iter: Callable[[], None] | None = None, ftol: float = 1e-4) -> FitResult:
     """Bounded least squares (trust-region reflective) from z0 (default: the fixed model's values / mid-range)."""
     prob = FitProblem(sim, params, fixed, log_indices)
     if not prob.params:
@@ -204,7 +205,7 @@ def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log
 
     try:
         sol = least_squares(fun, z0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0, max_nfev=max_nfev,
-                            ftol=1e-4, xtol=1e-3, gtol=1e-8)
+                            ftol=ftol, xtol=1e-4, gtol=1e-10)
         z = np.clip(sol.x, 0.0, 1.0)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise FitError(f"least-squares fit of {', '.join(p.key for p in prob.params)} failed: {exc}") from None

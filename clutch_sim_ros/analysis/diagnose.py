@@ -46,9 +46,9 @@ class DiagnoseOptions:
     candidates: Sequence[str] | None = None      # effect ids (default: the whole catalogue)
     validation: Sequence[int] | None = None      # indices of held-out logs (default: the last, if >= 2 logs)
     jobs: int | None = None                      # numba threads (None: all cores)
-    base_nfev: int = 12
-    polish_nfev: int = 7
-    final_nfev: int = 5
+    base_nfev: int = 30
+    polish_nfev: int = 10
+    final_nfev: int = 6
     polish_top: int = 10                         # polish at most this many screened candidates
     progress: bool = True
     uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
@@ -238,12 +238,6 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, float(np.mean(base_val)), bic_base,
                               0.0, float(np.mean(base_val)), len(unc))
         bar.tick("base on all logs")
-        # ---- 2. locate -----------------------------------------------------------------------
-        windows: list[Window] = []
-        cal_cfg = model_config(config, base_all.model)
-        for k, lg in enumerate(logs):
-            windows += locate_windows(lg, cal_sims[k], cal_cfg.params, sigma[k])
-        windows.sort(key=lambda w: -w.rms / max(logs[0].span, 1.0))
         # ---- 3a. screening -------------------------------------------------------------------
         screen_models, owners = [], []
         fps_of: dict[str, list[FitParam]] = {}
@@ -284,6 +278,35 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                                 on_iter=lambda c=c: bar.note(f"polish {c}"))
             fitted[c] = res
             bar.tick(f"polished {c}")
+        # ---- 3c. fair base: continue the base fit from the best candidates' uncertain values --------
+        # (a candidate's polish also keeps optimising the uncertain parameters; its gain must not be
+        # mere extra convergence of the base model)
+        improved = False
+        for c in sorted(fitted, key=lambda c: fitted[c].cost)[:2]:
+            res = fitted[c]
+            zu = res.z[len(res.params) - len(unc):]
+            alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
+            if alt.cost < base_fit.cost:
+                base_fit, improved = alt, True
+        if improved:
+            base_val_sims = sim.run([base_fit.model], check_idx)[0]
+            base_val = [nrmse(logs[k].p_meas, s) for k, s in zip(check_idx, base_val_sims)]
+            bic_base = bic(base_fit.cost, len(unc))
+            base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, float(np.mean(base_val)),
+                                  bic_base, 0.0, float(np.mean(base_val)), len(unc))
+            if val_idx:
+                alt = calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z, max_nfev=opt.final_nfev)
+                if alt.cost < base_all.cost:
+                    base_all = alt
+            else:
+                base_all = base_fit
+            cal_sims = sim.run([base_all.model])[0]
+        # ---- 2. locate -----------------------------------------------------------------------
+        windows: list[Window] = []
+        cal_cfg = model_config(config, base_all.model)
+        for k, lg in enumerate(logs):
+            windows += locate_windows(lg, cal_sims[k], cal_cfg.params, sigma[k])
+        windows.sort(key=lambda w: -w.rms)
         # ---- 4. validation and ranking -------------------------------------------------------
         names = list(fitted)
         val_out = sim.run([fitted[c].model for c in names], check_idx) if names else []

@@ -26,7 +26,7 @@ from .effects import Effect, catalogue
 from .fit import NRMSE_SOURCE, Dataset, FitResult, fit, noise_floor
 from .model import BaseModel
 
-__all__ = ["DiagnosisReport", "diagnose"]
+__all__ = ["DiagnosisReport", "diagnose", "plot_report"]
 
 # composite candidates that already contain others: not offered again once a part is adopted
 _SUPERSETS: dict[str, set[str]] = {"input_deadband_backlash": {"input_deadband", "backlash"}}
@@ -75,16 +75,17 @@ class DiagnosisReport:
         lines = [f"diagnosis of {self.model} on {self.data}", f"protocol: {self.protocol}",
                  f"noise floor (from data): {self.noise_floor:.4g}{u}; NRMSE from {self.nrmse_source}", "",
                  "(ok: * beats the current model by the rule, > adopted)",
-                 f"{'stage':>5}  {'candidate':<26}{'RMSE fit':>10}{'RMSE val':>10}{'NRMSE val':>10}{'dBIC':>10}  ok  params"]
+                 f"{'stage':>5}  {'candidate':<26}{'RMSE fit':>10}{'RMSE val':>10}{'NRMSE val':>10}{'dBIC':>10}"
+                 "  ok  params"]
         for r in self.ranking:
             ps = ", ".join(f"{k}={v:.3g}" for k, v in r["params"].items())
+            mark = ">" if r["adopted"] else ("*" if r["eligible"] else " ")
             lines.append(f"{r['stage']:>5}  {r['effect']:<26}{r['rmse_fit']:>10.4g}{r['rmse_validation']:>10.4g}"
-                         f"{100 * r['nrmse_validation']:>9.2f}%{r['delta_bic']:>10.1f}  {'>' if r['adopted'] else ('*' if r['eligible'] else ' ')}"
-                         f"   {ps}")
+                         f"{100 * r['nrmse_validation']:>9.2f}%{r['delta_bic']:>10.1f}  {mark}   {ps}")
         lines += ["", f"held-out (validation) RMSE{u}: before {self.rmse_before:.4g} -> after {self.rmse_after:.4g}"
                   f"   (NRMSE {100 * self.nrmse_before:.2f}% -> {100 * self.nrmse_after:.2f}%)"]
         for name, val in self.baselines.items():
-            lines.append(f"  baseline {name}: validation RMSE {val:.4g}")
+            lines.append(f"  compare: {name}: validation RMSE {val:.4g}")
         lines += [f"missing physics: {', '.join(self.effects) if self.effects else 'none'}", self.explanation]
         for fl in self.flags:
             lines.append(f"flag: {fl}")
@@ -142,7 +143,6 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
     chain: list[Effect] = []
     current = base
     ranking: list[dict[str, Any]] = []
-    explained: list[str] = []
     for stage in range(1, max_effects + 1):
         chosen_ids = {e.id for e in chain}
         pool = [c for c in cands if c.id not in chosen_ids and not (_SUPERSETS.get(c.id, set()) & chosen_ids)
@@ -161,27 +161,26 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
             ok = bool(above_noise and res.rmse_validation < (1 - min_gain) * current.rmse_validation
                       and res.bic < current.bic)
             entries.append((res.rmse_validation, c, res, ok))
-        entries.sort(key=lambda e: e[0])
+        entries.sort(key=lambda e: float(f"{e[0]:.6g}"))  # stable: catalogue order breaks exact ties
         ranking += [_entry(stage, c, res, current, ok) for _, c, res, ok in entries]
-        winners = [(c, res) for _, c, res, ok in entries if ok]
+        winners = [(c, res) for _, c, res, ok in entries if ok]  # best validation first, catalogue order on ties
         if not winners:
             break
         c, res = winners[0]
         # near-tie (validation within 1 %): prefer the simpler candidate, then the lower BIC
         ties = [(cc, rr) for cc, rr in winners if rr.rmse_validation <= 1.01 * res.rmse_validation]
-        c, res = min(ties, key=lambda w: (w[1].n_params, w[1].bic))
+        c, res = min(ties, key=lambda w: (w[1].n_params, round(w[1].bic, 1), ties.index(w)))
         for r in ranking:
             if r["stage"] == stage and r["effect"] == c.id:
                 r["adopted"] = True
         chain.append(c)
-        explained.append(c.describe(res.effect_values[-1], scale))
         current = res
     if bar is not None:
         bar.close()
 
     u = f" {data.output_unit}" if data.output_unit else ""
-    if chain:
-        what = "; then ".join(explained)
+    if chain:  # the values of the final joint fit (they move a little when later effects join)
+        what = "; then ".join(e.describe(v, scale) for e, v in zip(chain, current.effect_values))
         explanation = (f"The base model '{model.name}' leaves out {what}. Adding "
                        f"{'it' if len(chain) == 1 else 'them'} brings the held-out free-run RMSE from "
                        f"{base.rmse_validation:.4g} to {current.rmse_validation:.4g}{u} "
@@ -206,3 +205,38 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         rmse_fit_after=current.rmse_fit, noise_floor=sigma, base_params=dict(base.base_values),
         fitted_params=fitted, flags=flags, output_unit=data.output_unit,
         baselines=dict(baselines or {}), y_before=base.y_sim, y_after=current.y_sim)
+
+
+def plot_report(report: DiagnosisReport, data: Dataset, path: str) -> None:
+    """PNG: measured output vs the calibrated base model and the diagnosed model (free run), validation
+    samples shaded, with the residuals below."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if report.y_before is None or report.y_after is None:
+        raise ConfigError("plot_report needs a report fresh from diagnose() (the simulated outputs)")
+    fig, (ax, axr) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+    t = data.t
+    after = "+".join(report.effects) if report.effects else "none"
+    ax.plot(t, data.y, "k", lw=1.0, label=f"measured {data.output_name}")
+    ax.plot(t, report.y_before, lw=1.0, label=f"base {report.model} (val RMSE {report.rmse_before:.3g})")
+    ax.plot(t, report.y_after, lw=1.0, label=f"+ {after} (val RMSE {report.rmse_after:.3g})")
+    axr.plot(t, data.y - report.y_before, lw=0.8, label="residual, base")
+    axr.plot(t, data.y - report.y_after, lw=0.8, label="residual, diagnosed")
+    for a in (ax, axr):
+        edges = np.flatnonzero(np.diff(np.r_[0, data.validate.astype(int), 0]))
+        for k0, k1 in zip(edges[::2], edges[1::2]):
+            a.axvspan(t[k0], t[min(k1, t.size - 1)], color="0.9", zorder=0)
+        a.grid(True, alpha=0.4)
+        a.legend(loc="upper right", fontsize=8)
+    unit = f" [{data.output_unit}]" if data.output_unit else ""
+    ax.set_ylabel(f"{data.output_name}{unit}")
+    axr.set_ylabel("residual")
+    axr.set_xlabel(f"time [{data.time_unit}] (shaded: validation samples)")
+    ax.set_title(f"{report.data}: missing physics {after}", fontsize=10)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -23,7 +23,7 @@ Rig-specific candidates: build an `Effect(...)` and `register_effect(effect)` (o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -74,7 +74,9 @@ class Effect:
     """One candidate effect. `params` is a fixed tuple or a function of the `SignalScale` (call `bind`).
 
     `apply(x, t, values)` transforms the input (or output) signal `x` sampled at `t`; it must be pure.
-    `physics` says what the effect is physically; `explain` (optional) turns fitted values into a sentence.
+    `physics` says what the effect is physically; `explain` (optional) turns fitted values into a sentence;
+    `make_apply` (optional) builds `apply` from the data scale when the transform needs it (e.g. the
+    input's zero).
     """
 
     id: str
@@ -84,7 +86,7 @@ class Effect:
     params: Sequence[Param] | ParamsFn = ()
     physics: str = ""
     explain: Callable[[Mapping[str, float], "SignalScale"], str] | None = None
-    order: int = field(default=0, compare=False)
+    make_apply: Callable[["SignalScale"], ApplyFn] | None = None
 
     def __post_init__(self) -> None:
         if not self.id.isidentifier():
@@ -97,7 +99,8 @@ class Effect:
         ps = tuple(self.params(scale)) if callable(self.params) else tuple(self.params)
         if not 1 <= len(ps) <= 3:
             raise ConfigError(f"effect {self.id}: needs 1-3 parameters, has {len(ps)}")
-        return replace(self, params=ps)
+        apply = self.make_apply(scale) if self.make_apply is not None else self.apply
+        return replace(self, params=ps, apply=apply, make_apply=None)
 
     @property
     def bound_params(self) -> tuple[Param, ...]:
@@ -246,6 +249,11 @@ def _p_saturation(s: SignalScale) -> list[Param]:
                   "output level the soft saturation tends to", log_scale=True)]
 
 
+def _asym_apply(s: SignalScale) -> ApplyFn:
+    z = s.u_zero
+    return lambda x, t, v: np.where(x > z, z + (x - z) * v["ratio"], x)
+
+
 def _explain_line(v: Mapping[str, float], s: SignalScale) -> str:
     f = v["wn"] / (2 * math.pi)
     per = 1.0 / f if f > 0 else float("inf")
@@ -279,11 +287,12 @@ _BUILTIN: list[Effect] = [
            "the input reverses by the play width (rate-independent hysteresis)",
            lambda v, s: f"friction/backlash hysteresis of total width {v['width']:.3g} input units"),
     Effect("asymmetric_gain", "direction-dependent (asymmetric) gain", "input",
-           lambda x, t, v, _z=None: x, _p_asym,  # placeholder, replaced below (needs the scale's zero)
+           lambda x, t, v: x, _p_asym,  # the real transform needs the input's zero: make_apply
            "unequal effective areas (differential cylinder) or asymmetric valve lands: the gain for "
            "inputs above the zero differs from below",
            lambda v, s: (f"a direction-dependent gain: the gain for inputs above {s.u_zero:.3g} is {v['ratio']:.3g} "
-                         f"times the gain below it")),
+                         f"times the gain below it"),
+           make_apply=_asym_apply),
     Effect("output_saturation", "non-proportional gain (soft output saturation)", "output",
            lambda x, t, v: v["y_sat"] * np.tanh(x / v["y_sat"]), _p_saturation,
            "the output stops growing in proportion: pump delivery or relief-valve flow limit, valve flow "
@@ -301,19 +310,6 @@ _BUILTIN: list[Effect] = [
 ]
 
 
-def _asym_factory(base: Effect) -> Effect:
-    """asymmetric_gain needs the input zero of the data; bind() wraps apply with it."""
-
-    class _AsymEffect(Effect):
-        def bind(self, scale: SignalScale) -> Effect:  # type: ignore[override]
-            z = scale.u_zero
-            bound = super().bind(scale)
-            return replace(bound, apply=lambda x, t, v: np.where(x > z, z + (x - z) * v["ratio"], x))
-
-    return _AsymEffect(**{f: getattr(base, f) for f in ("id", "title", "where", "apply", "params", "physics",
-                                                         "explain", "order")})
-
-
 _REGISTRY: dict[str, Effect] = {}
 
 
@@ -321,12 +317,12 @@ def register_effect(effect: Effect, *, replace_existing: bool = False) -> Effect
     """Add a (rig-specific) candidate to the catalogue every later diagnosis considers."""
     if effect.id in _REGISTRY and not replace_existing:
         raise ConfigError(f"effect id {effect.id!r} is already registered (pass replace_existing=True)")
-    _REGISTRY[effect.id] = replace(effect, order=len(_REGISTRY)) if not replace_existing else effect
+    _REGISTRY[effect.id] = effect
     return effect
 
 
 for _e in _BUILTIN:
-    register_effect(_asym_factory(_e) if _e.id == "asymmetric_gain" else _e)
+    register_effect(_e)
 
 
 def registered_ids() -> list[str]:

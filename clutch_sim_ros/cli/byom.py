@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--min-gain", type=float, default=0.05,
                    help="relative validation-RMSE gain a candidate must reach (default 0.05)")
     p.add_argument("--json", help="write the JSON report here")
+    p.add_argument("--plot", help="write a PNG: measured vs base vs diagnosed model, validation shaded")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -145,7 +146,7 @@ def parse_ranges(spec: str, n: int, what: str) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..byom import Dataset, diagnose
+    from ..byom import Dataset, diagnose, plot_report
     from ..errors import ConfigError
 
     model, extra = load_model(args.model)
@@ -176,4 +177,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         report.write_json(args.json)
         print(f"report -> {args.json}")
+    if args.plot:
+        plot_report(report, ds, args.plot)
+        print(f"plot -> {args.plot}")
     return 0

@@ -129,7 +129,7 @@ def _softplus(z):
     return _sig_sp(z)[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _derive(P, aug, D):
     """Fill the derived-constant vector D (reciprocals and stage constants) for parameters P and hooks aug."""
     D[D_KOR] = P[C_D] * math.sqrt(2.0 / P[RHO])
@@ -307,7 +307,7 @@ def clutch_volume_compliance(P, aug, p, s):
     return _volume_compliance(_new_derived(P, aug), P, aug, p, s)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _invert_bracket(D, P, aug, vol, s, p_guess):
     """Robust inversion of V(p) = vol: bracket from the guess, then safeguarded Newton/bisection."""
     p = p_guess
@@ -343,7 +343,7 @@ def _invert_bracket(D, P, aug, vol, s, p_guess):
     return p
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _invert(D, P, aug, vol, s, p_guess, ic):
     """p_r = P(vol): Newton from the linear predictor of the cached previous solution ic = [V_k, p_k, C_k, ok].
 
@@ -408,7 +408,7 @@ def _metering(D, P, x, pn, pss):
     return qs, dqs_ddp, dqs_da, qt, dqt_ddp, dqt_da
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _rhs(D, P, aug, y, pr, u, ps, f, J, want_jac, side):
     """f = dy/dt (and J = df/dy when want_jac) with precomputed constants D. Returns (Q_s - Q_t, C_cl or 0).
 
@@ -600,7 +600,7 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
 # ------------------------------------------------------------------------------------------------
 # linear algebra on the active sub-block
 # ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _lu_factor(A, n, piv):
     """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv); the diagonal is stored
     inverted. False if singular."""
@@ -630,7 +630,7 @@ def _lu_factor(A, n, piv):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _lu_solve(A, b, n, piv):
     # P A = L U with the swaps applied to whole rows: permute b first, then substitute
     for k in range(n):
@@ -651,7 +651,7 @@ def _lu_solve(A, b, n, piv):
         b[k] = acc * A[k, k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def active_states(aug, act):
     """Fill `act` with the indices of the states in use; returns their number."""
     n = 0
@@ -698,7 +698,7 @@ def _scale(P, y, c_cl, k):
 # ------------------------------------------------------------------------------------------------
 # one SDIRK step
 # ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _factor(D, P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
     """J(Y) (and f(Y) into f), then M = I - hg J on the active block, LU-factored in place.
     Returns (ok, C_cl(pr))."""
@@ -718,7 +718,7 @@ def _factor_iteration_matrix(P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cn
     return _factor(_new_derived(P, aug), P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt)[0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, isc, tol2, maxit, fresh,
             first_f, ic, cnt, pr_out):
     """Solve Y = base + hg f(Y) by Newton; Y holds the initial guess (on return the solution).
@@ -770,7 +770,7 @@ def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, i
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _sdirk(D, P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
     """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h."""
     f = work[0, 0]
@@ -851,7 +851,7 @@ def sdirk_step(P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, 
     return _sdirk(_derived(P, aug, work), P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _state_ok(P, y):
     for k in range(NX):
         if not math.isfinite(y[k]):
@@ -861,7 +861,7 @@ def _state_ok(P, y):
     return OK
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
     """advance() with the derived constants given."""
     cnt = work[5, 1]
@@ -887,7 +887,7 @@ def _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, wor
                           act, na, piv, tol, maxit)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nparts, ln0, d0, max_halvings, work, act, na, piv,
                    tol, maxit):
     """nparts equal sub-steps of length ln0 (fraction of dt) at depth d0; a failing sub-step is retried as two
@@ -966,7 +966,7 @@ def rest_state(P, aug, y, ps):
         y[IX_PSUP] = ps
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _newton_steady(D, P, aug, y, pr_box, u, ps, work, act, na, piv, maxit):
     """Newton on f(y) = 0 from y (full Jacobian each iteration). True when the increment fell below 1e-6 of
     the state scales and the result is finite; y, pr_box updated in place only on success."""
@@ -1058,7 +1058,7 @@ def equilibrate(P, aug, y, pr_box, u, ps, work, act, piv):
     return OK
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _write_outputs(D, P, aug, y, pr, ps, out, k):
     line = aug[AUG_I_LINE] > 0.0
     sup = aug[AUG_R_SUP] > 0.0

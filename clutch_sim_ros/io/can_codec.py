@@ -240,7 +240,10 @@ class TcuBus:
     def in_range(self, name: str, data: bytes) -> bool:
         """All signals inside their DBC [min, max] and enum signals on a defined value."""
         msg = self.by_name[name]
-        raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+        return self._raw_in_range(msg, msg.decode(bytes(data), decode_choices=False, scaling=True))
+
+    @staticmethod
+    def _raw_in_range(msg, raw: Mapping[str, float]) -> bool:
         for s in msg.signals:
             v = float(raw[s.name])
             if s.choices and int(v) not in s.choices:
@@ -251,6 +254,14 @@ class TcuBus:
             if s.maximum is not None and v > s.maximum + half_lsb:
                 return False
         return True
+
+    def decode_checked(self, name: str, data: bytes) -> dict[str, float] | None:
+        """Decode once; SI values if every signal is inside its DBC range, else None."""
+        msg = self.by_name[name]
+        raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+        if not self._raw_in_range(msg, raw):
+            return None
+        return {s.name: float(raw[s.name]) * UNIT_TO_SI.get(s.unit or "", 1.0) for s in msg.signals}
 
     def crc_ok(self, name: str, data: bytes) -> bool:
         return bool(cantools.autosar.check_profile2_crc(bytes(data), self.by_name[name]))
@@ -289,9 +300,10 @@ def check_frame(bus: TcuBus, frame_id: int, data: bytes, last_counter: int | Non
         if delta > limit:
             return RxResult(False, "counter_jump", name, counter=counter), counter  # re-synchronise
         lost = delta - 1
-    if not bus.in_range(name, data):
+    values = bus.decode_checked(name, data)
+    if values is None:
         return RxResult(False, "out_of_range", name, counter=counter), counter
-    return RxResult(True, "ok", name, bus.decode(name, data), counter, lost), counter
+    return RxResult(True, "ok", name, values, counter, lost), counter
 
 
 class E2EReceiver:

@@ -135,12 +135,21 @@ class CanTcuTransport:
         """Wall-clock age of the latest valid pressure frame (None before the first)."""
         return None if self._feedback_time is None else time.monotonic() - self._feedback_time
 
+    @property
+    def connected(self) -> bool:
+        return self.transport.connected
+
     def close(self) -> None:
+        """Stop the cycle; the latest set-point (e.g. a final `send_current(0.0, False)`) goes out once more."""
         if self._task is not None:
             self._task.stop()
             if self._task.thread is not None:
                 self._task.thread.join(timeout=1.0)
             self._task = None
+            with self._setpoint_lock:
+                values = dict(self._setpoint)
+            self.transport.send(can.Message(arbitration_id=self._frame_id, is_extended_id=False,
+                                            data=self._sender.frame(values)))
         self.transport.close()
 
     def __enter__(self) -> "CanTcuTransport":

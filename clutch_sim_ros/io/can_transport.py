@@ -59,8 +59,9 @@ class CanTransport:
                  log_paths: Iterable[str] = (), backoff_initial_s: float = 0.05, backoff_max_s: float = 2.0,
                  bus_factory: BusFactory | None = None, rx_queue_max: int = 100000,
                  clock: Callable[[], float] = time.monotonic):
-        if not interface:
-            raise ConfigError("parameter interface: empty")
+        if bus_factory is None and interface not in can.VALID_INTERFACES:
+            raise ConfigError(f"CAN interface {interface!r} unknown to python-can "
+                              f"(valid: {', '.join(sorted(can.VALID_INTERFACES))})")
         if backoff_initial_s <= 0 or backoff_max_s < backoff_initial_s:
             raise ConfigError(f"reconnect back-off: need 0 < initial ({backoff_initial_s}) <= max ({backoff_max_s})")
         self.interface, self.channel, self.bitrate, self.fd = interface, str(channel), int(bitrate), bool(fd)

@@ -1,10 +1,13 @@
 """Rebuild a valid, indexed MCAP from a damaged one (recorder SIGKILLed, power loss, truncated copy).
 
 A killed writer leaves: magic, header, complete chunks (each followed by its message indexes), maybe a
-partly written last chunk, and no summary/footer. We walk the records from the start, keep every
-schema, channel, message and metadata record of every chunk that is complete and passes its CRC, stop
-at the first record that runs past the end of the file, and write a new file with a fresh summary (and
-for a rosbag2 directory a new metadata.yaml). The input is opened read-only and never modified.
+partly written last chunk, and no summary/footer. We walk the records from the start, stop at the first
+record that runs past the end of the file, and keep every chunk that is complete and passes its CRC.
+Good chunks are copied byte for byte (with their message indexes when those are complete and agree
+with the chunk; otherwise the index is rebuilt from the chunk's records), so recovery runs at
+decompression speed; a fresh summary (schemas, channels, statistics, chunk and metadata indexes) and
+footer are written after them, and for a rosbag2 directory a new metadata.yaml. The input is opened
+read-only and never modified; the output appears only when complete (temp name + rename).
 """
 from __future__ import annotations
 
@@ -14,16 +17,21 @@ import shutil
 import struct
 import zlib
 from dataclasses import dataclass, field
+from types import SimpleNamespace
+
 import yaml
+from mcap.data_stream import RecordBuilder
+from mcap.records import (Channel, ChunkIndex, DataEnd, Header, MessageIndex, Metadata, MetadataIndex, Schema,
+                          Statistics)
 
 from ..errors import CodecError
 from .mcap_log import MCAP_MAGIC, find_mcap_file
-from .mcap_writer import BagWriter
+from .mcap_writer import LIBRARY, ROS_DISTRO, bag_metadata, is_directory_target, mcap_path_in_dir
 
 __all__ = ["RecoveryReport", "scan", "recover", "default_output"]
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
+OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 0x07, 0x0C, 0x0F
 _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
@@ -49,6 +57,7 @@ class RecoveryReport:
     lost_bytes: int = 0
     lost_span_ns: int | None = None        # time span of a partly written chunk, from its header
     lost_what: str = ""
+    indexes_rebuilt: int = 0
 
     def summary_line(self) -> str:
         span = 0.0 if self.t_first_ns is None else (self.t_last_ns - self.t_first_ns) / 1e9
@@ -87,15 +96,34 @@ def _map(buf, pos: int) -> tuple[dict[str, str], int]:
     return out, end
 
 
-class _Sink:
-    """Collects records in file order; emits them into a BagWriter (or just counts when dry)."""
+def _rec(record) -> bytes:
+    b = RecordBuilder()
+    record.write(b)
+    return b.end()
 
-    def __init__(self, report: RecoveryReport, writer: BagWriter | None):
-        self.report, self.writer = report, writer
+
+@dataclass
+class _Chunk:
+    src_offset: int
+    record: bytes                      # the chunk record, verbatim (or rebuilt)
+    start: int
+    end: int
+    compression: str
+    compressed_size: int
+    uncompressed_size: int
+    counts: dict[int, int]
+    data: bytes                        # uncompressed records (for an index rebuild)
+    index: dict[int, bytes] = field(default_factory=dict)   # copied message-index records per channel
+
+
+class _State:
+    def __init__(self, report: RecoveryReport):
+        self.report = report
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
         self.channels: dict[int, tuple[int, str, str, dict[str, str]]] = {}
-        self.out_ids: dict[int, int] = {}
+        self.chunks: list[_Chunk] = []
         self.metadata: list[tuple[str, dict[str, str]]] = []
+        self.loose: list[tuple[int, int, int, int, bytes]] = []  # messages outside chunks
 
     def schema(self, buf, pos: int) -> None:
         (sid,) = _U16.unpack_from(buf, pos)
@@ -111,58 +139,25 @@ class _Sink:
         meta, pos = _map(buf, pos)
         self.channels[cid] = (sid, topic, enc, meta)
 
-    def _out_channel(self, cid: int) -> int:
-        oid = self.out_ids.get(cid)
-        if oid is not None:
-            return oid
-        if cid not in self.channels or self.channels[cid][0] not in self.schemas:
-            return -1
-        sid, topic, enc, meta = self.channels[cid]
-        name, senc, data = self.schemas[sid]
-        try:
-            qos = yaml.safe_load(meta.get("offered_qos_profiles", "")) or None
-        except yaml.YAMLError:
-            qos = None
-        if self.writer is None:
-            oid = cid
-        else:
-            if enc != "cdr":
-                raise CodecError(f"{self.report.path}: channel {topic}: encoding {enc!r} is not ros2 'cdr'")
-            oid = self.writer.add_channel(topic, name, qos if isinstance(qos, list) else None, schema_data=data,
-                                          schema_encoding=senc, type_hash_str=meta.get("topic_type_hash", ""))
-        self.out_ids[cid] = oid
-        return oid
-
-    def message(self, buf, pos: int, end: int) -> None:
-        cid, seq, log_time, pub_time = _MSG.unpack_from(buf, pos)
-        oid = self._out_channel(cid)
-        if oid < 0:
-            self.report.orphans += 1
-            return
-        if self.writer is not None:
-            self.writer.write(oid, bytes(buf[pos + _MSG.size:end]), log_time, pub_time, seq)
-        r = self.report
-        r.messages += 1
-        topic = self.channels[cid][1]
-        r.per_topic[topic] = r.per_topic.get(topic, 0) + 1
-        if r.t_first_ns is None or log_time < r.t_first_ns:
-            r.t_first_ns = log_time
-        if r.t_last_ns is None or log_time > r.t_last_ns:
-            r.t_last_ns = log_time
-
-    def records(self, buf, pos: int, end: int) -> None:
+    def chunk_records(self, data: bytes) -> dict[int, int]:
+        """Define schemas/channels found in a chunk; count its messages per channel."""
+        counts: dict[int, int] = {}
+        pos, end = 0, len(data)
+        unpack_rec, unpack_u16 = _REC.unpack_from, _U16.unpack_from
         while pos < end:
-            op, n = _REC.unpack_from(buf, pos)
+            op, n = unpack_rec(data, pos)
             body = pos + 9
             if body + n > end:
                 raise ValueError("inner record runs past the chunk")
-            if op == OP_SCHEMA:
-                self.schema(buf, body)
+            if op == OP_MESSAGE:
+                (cid,) = unpack_u16(data, body)
+                counts[cid] = counts.get(cid, 0) + 1
+            elif op == OP_SCHEMA:
+                self.schema(data, body)
             elif op == OP_CHANNEL:
-                self.channel(buf, body)
-            elif op == OP_MESSAGE:
-                self.message(buf, body, body + n)
+                self.channel(data, body)
             pos = body + n
+        return counts
 
 
 def _decompress(path: str, compression: str, data: bytes, size: int) -> bytes:
@@ -179,7 +174,7 @@ def _decompress(path: str, compression: str, data: bytes, size: int) -> bytes:
     raise CodecError(f"{path}: unsupported chunk compression {compression!r}")
 
 
-def _preload_summary(mm, sink: _Sink) -> None:
+def _preload_summary(mm, st: _State) -> None:
     """A file with a footer repeats schemas/channels in its summary: use them, in case a chunk is lost."""
     size = len(mm)
     if size < 8 + 29 or mm[size - 8:] != MCAP_MAGIC:
@@ -189,72 +184,77 @@ def _preload_summary(mm, sink: _Sink) -> None:
     if op != OP_FOOTER or n != 20:
         return
     (summary_start,) = _U64.unpack_from(mm, foot + 9)
-    pos = summary_start
     if not (0 < summary_start < foot):
         return
+    pos = summary_start
     try:
         while pos + 9 <= foot:
             op, n = _REC.unpack_from(mm, pos)
             if op == OP_SCHEMA:
-                sink.schema(mm, pos + 9)
+                st.schema(mm, pos + 9)
             elif op == OP_CHANNEL:
-                sink.channel(mm, pos + 9)
+                st.channel(mm, pos + 9)
             pos += 9 + n
     except (struct.error, UnicodeDecodeError):
         return
 
 
-def _walk(path: str, mm, report: RecoveryReport, sink: _Sink) -> None:
+def _walk(path: str, mm, st: _State) -> None:
+    report = st.report
     size = len(mm)
     if size < 8 or mm[:8] != MCAP_MAGIC:
         raise CodecError(f"{path}: not an MCAP file (bad magic at byte 0)")
-    _preload_summary(mm, sink)
+    _preload_summary(mm, st)
     pos = 8
+    last_chunk: _Chunk | None = None
     while True:
         if pos + 9 > size:
             report.lost_what = "a cut-off record header" if pos < size else "nothing after the last record"
             break
         op, n = _REC.unpack_from(mm, pos)
         body = pos + 9
-        if op == OP_CHUNK and body + 40 <= size:
-            start, end_t = struct.unpack_from("<QQ", mm, body)
-            span = end_t - start if end_t >= start else None
-        else:
-            span = None
         if body + n > size:
             report.lost_what = f"record 0x{op:02x} at byte {pos} cut off ({body + n - size} bytes missing)"
-            if op == OP_CHUNK:
-                report.lost_span_ns = span
+            if op == OP_CHUNK and body + 16 <= size:
+                start, end_t = struct.unpack_from("<QQ", mm, body)
+                report.lost_span_ns = end_t - start if end_t >= start else None
             break
+        if op != OP_MESSAGE_INDEX:
+            last_chunk = None
         if op == OP_HEADER:
             report.profile, _ = _string(mm, body)
         elif op == OP_SCHEMA:
-            sink.schema(mm, body)
+            st.schema(mm, body)
         elif op == OP_CHANNEL:
-            sink.channel(mm, body)
+            st.channel(mm, body)
         elif op == OP_MESSAGE:
-            sink.message(mm, body, body + n)
+            cid, seq, log_time, pub_time = _MSG.unpack_from(mm, body)
+            st.loose.append((cid, seq, log_time, pub_time, bytes(mm[body + _MSG.size:body + n])))
         elif op == OP_CHUNK:
-            _, _, usize, crc = struct.unpack_from("<QQQI", mm, body)
+            start, end_t, usize, crc = struct.unpack_from("<QQQI", mm, body)
             comp, p = _string(mm, body + 28)
             (rlen,) = _U64.unpack_from(mm, p)
             try:
                 data = _decompress(path, comp, bytes(mm[p + 8:p + 8 + rlen]), usize)
                 if len(data) != usize or (crc and zlib.crc32(data) != crc):
                     raise ValueError("size/CRC mismatch")
-                # the CRC has passed: the records inside are as the writer made them
-                sink.records(data, 0, len(data))
+                counts = st.chunk_records(data)
+                last_chunk = _Chunk(pos, bytes(mm[pos:body + n]), start, end_t, comp, rlen, usize, counts, data)
+                st.chunks.append(last_chunk)
                 report.chunks_ok += 1
             except CodecError:
                 raise
             except Exception:  # noqa: BLE001 - any decode failure means this chunk is unusable
                 report.chunks_bad += 1
                 report.bad_chunk_offsets.append(pos)
+        elif op == OP_MESSAGE_INDEX and last_chunk is not None:
+            (cid,) = _U16.unpack_from(mm, body)
+            last_chunk.index[cid] = bytes(mm[pos:body + n])
         elif op == OP_METADATA:
             name, p = _string(mm, body)
             meta, _ = _map(mm, p)
-            if name != "rosbag2":  # rebuilt by the writer on close
-                sink.metadata.append((name, meta))
+            if name != "rosbag2":  # rebuilt on writing
+                st.metadata.append((name, meta))
         elif op == OP_DATA_END:
             report.complete = True
             pos = body + n
@@ -266,6 +266,166 @@ def _walk(path: str, mm, report: RecoveryReport, sink: _Sink) -> None:
     if report.complete:
         report.good_bytes = pos
     report.lost_bytes = 0 if report.complete else size - report.good_bytes
+    _tally(st)
+
+
+def _usable(st: _State, cid: int) -> bool:
+    return cid in st.channels and st.channels[cid][0] in st.schemas
+
+
+def _tally(st: _State) -> None:
+    r = st.report
+    for ch in st.chunks:
+        for cid, n in ch.counts.items():
+            if _usable(st, cid):
+                topic = st.channels[cid][1]
+                r.per_topic[topic] = r.per_topic.get(topic, 0) + n
+                r.messages += n
+            else:
+                r.orphans += n
+        if ch.counts:
+            r.t_first_ns = ch.start if r.t_first_ns is None else min(r.t_first_ns, ch.start)
+            r.t_last_ns = ch.end if r.t_last_ns is None else max(r.t_last_ns, ch.end)
+    for cid, _, t, _, _ in st.loose:
+        if _usable(st, cid):
+            topic = st.channels[cid][1]
+            r.per_topic[topic] = r.per_topic.get(topic, 0) + 1
+            r.messages += 1
+            r.t_first_ns = t if r.t_first_ns is None else min(r.t_first_ns, t)
+            r.t_last_ns = t if r.t_last_ns is None else max(r.t_last_ns, t)
+        else:
+            r.orphans += 1
+
+
+def _rebuild_chunk(st: _State, ch: _Chunk | None, loose: list | None = None) -> _Chunk:
+    """Re-encode a chunk (dropping orphan messages) and build its message indexes from its records."""
+    import zstandard
+
+    out = bytearray()
+    entries: dict[int, list[tuple[int, int]]] = {}
+    t_min, t_max = None, None
+
+    def add_msg(cid: int, t: int, rec: bytes) -> None:
+        nonlocal t_min, t_max
+        entries.setdefault(cid, []).append((t, len(out)))
+        out.extend(rec)
+        t_min = t if t_min is None else min(t_min, t)
+        t_max = t if t_max is None else max(t_max, t)
+
+    if ch is not None:
+        data, pos = ch.data, 0
+        while pos < len(data):
+            op, n = _REC.unpack_from(data, pos)
+            rec = data[pos:pos + 9 + n]
+            if op == OP_MESSAGE:
+                cid, _, t, _ = _MSG.unpack_from(data, pos + 9)
+                if _usable(st, cid):
+                    add_msg(cid, t, rec)
+            else:
+                out.extend(rec)
+            pos += 9 + n
+    for cid, seq, t, pub, payload in loose or ():
+        if _usable(st, cid):
+            add_msg(cid, t, _REC.pack(OP_MESSAGE, _MSG.size + len(payload)) + _MSG.pack(cid, seq, t, pub) + payload)
+    raw = bytes(out)
+    comp = zstandard.ZstdCompressor().compress(raw)
+    start = t_min if t_min is not None else 0
+    end = t_max if t_max is not None else 0
+    body = struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw)) + _U32.pack(4) + b"zstd" + _U64.pack(len(comp)) + comp
+    record = _REC.pack(OP_CHUNK, len(body)) + body
+    index = {cid: _rec(MessageIndex(channel_id=cid, records=sorted(e))) for cid, e in entries.items()}
+    counts = {cid: len(e) for cid, e in entries.items()}
+    return _Chunk(ch.src_offset if ch else 0, record, start, end, "zstd", len(comp), len(raw), counts, raw, index)
+
+
+def _index_ok(ch: _Chunk) -> bool:
+    if set(ch.index) != set(ch.counts):
+        return False
+    return all((len(ch.index[c]) - 9 - 2 - 4) // 16 == n for c, n in ch.counts.items())
+
+
+def _write(st: _State, fh) -> dict[int, int]:
+    """Write the recovered file; returns message counts per channel."""
+    report = st.report
+    chunks = []
+    for ch in st.chunks:
+        if not ch.counts:
+            continue
+        if any(not _usable(st, c) for c in ch.counts) or not _index_ok(ch):
+            ch = _rebuild_chunk(st, ch)
+            report.indexes_rebuilt += 1
+        if ch.counts:
+            chunks.append(ch)
+    if st.loose:
+        chunks.append(_rebuild_chunk(st, None, st.loose))
+    fh.write(MCAP_MAGIC)
+    fh.write(_rec(Header(profile="ros2", library=LIBRARY)))
+    used_channels = sorted(c for c in st.channels if _usable(st, c))
+    # schemas and channels first in the data section too (as a streaming reader expects)
+    for sid in sorted({st.channels[c][0] for c in used_channels}):
+        name, enc, data = st.schemas[sid]
+        fh.write(_rec(Schema(id=sid, name=name, encoding=enc, data=data)))
+    for cid in used_channels:
+        sid, topic, enc, meta = st.channels[cid]
+        fh.write(_rec(Channel(id=cid, schema_id=sid, topic=topic, message_encoding=enc, metadata=meta)))
+    counts: dict[int, int] = {}
+    chunk_indexes = []
+    for ch in chunks:
+        off = fh.tell()
+        fh.write(ch.record)
+        mi_start = fh.tell()
+        offsets = {}
+        for cid in sorted(ch.index):
+            offsets[cid] = fh.tell()
+            fh.write(ch.index[cid])
+        chunk_indexes.append(ChunkIndex(message_start_time=ch.start, message_end_time=ch.end, chunk_start_offset=off,
+                                        chunk_length=len(ch.record), message_index_offsets=offsets,
+                                        message_index_length=fh.tell() - mi_start, compression=ch.compression,
+                                        compressed_size=ch.compressed_size, uncompressed_size=ch.uncompressed_size))
+        for cid, n in ch.counts.items():
+            counts[cid] = counts.get(cid, 0) + n
+    metas = list(st.metadata)
+    topics = []
+    for cid in used_channels:
+        sid, topic, enc, meta = st.channels[cid]
+        try:
+            qos = yaml.safe_load(meta.get("offered_qos_profiles", "")) or []
+        except yaml.YAMLError:
+            qos = []
+        topics.append(SimpleNamespace(topic=topic, type=st.schemas[sid][0], qos_list=qos if isinstance(qos, list) else [],
+                                      hash=meta.get("topic_type_hash", ""), count=counts.get(cid, 0)))
+    t0 = min((c.start for c in chunks), default=0)
+    t1 = max((c.end for c in chunks), default=0)
+    st.bag_info = bag_metadata(os.path.basename(getattr(st, "file_name", "recovered.mcap")), topics, t0, max(0, t1 - t0))
+    metas.append(("rosbag2", {"serialized_metadata": yaml.safe_dump(st.bag_info, default_flow_style=False,
+                                                                     sort_keys=False).strip(),
+                              "ros_distro": ROS_DISTRO}))
+    metas.append(("recovered", {"source": os.path.basename(report.path), "lost_bytes": str(report.lost_bytes),
+                                "summary": report.summary_line()}))
+    meta_indexes = []
+    for name, meta in metas:
+        b = _rec(Metadata(name=name, metadata=meta))
+        meta_indexes.append(MetadataIndex(offset=fh.tell(), length=len(b), name=name))
+        fh.write(b)
+    fh.write(_rec(DataEnd(data_section_crc=0)))
+    summary_start = fh.tell()
+    parts = [_rec(Schema(id=sid, name=st.schemas[sid][0], encoding=st.schemas[sid][1], data=st.schemas[sid][2]))
+             for sid in sorted({st.channels[c][0] for c in used_channels})]
+    parts += [_rec(Channel(id=cid, schema_id=st.channels[cid][0], topic=st.channels[cid][1],
+                           message_encoding=st.channels[cid][2], metadata=st.channels[cid][3])) for cid in used_channels]
+    parts.append(_rec(Statistics(message_count=sum(counts.values()),
+                                 schema_count=len({st.channels[c][0] for c in used_channels}),
+                                 channel_count=len(used_channels), attachment_count=0, metadata_count=len(metas),
+                                 chunk_count=len(chunks), message_start_time=t0, message_end_time=t1,
+                                 channel_message_counts=dict(counts))))
+    parts += [_rec(m) for m in meta_indexes]
+    parts += [_rec(c) for c in chunk_indexes]
+    summary = b"".join(parts)
+    fh.write(summary)
+    footer_head = _REC.pack(OP_FOOTER, 20) + _U64.pack(summary_start) + _U64.pack(0)
+    fh.write(footer_head + _U32.pack(zlib.crc32(footer_head, zlib.crc32(summary))))
+    fh.write(MCAP_MAGIC)
+    return counts
 
 
 def scan(path: str) -> RecoveryReport:
@@ -277,7 +437,7 @@ def scan(path: str) -> RecoveryReport:
         if size == 0:
             raise CodecError(f"{fpath}: empty file")
         with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            _walk(fpath, mm, report, _Sink(report, None))
+            _walk(fpath, mm, _State(report))
     return report
 
 
@@ -297,30 +457,43 @@ def recover(path: str, out: str | None = None, *, force: bool = False) -> tuple[
     out = out or default_output(path)
     if os.path.abspath(out) in (os.path.abspath(path), os.path.abspath(fpath)):
         raise CodecError(f"{out}: would overwrite the damaged original (choose another --out)")
-    if os.path.exists(out):
-        if not force:
-            raise CodecError(f"{out}: exists (use --force to overwrite)")
-        shutil.rmtree(out) if os.path.isdir(out) else os.unlink(out)
-    with open(fpath, "rb") as fh:
-        size = os.fstat(fh.fileno()).st_size
+    if os.path.exists(out) and not force:
+        raise CodecError(f"{out}: exists (use --force to overwrite)")
+    directory = is_directory_target(out)
+    tmp_root = f"{out.rstrip(os.sep)}.tmp{os.getpid()}"
+    final_file = mcap_path_in_dir(out) if directory else out
+    tmp_file = os.path.join(tmp_root, os.path.basename(final_file)) if directory else tmp_root
+    with open(fpath, "rb") as src:
+        size = os.fstat(src.fileno()).st_size
         if size == 0:
             raise CodecError(f"{fpath}: empty file")
         report = RecoveryReport(fpath, size)
-        writer = BagWriter(out, atomic=True, fsync=False)
-        try:
-            sink = _Sink(report, writer)
-            with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-                _walk(fpath, mm, report, sink)
-            if report.profile and report.profile != "ros2":
-                raise CodecError(f"{fpath}: MCAP profile is {report.profile!r}, expected 'ros2'")
-            if report.messages == 0:
-                raise CodecError(f"{fpath}: no complete chunk with messages to recover ({report.lost_what or 'empty'})")
-            for name, meta in sink.metadata:
-                writer.add_metadata(name, meta)
-            writer.add_metadata("recovered", {"source": os.path.basename(fpath), "lost_bytes": str(report.lost_bytes),
-                                              "summary": report.summary_line()})
-            writer.close()
-        except BaseException:
-            writer.abort()
-            raise
+        st = _State(report)
+        with mmap.mmap(src.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            _walk(fpath, mm, st)
+    if report.profile and report.profile != "ros2":
+        raise CodecError(f"{fpath}: MCAP profile is {report.profile!r}, expected 'ros2'")
+    if report.messages == 0:
+        raise CodecError(f"{fpath}: no complete chunk with messages to recover ({report.lost_what or 'empty'})")
+    st.file_name = os.path.basename(final_file)
+    try:
+        if directory:
+            os.makedirs(tmp_root)
+        with open(tmp_file, "wb") as fh:
+            _write(st, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if directory:
+            with open(os.path.join(tmp_root, "metadata.yaml"), "w", encoding="utf-8") as fh:
+                fh.write(yaml.safe_dump({"rosbag2_bagfile_information": st.bag_info}, default_flow_style=False,
+                                        sort_keys=False))
+        if os.path.exists(out):  # --force
+            shutil.rmtree(out) if os.path.isdir(out) else os.unlink(out)
+        os.replace(tmp_root, out)
+    except BaseException:
+        if os.path.isdir(tmp_root):
+            shutil.rmtree(tmp_root, ignore_errors=True)
+        elif os.path.exists(tmp_root):
+            os.unlink(tmp_root)
+        raise
     return report, out

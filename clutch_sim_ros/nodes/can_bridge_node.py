@@ -10,17 +10,24 @@ the first command) -> the safe state: 0 A published every command cycle until va
 Bus errors, error-passive, bus-off and a vanished interface -> /diagnostics (counters, level) and reconnect with
 exponential back-off; the node never dies on bad traffic or a bad bus.
 
-The protocol logic is `BridgeCore` (no ROS; explicit time) so it can be tested and lock-stepped; the node only
-moves values between it, the topics and the CAN transport.
+Threads (wall clock): received frames are checked and the command published in python-can's Notifier thread
+(`rx_mode: notifier`), the cyclic frames are sent by python-can `ThreadBasedCyclicSendTask`s (`tx_mode: thread`),
+so neither depends on the executor's load; the executor runs the subscriptions, the timeout/reconnect tick and
+/diagnostics. In sim time the cyclic frames come from the ROS tick timer (sim clock).
+
+The protocol logic is `BridgeCore` (no ROS; explicit time; one lock) so it can be tested and lock-stepped; the
+node only moves values between it, the topics and the CAN transport.
 """
 from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+import threading
+from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import can
+from can.broadcastmanager import ThreadBasedCyclicSendTask
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, Float64MultiArray
@@ -101,10 +108,16 @@ class BridgeCore:
         self.tx_sent = {n: 0 for n in TX_MESSAGES}
         self.bus_reconnects = 0
         self.bus_error_flag = False
+        # the node may build frames in python-can's cyclic-send threads while the executor updates the state
+        self.lock = threading.RLock()
 
     # ---- CAN -> plant ------------------------------------------------------------------------
     def on_frames(self, frames: Iterable[can.Message], now: float) -> float | None:
         """Check received frames; the current [A] to publish (latest accepted command of the batch) or None."""
+        with self.lock:
+            return self._on_frames(frames, now)
+
+    def _on_frames(self, frames: Iterable[can.Message], now: float) -> float | None:
         out: float | None = None
         for msg in frames:
             res = self.receiver.check_message(msg)
@@ -138,6 +151,10 @@ class BridgeCore:
 
     def check_timeout(self, now: float) -> float | None:
         """Safe-state current to publish now (every command cycle while timed out), else None."""
+        with self.lock:
+            return self._check_timeout(now)
+
+    def _check_timeout(self, now: float) -> float | None:
         if not self.timed_out and now - self.last_cmd_t > self.timeout_s + 1e-9:
             self.timed_out = True
             self.timeout_count += 1
@@ -158,13 +175,16 @@ class BridgeCore:
     def set_pressure(self, which: str, value_Pa: float, now: float) -> None:
         if not math.isfinite(value_Pa):
             return
-        setattr(self.meas, which, float(value_Pa))
-        self.meas.t_last = now
-        self.meas.count += 1
+        with self.lock:
+            setattr(self.meas, which, float(value_Pa))
+            self.meas.t_last = now
+            self.meas.count += 1
 
     def set_state(self, values: Sequence[float], now: float) -> None:
         if len(values) >= len(topics.STATE_FIELDS) and all(math.isfinite(v) for v in values):
-            self.meas.state = tuple(float(v) for v in values)
+            state = tuple(float(v) for v in values)
+            with self.lock:
+                self.meas.state = state
 
     def plant_stale(self, now: float) -> bool:
         return now - self.meas.t_last > self.plant_stale_s
@@ -197,6 +217,12 @@ class BridgeCore:
         self.bus_error_flag = False
         return vals
 
+    def frame_data(self, name: str, now: float) -> bytes:
+        """The next E2E-protected payload of one transmitted message (values saturate at the DBC range)."""
+        with self.lock:
+            self.tx_sent[name] += 1
+            return self.senders[name].frame(self._values(name, now), saturate=True)
+
     def due_frames(self, now: float) -> list[can.Message]:
         """Frames whose cycle is due at `now` (first ones right away); late by > 1 cycle -> resync, counted."""
         out = []
@@ -210,9 +236,8 @@ class BridgeCore:
                     self.tx_overruns += 1
                 due = now
             self.next_due[name] = due + cyc
-            data = self.senders[name].frame(self._values(name, now), saturate=True)
-            out.append(can.Message(arbitration_id=self.frame_ids[name], is_extended_id=False, data=data))
-            self.tx_sent[name] += 1
+            out.append(can.Message(arbitration_id=self.frame_ids[name], is_extended_id=False,
+                                   data=self.frame_data(name, now)))
         return out
 
     def counters(self) -> dict[str, int | float | str]:
@@ -225,6 +250,16 @@ class BridgeCore:
                   "command_A": self.command_A, "measurements": self.meas.count})
         d.update({f"tx_{k}": v for k, v in self.tx_sent.items()})
         return d
+
+
+class _TransportSend:
+    """What python-can's cyclic task sends through: the transport, which survives reconnects and never raises."""
+
+    def __init__(self, transport: CanTransport):
+        self.transport = transport
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.transport.send(msg)
 
 
 class CanBridgeNode(Node):
@@ -258,8 +293,8 @@ class CanBridgeNode(Node):
                         lo=1e-3, hi=60.0)
         log_candump = declare(self, "log_candump", "", "write all traffic to this candump .log file", read_only=True)
         log_asc = declare(self, "log_asc", "", "write all traffic to this Vector .asc file", read_only=True)
-        self.rx_mode = declare(self, "rx_mode", "notifier", "notifier (can.Notifier thread wakes the executor) or "
-                               "poll (frames read in the tick timer)", read_only=True,
+        self.rx_mode = declare(self, "rx_mode", "notifier", "notifier (frames checked and the command published in "
+                               "python-can's Notifier thread) or poll (frames read in the tick timer)", read_only=True,
                                additional="one of: notifier, poll")
         backoff0 = declare(self, "reconnect_backoff_min_s", 0.05, "first reconnect delay [s]", lo=1e-3, hi=60.0,
                            read_only=True)
@@ -270,7 +305,13 @@ class CanBridgeNode(Node):
                               "empty = bundled", read_only=True)
         self.timers_enabled = declare(self, "timers", True, "false: no timers (the caller drives tick(); "
                                       "lock-step tests)", read_only=True)
+        self.tx_mode = declare(self, "tx_mode", "thread", "cyclic transmit: 'thread' (python-can cyclic send "
+                               "threads, wall clock only; immune to executor load) or 'timer' (the ROS tick; "
+                               "always used in sim time)", read_only=True, additional="one of: thread, timer")
         check_overrides(self)
+        if self.tx_mode not in ("thread", "timer"):
+            raise ConfigError(f"node {self.get_name()}: parameter 'tx_mode' must be thread or timer, "
+                              f"got {self.tx_mode!r}")
         if self.rx_mode not in ("notifier", "poll"):
             raise ConfigError(f"node {self.get_name()}: parameter 'rx_mode' must be notifier or poll, "
                               f"got {self.rx_mode!r}")
@@ -289,12 +330,10 @@ class CanBridgeNode(Node):
         self.create_subscription(Float64MultiArray, topics.STATE, self._on_state, SENSOR_QOS)
         self.published_commands = 0
         self.states_received = 0
-        self._guard = None
-        if self.rx_mode == "notifier":
-            self._guard = self.create_guard_condition(self._on_rx_ready)
+        self._rx_lock = threading.Lock()
         self.transport = CanTransport(self.interface, self.channel, self.bitrate, self.fd,
                                       use_notifier=self.rx_mode == "notifier",
-                                      wake=self._wake if self._guard is not None else None,
+                                      wake=self._wake if self.rx_mode == "notifier" else None,
                                       log_paths=[p for p in (log_candump, log_asc) if p],
                                       backoff_initial_s=backoff0, backoff_max_s=max(backoff1, backoff0),
                                       bus_factory=bus_factory)
@@ -302,10 +341,20 @@ class CanBridgeNode(Node):
         self._seen_bus_errors = 0
         self._last_level: int | None = None
         self._was_timed_out = True
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.tx_threads = self.timers_enabled and self.tx_mode == "thread" and not self.sim_time
+        self._tasks: list[ThreadBasedCyclicSendTask] = []
         if self.timers_enabled:
-            period = min([self.core.cmd_cycle_s, *self.core.tx_cycles_s.values()])
+            period = min([self.core.cmd_cycle_s, *([] if self.tx_threads else self.core.tx_cycles_s.values())])
             self.create_timer(period, self._on_tick)
             self.create_timer(diag_period, self.publish_diagnostics)
+        if self.tx_threads:
+            for name in TX_MESSAGES:
+                msg = can.Message(arbitration_id=self.core.frame_ids[name], is_extended_id=False,
+                                  data=bytearray(self.core.bus.by_name[name].length))
+                self._tasks.append(ThreadBasedCyclicSendTask(
+                    _TransportSend(self.transport), threading.Lock(), msg, self.core.tx_cycles_s[name],
+                    on_error=lambda exc: True, modifier_callback=self._stamper(name)))
         self.get_logger().info(
             f"CAN bridge on {self.interface}/{self.channel} ({self.transport.state_text}), DBC {self.core.bus.path}, "
             f"command cycle {self.core.cmd_cycle_s * 1e3:g} ms, timeout {self.core.timeout_cycles} cycles")
@@ -315,14 +364,14 @@ class CanBridgeNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _wake(self) -> None:
-        if not self._closed and self._guard is not None:
+        """Notifier thread: check and publish right away (rclpy publishers are thread-safe; the core is locked).
+        Why not a guard condition: the EventsExecutor does not support them."""
+        if not self._closed:
             try:
-                self._guard.trigger()
-            except Exception:  # node being destroyed; the frame is processed by the next tick
-                pass
-
-    def _on_rx_ready(self) -> None:
-        self.process_rx(self.now_s())
+                self.process_rx(self.now_s())
+            except Exception as exc:  # context shutting down: the next tick (if any) drains the queue
+                if not self._closed:
+                    self.get_logger().error(f"receive path failed: {exc!r}", throttle_duration_sec=1.0)
 
     def _pressure_cb(self, which: str) -> Callable[[FluidPressure], None]:
         def cb(msg: FluidPressure) -> None:
@@ -338,21 +387,28 @@ class CanBridgeNode(Node):
     def _on_tick(self) -> None:
         self.tick(self.now_s())
 
+    def _stamper(self, name: str) -> Callable[[can.Message], None]:
+        def stamp(msg: can.Message) -> None:  # runs in the cyclic-send thread, just before the send
+            msg.data[:] = self.core.frame_data(name, self.now_s())
+        return stamp
+
     def _publish_current(self, value_A: float) -> None:
         self.pub_cmd.publish(Float64(data=float(value_A)))
         self.published_commands += 1
 
     # ---- the work (also called directly by lock-step tests) ------------------------------------
     def process_rx(self, now: float) -> None:
-        """Drain received frames through the checks; publish the accepted command."""
-        try:
-            cmd = self.core.on_frames(self.transport.receive_pending(), now)
-        except Exception as exc:  # never die on traffic: a bug here is reported, not fatal
-            self.get_logger().error(f"receive path failed: {exc!r}", throttle_duration_sec=1.0)
-            return
-        if cmd is not None:
-            self._publish_current(cmd)
-        self._check_transitions()
+        """Drain received frames through the checks; publish the accepted command (one thread at a time, so
+        commands are published in arrival order)."""
+        with self._rx_lock:
+            try:
+                cmd = self.core.on_frames(self.transport.receive_pending(), now)
+            except Exception as exc:  # never die on traffic: a bug here is reported, not fatal
+                self.get_logger().error(f"receive path failed: {exc!r}", throttle_duration_sec=1.0)
+                return
+            if cmd is not None:
+                self._publish_current(cmd)
+            self._check_transitions()
 
     def tick(self, now: float) -> None:
         """Reconnect if due, receive, command timeout, cyclic transmit."""
@@ -360,7 +416,8 @@ class CanBridgeNode(Node):
         if self.transport.stats["reconnects"] != self._seen_reconnects:
             self._seen_reconnects = self.transport.stats["reconnects"]
             self.core.bus_reconnects = self._seen_reconnects
-            self.core.receiver.reset()
+            with self.core.lock:
+                self.core.receiver.reset()
             self.get_logger().warning(f"CAN bus {self.channel} reconnected")
         st = self.transport.stats
         errors = st["tx_errors"] + st["rx_errors"] + st["error_frames"] + st["connect_failures"]
@@ -368,11 +425,13 @@ class CanBridgeNode(Node):
             self._seen_bus_errors = errors
             self.core.bus_error_flag = True  # latched into the next VLV_DriverStatus
         self.process_rx(now)  # drain first: a queued frame must not be mistaken for a timeout
-        safe = self.core.check_timeout(now)
-        if safe is not None:
-            self._publish_current(safe)
-        for msg in self.core.due_frames(now):
-            self.transport.send(msg)
+        with self._rx_lock:
+            safe = self.core.check_timeout(now)
+            if safe is not None:
+                self._publish_current(safe)
+        if not self.tx_threads:
+            for msg in self.core.due_frames(now):
+                self.transport.send(msg)
         self._check_transitions()
 
     def _check_transitions(self) -> None:
@@ -417,6 +476,10 @@ class CanBridgeNode(Node):
     def close(self) -> None:
         if not self._closed:
             self._closed = True
+            for task in getattr(self, "_tasks", []):
+                task.stop()
+                if task.thread is not None:
+                    task.thread.join(timeout=1.0)
             if self.transport is not None:
                 self.transport.close()
 
@@ -425,8 +488,19 @@ class CanBridgeNode(Node):
         super().destroy_node()
 
 
+def _spin(node: Node) -> None:
+    from rclpy.experimental import EventsExecutor
+
+    ex = EventsExecutor(context=node.context)
+    ex.add_node(node)
+    try:
+        ex.spin()
+    finally:
+        ex.shutdown()
+
+
 def main(args: Sequence[str] | None = None) -> int:
-    return run_main(CanBridgeNode, args if args is not None else sys.argv)
+    return run_main(CanBridgeNode, args if args is not None else sys.argv, run=_spin)
 
 
 if __name__ == "__main__":

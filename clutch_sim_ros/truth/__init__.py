@@ -84,9 +84,13 @@ def _case_tag(effect: str, seed: int) -> str:
     return hashlib.sha256(f"{effect}:{seed}".encode()).hexdigest()[:10]
 
 
-def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench-R") -> CaseInfo:
+def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench-R",
+                  tests: Sequence[int] | None = None) -> CaseInfo:
     """Draw one rig (base parameters, noise, one concealed effect or none), run the programme, write
-    the four logs and truth.json into out_dir; deterministic for (effect, seed)."""
+    the four logs and truth.json into out_dir; deterministic for (effect, seed).
+
+    `tests` selects programme entries by index (0 step, 1 staircase, 2 shift, 3 step at 8/12 bar) for
+    quick runs; every log draws its noise from its own stream, so a subset reproduces the same files."""
     effect = "none" if effect in (None, "none") else effect
     if effect not in CODES:
         raise ConfigError(f"unknown truth effect '{effect}' (known: none, {', '.join(EFFECT_IDS)})")
@@ -110,12 +114,16 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
     os.makedirs(out_dir, exist_ok=True)
     tag = _case_tag(effect, seed)
     logs = []
-    for spec in standard_programme(second_supply):
+    programme = standard_programme(second_supply)
+    chosen = range(len(programme)) if tests is None else sorted(set(tests))
+    for k in chosen:
+        spec = programme[k]
+        log_rng = np.random.default_rng([int(seed), code, 100 + k])
         t, cmd = spec.profile()
-        tu, uu = _driver_input(effect, eparams, t, cmd, rng)
+        tu, uu = _driver_input(effect, eparams, t, cmd, log_rng)
         res = rig_simulate(P, code, E, t, tu, uu, spec.supply_Pa)
-        p_meas = _quantise(res["p_sensed"] + rng.normal(0.0, noise, t.size))
-        ps_meas = _quantise(spec.supply_Pa + rng.normal(0.0, noise, t.size))
+        p_meas = _quantise(res["p_sensed"] + log_rng.normal(0.0, noise, t.size))
+        ps_meas = _quantise(spec.supply_Pa + log_rng.normal(0.0, noise, t.size))
         path = os.path.join(out_dir, f"{spec.name}.csv")
         meta = {"rig": rig, "test": spec.label, "sample_rate_Hz": "1000", "p_supply_setpoint_bar": f"{spec.supply_Pa / 1e5:g}",
                 "oil_temp_C": "60", "case": tag, "sensor": "p_clutch 0-25 bar 12 bit"}
@@ -124,22 +132,27 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
         logs.append(path)
     truth = {"effect": effect, "form": form, "params": eparams, "candidate_equivalent": equiv,
              "base_params": base, "noise_rms_Pa": noise, "seed": int(seed), "case": tag,
-             "logs": [os.path.basename(p) for p in logs], "supply_Pa": [s.supply_Pa for s in standard_programme(second_supply)]}
+             "logs": [os.path.basename(p) for p in logs], "supply_Pa": [programme[k].supply_Pa for k in chosen]}
     truth_path = os.path.join(out_dir, TRUTH_FILE)
     with open(truth_path, "w", encoding="utf-8") as fh:
         json.dump(truth, fh, indent=2)
     return CaseInfo(out_dir, effect, int(seed), logs, truth_path, time.perf_counter() - t_start, truth)
 
 
-def _one(job: tuple[str, int, str]) -> CaseInfo:
-    return generate_case(*job)
+def _one(job: tuple) -> CaseInfo:
+    eff, case_seed, case_dir, tests = job
+    return generate_case(eff, case_seed, case_dir, tests=tests)
 
 
 def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | None = None,
-                   effects: Sequence[str] | None = None, jobs: int = 1) -> list[CaseInfo]:
+                   effects: Sequence[str] | None = None, jobs: int = 1,
+                   tests: Sequence[int] | None = None) -> list[CaseInfo]:
     """n_per_effect cases of every effect plus n_none (default 2 n_per_effect) effect-free cases, in a
     seeded random order under opaque names case_000, case_001, ...; writes suite.json (case list only)."""
     effects = list(EFFECT_IDS if effects is None else effects)
+    for e in effects:
+        if e not in TRUTH_EFFECTS:
+            raise ConfigError(f"unknown truth effect '{e}' (known: {', '.join(EFFECT_IDS)})")
     n_none = 2 * n_per_effect if n_none is None else n_none
     rng = np.random.default_rng(seed)
     plan = [(e, k) for e in effects for k in range(n_per_effect)] + [("none", k) for k in range(n_none)]
@@ -148,7 +161,7 @@ def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | Non
     for pos, j in enumerate(order):
         eff, k = plan[j]
         case_seed = int(seed) * 1000 + k
-        jobs_list.append((eff, case_seed, os.path.join(out_dir, f"case_{pos:03d}")))
+        jobs_list.append((eff, case_seed, os.path.join(out_dir, f"case_{pos:03d}"), tests))
     os.makedirs(out_dir, exist_ok=True)
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor

@@ -12,8 +12,8 @@ visible above the 0.01-0.03 bar sensor noise yet realistic for a transmission be
     spool_friction   Stribeck + Coulomb + extra viscous, tanh-regularised      Coulomb
     leakage          laminar + turbulent orifice (sqrt(p)) leak                laminar
     supply_sag       regulator droop with pump flow limit + gas accumulator    R-C supply node
-    line_dynamics    two-segment line: 2 inertances, distributed compliance,   one R-I segment
-                     laminar + turbulent loss
+    line_dynamics    two-segment line: 2 inertances, distributed compliance    one R-I segment
+                     with hose-wall damping, laminar + turbulent loss
     entrained_air    polytropic free air with pressure-driven dissolution      isothermal fixed air
     current_deadband driver deadband with hysteresis (play operator)           deadband
     sensor_lag       second-order sensor (natural frequency, damping)          first-order lag
@@ -124,13 +124,19 @@ def _draw_line(rng, _ka):
     dia = _u(rng, 0.004, 0.0055)
     area = math.pi * dia * dia / 4
     beta_hose = _u(rng, 3e8, 8e8)
-    return {"length_m": length, "diameter_m": dia, "I_total": RHO * length / area,
-            "R_total": 128 * MU * length / (math.pi * dia ** 4), "C_valve": 1.0e-6 / 1.0e9,
-            "C_line": area * length / beta_hose, "R_turb": _u(rng, 1.0, 3.0) * RHO / (2 * area * area)}
+    inert = RHO * length / area
+    c_line = area * length / beta_hose
+    return {"length_m": length, "diameter_m": dia, "I_total": inert,
+            # steady laminar loss x an unsteady-friction / fittings factor
+            "R_total": _u(rng, 2.0, 4.0) * 128 * MU * length / (math.pi * dia ** 4),
+            "C_valve": 3.0e-6 / 1.0e9, "C_line": c_line,
+            "R_turb": _u(rng, 1.0, 3.0) * RHO / (2 * area * area),
+            # hose-wall (Kelvin-Voigt) damping of the distributed compliance, ~0.3 of the line impedance
+            "R_wall": _u(rng, 0.2, 0.4) * math.sqrt(inert / c_line)}
 
 
 def _pack_line(d):
-    return _vec(d["I_total"], d["R_total"], d["C_valve"], d["C_line"], d["R_turb"])
+    return _vec(d["I_total"], d["R_total"], d["C_valve"], d["C_line"], d["R_turb"], d["R_wall"])
 
 
 def _eq_line(d):
@@ -149,7 +155,7 @@ def _pack_air(d):
 
 # ---- deadband ---------------------------------------------------------------------------------
 def _draw_deadband(rng, _ka):
-    return {"deadband_A": _u(rng, 0.015, 0.04), "hysteresis_half_A": _u(rng, 0.003, 0.01)}
+    return {"deadband_A": _u(rng, 0.025, 0.045), "hysteresis_half_A": _u(rng, 0.003, 0.01)}
 
 
 # ---- sensor -----------------------------------------------------------------------------------
@@ -190,8 +196,8 @@ TRUTH_EFFECTS: dict[str, TruthEffect] = {
                            lambda d: _vec(d["G_laminar"], d["A_orifice_m2"]), _eq_leak),
     "supply_sag": TruthEffect("supply_sag", "regulator droop, pump flow limit and gas accumulator at the valve port",
                               _draw_supply, _pack_supply, _eq_supply),
-    "line_dynamics": TruthEffect("line_dynamics", "two-segment line: inertance, distributed compliance, "
-                                 "laminar + turbulent loss", _draw_line, _pack_line, _eq_line),
+    "line_dynamics": TruthEffect("line_dynamics", "two-segment line: inertance, distributed compliance "
+                                 "with hose-wall damping, laminar + turbulent loss", _draw_line, _pack_line, _eq_line),
     "entrained_air": TruthEffect("entrained_air", "polytropic free air with pressure-driven dissolution", _draw_air,
                                  _pack_air, lambda d: {"V_air": d["V_air0_m3"]}),
     "current_deadband": TruthEffect("current_deadband", "driver deadband with hysteresis (play operator)",

@@ -118,11 +118,12 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
     q_cl = q_net
     if code == LINE:
         # two segments (I/2, R/2 each, laminar + turbulent loss) around a mid node of half the line compliance
-        it, rt, cv, cl, r2 = E[0], E[1], E[2], E[3], E[4]
+        it, rt, cv, cl, r2, rw = E[0], E[1], E[2], E[3], E[4], E[5]
         q1 = y[7]
-        pm = y[8]
+        pe = y[8]                 # elastic pressure of the mid node's hose wall
         q2 = y[9]
         qe = 1e-7
+        pm = pe + rw * (q1 - q2)  # Kelvin-Voigt wall: elastic + viscous part
         f[6] = (q_net - q1) / (cv + 0.25 * cl)
         f[7] = (pn - pm - 0.5 * rt * q1 - 0.5 * r2 * q1 * math.sqrt(q1 * q1 + qe * qe)) / (0.5 * it)
         f[8] = (q1 - q2) / (0.5 * cl)

@@ -35,7 +35,7 @@ def test_calibration_recovers_perturbed_uncertain_parameters(tmp_path):
     params = uncertain_fit_params(cfg)
     nominal = Model({p.name: getattr(cfg.params, p.name) for p in params}, {})
     start_cost = sum(x ** 2 for x in calibrate(sim, params, nominal, [0, 1, 2], max_nfev=1).nrmse)
-    res = calibrate(sim, params, nominal, [0, 1, 2], max_nfev=15)
+    res = calibrate(sim, params, nominal, [0, 1, 2], max_nfev=30)
     # fitted to the noise floor ...
     for lg, e in zip(logs, res.nrmse):
         assert e < 1.25 * noise_floor(lg.p_meas) / lg.span

@@ -29,8 +29,10 @@ def _run(argv: list[str]) -> int:
 def test_cli_diagnoses_the_actuator_and_writes_the_report(tmp_path, capsys):
     out = tmp_path / "r.json"
     rc = _run([MODEL, DATA, "--input", "u", "--output", "p", "--fit", "1:512", "--validate", "513:1024",
-               "--effects", "asymmetric_gain,line_dynamics,dead_time", "--json", str(out), "--quiet"])
+               "--effects", "asymmetric_gain,line_dynamics,dead_time", "--json", str(out), "--quiet",
+               "--plot", str(tmp_path / "r.png")])
     assert rc == 0
+    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rep = json.loads(out.read_text())
     assert set(rep["effects"]) == {"asymmetric_gain", "line_dynamics"}
     assert rep["rmse_after"] < rep["rmse_before"]
@@ -68,3 +70,22 @@ def test_cli_error_is_one_line_and_exit_2(tmp_path):
                         "--output", "p"], capture_output=True, text=True, cwd=REPO, env=env, timeout=120)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "line 3" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_takes_rig_specific_effects_from_model_file(tmp_path):
+    model_py = tmp_path / "rig_model.py"
+    model_py.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {os.path.join(REPO, 'examples')!r})\n"
+        "from actuator import base_model\n"
+        "from clutch_sim_ros.byom import Effect, Param\n"
+        "MODEL = base_model()\n"
+        "EFFECTS = [Effect('valve_lap_gain', 'direction gain (rig)', 'input',\n"
+        "                  lambda x, t, v: x * (1 + v['r'] * (x > 0)), [Param('r', 0.0, 0.0, 3.0, '-')])]\n")
+    out = tmp_path / "r.json"
+    assert _run([str(model_py), DATA, "--input", "u", "--output", "p", "--fit", "1:512", "--validate", "513:1024",
+                 "--effects", "dead_time", "--max-effects", "1", "--json", str(out), "--quiet"]) == 0
+    rep = json.loads(out.read_text())
+    assert {r["effect"] for r in rep["ranking"]} == {"dead_time", "valve_lap_gain"}
+    assert rep["effect"] == "valve_lap_gain"  # the rig's own direction-dependent gain (cf. asymmetric_gain)
+    assert rep["fitted_params"]["valve_lap_gain"]["r"]["value"] > 0.5

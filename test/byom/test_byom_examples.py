@@ -65,10 +65,12 @@ def test_festo_diagnosis_names_hysteresis_or_deadband_and_improves_held_out(fest
     vals = rep.fitted_params[named[0]]
     width = vals.get("width", vals.get("half_width"))["value"]
     assert 0.05 < width < 1.0  # a fraction of one staircase step (1 command unit)
-    # hysteresis is what the held-out levels need once the gain is right: it must beat its own base stage
-    adopted_at = rep.effects.index(named[0]) + 1
-    stage = [r for r in js["ranking"] if r["effect"] == named[0] and r["stage"] == adopted_at][0]
-    assert stage["eligible"] and stage["rmse_validation"] == pytest.approx(rep.rmse_after, rel=1e-6)
+    # every adopted effect lowered the held-out error of the stage before it
+    adopted = sorted((r for r in js["ranking"] if r["adopted"]), key=lambda r: r["stage"])
+    assert [r["effect"] for r in adopted] == rep.effects
+    vals = [rep.rmse_before] + [r["rmse_validation"] for r in adopted]
+    assert all(b < 0.95 * a for a, b in zip(vals, vals[1:])), vals
+    assert vals[-1] == pytest.approx(rep.rmse_after)
 
 
 def test_example_data_are_the_real_recordings_with_their_licences(shared_dir):

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from clutch_sim_ros.byom import (BaseModel, Dataset, Effect, Param, SignalScale, catalogue, deadzone, diagnose, fit,
                                  play_operator, predict)
@@ -69,6 +71,16 @@ def test_play_operator_and_deadzone_kernels():
     np.testing.assert_allclose(play_operator(x, 1.0), [0.0, 0.5, 1.5, 1.5, 1.5, 0.5, 0.5])
     np.testing.assert_allclose(play_operator(x, 0.0), x)
     np.testing.assert_allclose(deadzone(np.array([-2.0, -0.5, 0.0, 0.3, 2.0]), 0.5, 0.0), [-1.5, 0.0, 0.0, 0.0, 1.5])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-5, 5, allow_nan=False), min_size=2, max_size=60), st.floats(0.0, 3.0))
+def test_play_operator_stays_within_half_the_play_and_only_moves_when_pushed(xs, width):
+    x = np.array(xs)
+    y = play_operator(x, width)
+    assert np.all(np.abs(y - x) <= width / 2 + 1e-12)
+    moved = np.abs(np.diff(y)) > 1e-12
+    assert np.all(np.isclose(np.abs(y[1:][moved] - x[1:][moved]), width / 2))  # moves only when dragged
 
 
 def test_filters_have_unit_static_gain_and_match_scipy():
@@ -175,3 +187,19 @@ def test_dataset_rejects_bad_input():
         Dataset(t, np.ones(20), np.r_[0, 0, 0, np.nan, np.zeros(16)], t < 10, t >= 10)
     with pytest.raises(ConfigError, match="uniformly"):
         Dataset(np.r_[t[:10], t[10:] * 1.5], np.ones(20), np.ones(20), t < 10, t >= 10)
+
+
+def test_register_effect_adds_to_every_later_catalogue():
+    from clutch_sim_ros.byom import register_effect, registered_ids
+    from clutch_sim_ros.byom import effects as effects_module
+
+    eff = Effect("rig_leak_test_only", "test leak", "output", lambda x, t, v: x * (1 - v["k"]),
+                 [Param("k", 0.0, 0.0, 0.5, "-")])
+    try:
+        register_effect(eff)
+        assert "rig_leak_test_only" in registered_ids()
+        assert "rig_leak_test_only" in [e.id for e in catalogue(SignalScale(1.0, 10.0, -1.0, 1.0))]
+        with pytest.raises(ConfigError, match="already registered"):
+            register_effect(eff)
+    finally:
+        effects_module._REGISTRY.pop("rig_leak_test_only", None)

@@ -14,8 +14,7 @@ from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, Float64MultiArray
 
 from clutch_sim_ros import topics
-from clutch_sim_ros.io.can_codec import (MSG_CMD, MSG_DRIVER, MSG_PRESSURE, DriverState, E2EReceiver, E2ESender,
-                                         TcuBus)
+from clutch_sim_ros.io.can_codec import MSG_CMD, DriverState, E2ESender, TcuBus
 from clutch_sim_ros.io.can_tcu import CanTcuTransport
 from clutch_sim_ros.nodes.can_bridge_node import CanBridgeNode
 

@@ -127,3 +127,28 @@ def test_notifier_recv_error_does_not_spin_or_kill_the_process():
         time.sleep(0.01)
     assert tp.connected and tp.stats["reconnects"] == 1
     tp.close()
+
+
+def test_unknown_interface_is_a_config_error():
+    with pytest.raises(ConfigError, match="virtaul"):
+        CanTransport("virtaul", "vcan0")
+
+
+def test_tcu_close_transmits_the_final_setpoint():
+    """The controller node ends with send_current(0.0, False) + close(): that disable frame must go out."""
+    ch = unique_channel("close")
+    listener = can.Bus(interface="virtual", channel=ch)
+    tcu = CanTcuTransport("virtual", ch, 500000, False, 0.01)
+    tcu.send_current(0.5)
+    first = listener.recv(timeout=5.0)
+    assert first is not None and BUS.decode(MSG_CMD, first.data)["VC_CurrentSetpoint"] == pytest.approx(0.5)
+    tcu.send_current(0.0, False)
+    tcu.close()
+    rx = E2EReceiver(BUS, [MSG_CMD])
+    last = None
+    while (m := listener.recv(timeout=0.0)) is not None:
+        res = rx.check_message(m)
+        assert res.accepted  # the cyclic frames and the final one form one valid E2E sequence
+        last = res.values
+    listener.shutdown()
+    assert last["VC_DriverEnable"] == 0 and last["VC_CurrentSetpoint"] == 0.0

@@ -25,9 +25,13 @@ TRUTH_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path
 
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory):
-    """One case per concealed effect plus a no-effect case (seed 7)."""
+    """One case per concealed effect (the 630 mA step at 10 bar only, to stay quick) plus a full
+    four-log no-effect case (seed 7)."""
     root = tmp_path_factory.mktemp("truth")
-    return {eff: generate_case(eff, 7, str(root / eff)) for eff in ("none",) + EFFECT_IDS}
+    out = {"none": generate_case("none", 7, str(root / "none"))}
+    for eff in EFFECT_IDS:
+        out[eff] = generate_case(eff, 7, str(root / eff), tests=[0])
+    return out
 
 
 def _rms(x: np.ndarray) -> float:
@@ -48,7 +52,7 @@ def _residuals(info):
 def test_truth_never_imports_the_candidates_or_the_diagnosis(tmp_path):
     code = ("import sys, json\n"
             "import clutch_sim_ros.truth as tr\n"
-            f"tr.generate_case('sensor_lag', 3, {str(tmp_path)!r})\n"
+            f"tr.generate_case('sensor_lag', 3, {str(tmp_path)!r}, tests=[0])\n"
             f"print(json.dumps([m for m in sys.modules if m.startswith({FORBIDDEN!r})]))\n")
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300,
@@ -81,7 +85,7 @@ def test_truth_source_has_no_forbidden_imports():
 def test_logs_parse_and_look_like_a_bench(cases):
     lsb = SENSOR_FULL_SCALE_PA / 4095
     for eff, info in cases.items():
-        assert len(info.logs) == 4
+        assert len(info.logs) == (4 if eff == "none" else 1)
         for path in info.logs:
             log = read_log(path)
             assert set(log.columns) == {"time_s", "current_cmd_A", "p_supply_Pa", "p_clutch_Pa"}
@@ -123,15 +127,16 @@ def test_each_concealed_effect_deviates_measurably(cases, eff):
 
 
 def test_generation_is_deterministic(cases, tmp_path):
-    again = generate_case("dead_time", 7, str(tmp_path / "again"))
+    again = generate_case("dead_time", 7, str(tmp_path / "again"), tests=[0])
     for a, b in zip(cases["dead_time"].logs, again.logs):
         assert filecmp.cmp(a, b, shallow=False)
-    other = generate_case("dead_time", 8, str(tmp_path / "other"))
+    assert filecmp.cmp(cases["dead_time"].truth_path, again.truth_path, shallow=False)
+    other = generate_case("dead_time", 8, str(tmp_path / "other"), tests=[0])
     assert not filecmp.cmp(cases["dead_time"].logs[0], other.logs[0], shallow=False)
 
 
 def test_suite_layout_hides_the_effect(tmp_path):
-    infos = generate_suite(1, 11, str(tmp_path), n_none=1, effects=["leakage"])
+    infos = generate_suite(1, 11, str(tmp_path), n_none=1, effects=["leakage"], tests=[0])
     assert sorted(i.effect for i in infos) == ["leakage", "none"]
     index = json.load(open(tmp_path / "suite.json", encoding="utf-8"))
     assert index["cases"] == ["case_000", "case_001"]

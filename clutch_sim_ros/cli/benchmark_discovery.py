@@ -1,0 +1,43 @@
+"""`clutch-sim benchmark-discovery`: the diagnosis run blind on concealed-effect truth cases; prints the scores."""
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("benchmark-discovery", help="blind discovery benchmark on truth-generator cases",
+                       description="Generate N random truth draws per concealed effect plus effect-free cases, "
+                                   "diagnose each blind on three logs, score on the held-out fourth; print the "
+                                   "confusion matrix, top-1 accuracy, false-alarm rate and held-out NRMSE.")
+    p.add_argument("--cases", type=int, default=3, metavar="N", help="draws per effect (default 3)")
+    p.add_argument("--none", type=int, metavar="M", help="effect-free cases (default: 2 N)")
+    p.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
+    p.add_argument("--out", default="discovery", metavar="DIR", help="cases and results.json go here (reused when the same suite)")
+    p.add_argument("--effects", help="comma-separated subset of effect ids")
+    p.add_argument("--jobs", type=int, help="parallel threads/processes (default: all cores)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..analysis.discovery import format_summary, run_benchmark, summarise
+    from ..errors import ConfigError
+
+    if args.cases < 1:
+        raise ConfigError(f"--cases must be >= 1, got {args.cases}")
+    if args.none is not None and args.none < 0:
+        raise ConfigError(f"--none must be >= 0, got {args.none}")
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
+    effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
+
+    def show(r) -> None:
+        ok = "OK " if r.predicted == r.truth else "MISS"
+        print(f"{ok} {r.case}: truth {r.truth:16s} diagnosed {r.predicted:16s} held-out NRMSE "
+              f"{100 * r.heldout_before:.2f} % -> {100 * r.heldout_after:.2f} % ({r.runtime_s:.1f} s)", flush=True)
+
+    res = run_benchmark(args.cases, args.seed, args.out, n_none=args.none, effects=effects, jobs=args.jobs, on_case=show)
+    print(format_summary(summarise(res)))
+    print(f"per-case results: {args.out}/results.json")
+    return 0

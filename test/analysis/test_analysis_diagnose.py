@@ -1,0 +1,143 @@
+"""Diagnosis end to end on short synthetic logs (core plant + one effect + noise), through the real CLI."""
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clutch_sim_ros.analysis.dataset import load_logs
+from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
+from clutch_sim_ros.cli import main
+from clutch_sim_ros.core.params import load_config
+from clutch_sim_ros.io.benchlog import read_log
+
+from .helpers_analysis import make_logs, perturbed
+
+CANDIDATES = "dead_time,sensor_lag,leakage"
+OFF_CENTRE = {"k_a": 0.7, "F_0": 0.35, "C_d": 0.6, "c_v": 0.5, "V_dead": 0.4, "k_pack": 0.55}
+
+
+def _env(repo):
+    return dict(os.environ, PYTHONPATH=repo + os.pathsep + os.environ.get("PYTHONPATH", ""),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", AMENT_PREFIX_PATH=sys.prefix)
+
+
+@pytest.fixture(scope="module")
+def dead_time_case(tmp_path_factory):
+    d = tmp_path_factory.mktemp("dead_time_case")
+    cfg = perturbed(load_config(), OFF_CENTRE).with_effects({"dead_time": {"delay_s": 0.012}})
+    logs = make_logs(cfg, str(d), noise_Pa=1500.0, seed=11)
+    rep, fitted, html = d / "REPORT.json", d / "FITTED.yaml", d / "html"
+    rc = main(["diagnose", *logs, "--json", str(rep), "--save-model", str(fitted), "--report", str(html),
+               "--candidates", CANDIDATES, "--jobs", "2", "--quiet"])
+    assert rc == 0
+    return logs, json.load(open(rep)), str(rep), str(fitted), str(html)
+
+
+def test_diagnose_names_the_concealed_effect_and_improves_the_heldout_log(dead_time_case):
+    logs, rep, *_ = dead_time_case
+    assert rep["effect"] == "dead_time"
+    top = rep["ranking"][0]
+    assert top["effect"] == "dead_time"
+    assert top["nrmse_validation"] < 0.5 * rep["base"]["nrmse_validation"]  # held-out log, never fitted
+    assert rep["validation_logs"] == [os.path.basename(logs[-1])]
+    assert rep["nrmse_after"] < 0.5 * rep["nrmse_calibrated"] < rep["nrmse_before"]
+    delay = top["params"]["delay_s"]
+    assert 0.009 < delay < 0.015
+    assert "dead time" in rep["explanation"] and "ms" in rep["explanation"]
+    assert rep["windows"] and {"log", "t_start", "t_end", "phase", "rms", "shape"} <= set(rep["windows"][0])
+    assert {w["log"] for w in rep["windows"]} <= {os.path.basename(p) for p in logs}
+
+
+def test_report_passes_the_contract_checker(dead_time_case, shared_dir, repo):
+    logs, _, rep_path, _, _ = dead_time_case
+    chk = os.path.join(shared_dir, "checks", "report_contract.py")
+    out = subprocess.run([sys.executable, chk, rep_path, *logs], capture_output=True, text=True, env=_env(repo))
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "report contract: OK" in out.stdout
+
+
+def test_fitted_yaml_resimulates_through_the_cli(dead_time_case, tmp_path, repo):
+    logs, rep, _, fitted, _ = dead_time_case
+    assert "dead_time" in load_config(fitted).effects
+    sim_csv = tmp_path / "SIM.csv"
+    out = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "simulate", "--config", fitted, logs[0],
+                          "--out", str(sim_csv)], capture_output=True, text=True, env=_env(repo), cwd=repo)
+    assert out.returncode == 0, out.stderr
+    sim = read_log(str(sim_csv), required=("time_s",))
+    meas = read_log(logs[0])
+    e = float(np.sqrt(np.mean(((meas.p_clutch - sim.p_clutch) / np.ptp(meas.p_clutch)) ** 2)))
+    per_log = {p["log"]: p for p in rep["per_log"]}
+    assert e == pytest.approx(per_log[os.path.basename(logs[0])]["nrmse_after"], rel=1e-3, abs=1e-5)
+
+
+def test_html_report_has_before_after_plots(dead_time_case):
+    *_, html = dead_time_case
+    files = os.listdir(html)
+    assert "index.html" in files
+    assert len([f for f in files if f.endswith(".png")]) == 3
+    text = open(os.path.join(html, "index.html"), encoding="utf-8").read()
+    assert "dead_time" in text and "<img" in text
+
+
+def test_effect_free_logs_answer_none(tmp_path):
+    cfg = load_config()
+    logs = load_logs(make_logs(perturbed(cfg, OFF_CENTRE), str(tmp_path), noise_Pa=2000.0, seed=5), 1e6)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=CANDIDATES.split(","), progress=False))
+    assert d.effect == "none", d.decision
+    assert d.final_model.effects == {}
+    assert d.nrmse_after < 1.5 * np.mean([p["noise_nrmse"] for p in d.per_log])
+    assert "No candidate" in d.explanation
+
+
+def _run_cli(args, repo):
+    return subprocess.run([sys.executable, "-m", "clutch_sim_ros", *args], capture_output=True, text=True,
+                          env=_env(repo), cwd=repo)
+
+
+def test_bad_inputs_give_one_line_and_exit_2(tmp_path, repo):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,current_cmd_A,p_clutch_Pa\n0.0,0.0,0\n0.001,abc,0\n")
+    good = make_logs(load_config(), str(tmp_path), noise_Pa=1000.0)[:1]
+    nop = tmp_path / "nopressure.csv"
+    with open(nop, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time_s", "current_cmd_A"])
+        for k in range(30):
+            w.writerow([k * 1e-3, 0.5])
+    out_args = ["--json", str(tmp_path / "R.json"), "--save-model", str(tmp_path / "F.yaml")]
+    cases = [
+        (["diagnose", str(tmp_path / "missing.csv"), *out_args], "missing.csv"),
+        (["diagnose", str(bad), *out_args], "bad.csv:3"),
+        (["diagnose", str(nop), *out_args], "clutch-pressure"),
+        (["diagnose", *good, *out_args, "--candidates", "warp_drive"], "warp_drive"),
+        (["diagnose", *good, *out_args, "--jobs", "0"], "--jobs"),
+        (["diagnose", *good, "--json", str(tmp_path / "nodir" / "R.json"), "--save-model", str(tmp_path / "F.yaml")], "nodir"),
+        (["compare", str(bad)], "bad.csv:3"),
+    ]
+    for args, needle in cases:
+        r = _run_cli(args, repo)
+        assert r.returncode == 2, (args, r.stderr)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
+        assert "Traceback" not in r.stderr
+
+
+def test_compare_reports_nrmse_per_phase_and_plots(tmp_path, repo):
+    logs = make_logs(perturbed(load_config(), OFF_CENTRE), str(tmp_path), noise_Pa=1500.0)
+    rep = tmp_path / "cmp"
+    js = tmp_path / "cmp.json"
+    r = _run_cli(["compare", *logs, "--report", str(rep), "--json", str(js)], repo)
+    assert r.returncode == 0, r.stderr
+    assert "per phase:" in r.stdout and "noise floor" in r.stdout
+    data = json.load(open(js))
+    assert len(data["logs"]) == 3
+    step = data["logs"][0]
+    assert {"fill", "stroke", "engagement", "hold", "release"} <= set(step["per_phase"])
+    assert step["noise_floor_Pa"] == pytest.approx(1500.0, rel=0.25)
+    # the nominal model is off the perturbed rig by more than the noise
+    assert step["nrmse"] > step["noise_nrmse"]
+    assert len([f for f in os.listdir(rep) if f.endswith(".png")]) == 3
