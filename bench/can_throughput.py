@@ -115,7 +115,7 @@ def bench_can_to_ros(seconds: float) -> tuple[float, float]:
     probe.destroy_node()
     ex.shutdown()
     print(f"  CAN->ROS sustained: {checked:8.0f} command frames/s checked+accepted "
-          f"({delivered:.0f} CURRENT_CMD msgs/s published, latest-of-batch), drops {drops}")
+          f"({delivered:.0f} CURRENT_CMD msgs/s received by a subscriber), drops {drops}")
     return checked, delivered
 
 
@@ -242,7 +242,8 @@ def bench_latency(cycle_s: float, samples: int) -> tuple[float, float]:
     ex.shutdown()
     med, p99 = statistics.median(lat) * 1e3, pct(lat, 99) * 1e3
     print(f"  cycle {cycle_s * 1e3:4g} ms: ROS->CAN->ROS latency median {med:6.2f} ms, p99 {p99:6.2f} ms, "
-          f"max {max(lat) * 1e3:6.2f} ms ({len(lat)}/{samples} samples)")
+          f"max {max(lat) * 1e3:6.2f} ms ({len(lat)}/{samples} samples answered; a missing one was superseded "
+          f"by the next sample before the TCU's next slot)")
     return med, p99
 
 
@@ -253,7 +254,8 @@ def main() -> int:
     args = ap.parse_args()
     rclpy.init()
     try:
-        print(f"python-can {can.__version__}, virtual bus, one process, {os.cpu_count()} CPUs")
+        print(f"python-can {can.__version__}, virtual bus, one process, {os.cpu_count()} CPUs, "
+              f"load average {os.getloadavg()[0]:.1f}")
         print("sustained throughput (back-to-back):")
         bench_can_to_ros(args.seconds)
         bench_ros_to_can(args.seconds)

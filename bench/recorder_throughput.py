@@ -108,7 +108,7 @@ def bench_live(n_topics: int, seconds: float, tmp: str, domain: str) -> dict[str
     try:
         t0 = time.perf_counter()
         pub = subprocess.run([sys.executable, PUBLISHER, "--prefix", prefix, "--topics", str(n_topics),
-                              "--seconds", str(seconds)], cwd=REPO, env=env, capture_output=True, text=True,
+                              "--seconds", str(seconds), "--wait-subs", "90"], cwd=REPO, env=env, capture_output=True, text=True,
                              timeout=seconds + 120)
         wall = time.perf_counter() - t0
         time.sleep(0.5)
@@ -118,7 +118,8 @@ def bench_live(n_topics: int, seconds: float, tmp: str, domain: str) -> dict[str
         if rec.poll() is None:
             rec.kill()
     if pub.returncode != 0:
-        raise SystemExit(f"publisher failed: {pub.stderr.strip()[-500:]}")
+        raise SystemExit(f"publisher failed (rc {pub.returncode}): {pub.stdout.strip()[-300:]} {pub.stderr.strip()[-500:]}"
+                         f" | recorder: {rerr.strip()[-500:]}")
     published = json.loads(pub.stdout.strip().splitlines()[-1])
     from clutch_sim_ros.io.mcap_log import open_checked
     from mcap.reader import make_reader
@@ -217,17 +218,24 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--topics", type=int, nargs="+", default=[1, 4, 8], help="N topics for the write-path figure")
     ap.add_argument("--write-seconds", type=float, default=20.0, help="simulated seconds of 1 kHz data per write run")
+    ap.add_argument("--repeat", type=int, default=3, help="write-path runs per N (best of, both writers)")
     ap.add_argument("--live-topics", type=int, default=4)
     ap.add_argument("--live-seconds", type=float, default=60.0, help="0 skips the live run")
     ap.add_argument("--recover-mb", type=float, default=100.0, help="0 skips the recover run")
     ap.add_argument("--domain", default=str(80 + os.getpid() % 20), help="ROS_DOMAIN_ID for the live run")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="recbench") as tmp:
-        print(f"== write path: FluidPressure, 1 kHz x N topics, {a.write_seconds:g} s of data, zstd, 1 MiB / 1 s chunks")
+        print(f"== write path: FluidPressure, 1 kHz x N topics, {a.write_seconds:g} s of data, zstd, 1 MiB / 1 s chunks, "
+              f"best of {a.repeat}")
         print(f"{'N':>3} {'msgs':>8} {'ours msg/s':>11} {'ours MB/s':>10} {'bare msg/s':>11} {'bare MB/s':>10} "
               f"{'ratio':>6} {'x real time':>11}")
         for n in a.topics:
-            r = bench_write(n, a.write_seconds, tmp)
+            runs = [bench_write(n, a.write_seconds, tmp) for _ in range(a.repeat)]
+            r = dict(min(runs, key=lambda x: x["ours_s"]))  # best of: the machine is shared
+            best_bare = min(runs, key=lambda x: x["bare_s"])
+            for key in ("bare_s", "bare_msg_s", "bare_MB_s"):
+                r[key] = best_bare[key]
+            r["ratio"] = r["ours_s"] / r["bare_s"]
             print(f"{n:>3} {r['messages']:>8} {r['ours_msg_s']:>11.0f} {r['ours_MB_s']:>10.2f} {r['bare_msg_s']:>11.0f} "
                   f"{r['bare_MB_s']:>10.2f} {r['ratio']:>6.2f} {r['ours_msg_s'] / (1000 * n):>11.1f}", flush=True)
         if a.live_seconds > 0:

@@ -24,8 +24,11 @@ def _worker_index() -> int:
 
 @pytest.fixture
 def ros_domain(monkeypatch) -> int:
-    """A ROS_DOMAIN_ID no other concurrently running test uses (0..101 are valid with Fast DDS)."""
-    dom = 1 + (_worker_index() * 50 + next(_counter)) % 100
+    """A ROS_DOMAIN_ID no other concurrently running test uses (Fast DDS accepts 0..232).
+
+    xdist workers get disjoint blocks of 100; the PID offset keeps concurrent pytest runs apart.
+    """
+    dom = 1 + (_worker_index() % 2) * 100 + (os.getpid() + next(_counter)) % 100
     monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
     return dom
 

@@ -21,7 +21,7 @@ import yaml
 from ..errors import CodecError, ConfigError
 from .benchlog import REQUIRED, BenchLog
 
-__all__ = ["read_bench_mcap", "write_bench_mcap", "write_csv_exact", "load_mapping", "Mapping_", "ColumnMap",
+__all__ = ["read_bench_mcap", "write_bench_mcap", "write_csv_exact", "load_mapping", "TopicMapping", "ColumnMap",
            "default_mapping_path", "find_mcap_file", "open_checked"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -38,7 +38,7 @@ class ColumnMap:
 
 
 @dataclass(frozen=True)
-class Mapping_:
+class TopicMapping:
     """The parsed config/mcap_mapping.yaml."""
 
     columns: dict[str, ColumnMap]
@@ -77,10 +77,10 @@ def default_mapping_path() -> str:
     raise ConfigError("mcap_mapping.yaml not found (looked in " + ", ".join(os.path.normpath(c) for c in candidates) + ")")
 
 
-_MAPPING_CACHE: dict[str, Mapping_] = {}
+_MAPPING_CACHE: dict[str, TopicMapping] = {}
 
 
-def load_mapping(path: str | None = None) -> Mapping_:
+def load_mapping(path: str | None = None) -> TopicMapping:
     """Parse and check the mapping YAML; every defect is a ConfigError naming the key."""
     path = path or default_mapping_path()
     if path in _MAPPING_CACHE:
@@ -118,7 +118,7 @@ def load_mapping(path: str | None = None) -> Mapping_:
         if idx is not None and (not isinstance(idx, int) or idx < 0):
             raise ConfigError(f"{where}.index: expected a non-negative integer, got {idx!r}")
         cols[str(name)] = ColumnMap(str(name), tuple(topics), ent["type"], ent["field"], idx)
-    m = Mapping_(cols, str(doc.get("extra_prefix", "/bench/column/")), str(doc.get("metadata_record", "bench_log")),
+    m = TopicMapping(cols, str(doc.get("extra_prefix", "/bench/column/")), str(doc.get("metadata_record", "bench_log")),
                  str(doc.get("info_record", "clutch_sim_bench_log")), str(doc.get("time_column", "time_s")), path)
     _MAPPING_CACHE[path] = m
     return m
@@ -238,7 +238,7 @@ def _where_corrupt(fpath: str) -> str:
     return ""
 
 
-def _wanted_topics(mp: Mapping_, present: Sequence[str]) -> set[str]:
+def _wanted_topics(mp: TopicMapping, present: Sequence[str]) -> set[str]:
     out: set[str] = set()
     for cm in mp.columns.values():
         for t in cm.topics:
@@ -249,7 +249,7 @@ def _wanted_topics(mp: Mapping_, present: Sequence[str]) -> set[str]:
     return out
 
 
-def _assemble(path: str, fpath: str, mp: Mapping_, per_topic: dict[str, tuple[list[int], list[Any]]],
+def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tuple[list[int], list[Any]]],
               metadata: dict[str, str], info: dict[str, str], required: tuple[str, ...]) -> BenchLog:
     # raw (times_ns, values) per column
     raw: dict[str, tuple[np.ndarray, np.ndarray, str]] = {}
@@ -371,7 +371,7 @@ def write_bench_mcap(log: BenchLog, out: str, mapping: str | None = None, *, ove
             raise CodecError(f"{log.path}: sample {k}: column '{col}' is {vals[k]}")
         plan.append((col, topic, mtype, field, vals))
     counts: dict[str, int] = {}
-    bag = BagWriter(out, atomic=True, overwrite=overwrite, fsync=False)
+    bag = BagWriter(out, atomic=True, overwrite=overwrite, fsync=False, wall_clock_chunks=False)
     try:
         chans = []
         for col, topic, mtype, field, vals in plan:

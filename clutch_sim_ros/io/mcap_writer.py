@@ -76,10 +76,13 @@ class BagWriter:
 
     `atomic=True` writes to a temporary name and renames on close (no partial output on error; used by
     `convert`); the recorder uses `atomic=False` so a killed run leaves a recoverable file in place.
+    `wall_clock_chunks=False` closes chunks by log time and size only, so a conversion's bytes do not
+    depend on how fast the machine was (the bundled bags are compared byte for byte).
     """
 
     def __init__(self, out: str, *, chunk_duration_s: float = 1.0, chunk_size: int = 1 << 20,
-                 compression: str = "zstd", fsync: bool = True, atomic: bool = False, overwrite: bool = False):
+                 compression: str = "zstd", fsync: bool = True, atomic: bool = False, overwrite: bool = False,
+                 wall_clock_chunks: bool = True):
         if not (0.0 < chunk_duration_s <= 3600.0):
             raise CodecError(f"{out}: chunk duration must be within (0, 3600] s, got {chunk_duration_s}")
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}.get(compression)
@@ -113,6 +116,7 @@ class BagWriter:
         self._writer.start(profile="ros2", library=LIBRARY)
         self._fsync = fsync
         self._chunk_ns = int(chunk_duration_s * 1e9)
+        self._wall = wall_clock_chunks  # live recording: bound the crash loss in wall time too
         self._chunk_open_wall: int | None = None  # monotonic ns when the current chunk got its first message
         self._chunk_first_log: int = 0
         self._schemas: dict[str, int] = {}
@@ -159,7 +163,7 @@ class BagWriter:
     def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
               sequence: int = 0) -> None:
         """Append one serialized (CDR) message; closes the chunk first if it already spans the chunk duration."""
-        now = time.monotonic_ns()
+        now = time.monotonic_ns() if self._wall else 0
         if self._chunk_open_wall is None:
             self._chunk_open_wall, self._chunk_first_log = now, log_time_ns
         elif now - self._chunk_open_wall >= self._chunk_ns or log_time_ns - self._chunk_first_log >= self._chunk_ns:
@@ -176,7 +180,7 @@ class BagWriter:
 
     def tick(self) -> None:
         """Close the open chunk if it is older than the chunk duration (call it from a timer when idle)."""
-        if self._chunk_open_wall is not None and time.monotonic_ns() - self._chunk_open_wall >= self._chunk_ns:
+        if self._wall and self._chunk_open_wall is not None and time.monotonic_ns() - self._chunk_open_wall >= self._chunk_ns:
             self._flush_chunk()
             self._chunk_open_wall = None
 

@@ -209,9 +209,9 @@ class TcuControllerNode(Node):
 
 
 def _spin(node: Node) -> None:
-    from rclpy.experimental import EventsExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
-    ex = EventsExecutor(context=node.context)
+    ex = SingleThreadedExecutor(context=node.context)
     ex.add_node(node)
     try:
         ex.spin()

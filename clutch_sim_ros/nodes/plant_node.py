@@ -269,7 +269,8 @@ class ValvePlantNode(Node):
             else:
                 self._run_wall(ex)
         finally:
-            self.publish_diagnostics()
+            if self.context.ok():
+                self.publish_diagnostics()
             if self.timing_log:
                 np.savez(self.timing_log, period_s=np.array(self.stats.all_period),
                          step_cost_s=np.array(self.stats.all_cost), misses=self.stats.total_misses)

@@ -134,6 +134,7 @@ class RecorderNode(Node):
 
     def finish(self) -> str:
         """Close the file properly; returns a one-line summary."""
+        unseen = [t for t in self.topics if t not in self._subs]
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs.clear()
@@ -141,7 +142,8 @@ class RecorderNode(Node):
         counts = self.writer.counts()
         return (f"recorded {sum(counts.values())} messages on {len(counts)} topics in "
                 f"{time.monotonic() - self.t_start:.1f} s (cpu {time.process_time():.2f} s) -> {self.out}"
-                + "".join(f"\n  {t}: {n}" for t, n in counts.items()))
+                + "".join(f"\n  {t}: {n}" for t, n in counts.items())
+                + (f"\n  no publisher seen on: {', '.join(unseen)}" if unseen else ""))
 
 
 def _make_executor():

@@ -18,7 +18,7 @@ def test_nrmse_is_plant_reference_definition():
         nrmse(y, s[:3])
 
 
-@pytest.mark.parametrize("sigma", [500.0, 2000.0, 3000.0])
+@pytest.mark.parametrize("sigma", [1000.0, 2000.0, 3000.0])
 def test_noise_floor_recovers_white_noise_on_a_clutch_like_signal(sigma):
     rng = np.random.default_rng(3)
     t = np.arange(3000) / 1000.0

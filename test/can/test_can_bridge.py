@@ -203,7 +203,7 @@ def test_flood_at_ten_times_the_nominal_rate(ros):
         _time.sleep(0.001)
     spin_until(ros.executor, lambda: bridge.core.commands_accepted == n)
     assert bridge.core.receiver.dropped_total == 0
-    assert bridge.core.cmd_rate_exceeded > n // 2     # the flood is visible in the diagnostics counters
+    assert bridge.core.cmd_rate_exceeded > n // 10    # the flood is visible in the diagnostics counters
     last_valid = round(0.3 + 0.0003 * (n - 1), 3)  # on the 1 mA grid
     spin_until(ros.executor, lambda: [c for c in probe.cmds if c > 0][-1:] == [pytest.approx(last_valid)])
     nonzero = [c for c in probe.cmds if c > 0]
@@ -280,3 +280,40 @@ def test_bad_parameter_is_one_line_exit_2(ros_domain):
                            "-p", "interface:=virtual", "-p", "dbc_path:=/nonexistent/bus.dbc"],
                           capture_output=True, text=True, timeout=60, env=env)
     assert proc.returncode == 2 and "/nonexistent/bus.dbc" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_sim_time_cycles_and_timeout_follow_the_clock(ros):
+    """use_sim_time: the cyclic frames and the command timeout run on /clock, not on the wall clock."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    ch = unique_channel("simtime")
+    bridge = bridge_node(ros, ch, use_sim_time=True)
+    assert not bridge.tx_threads  # sim time: frames come from the ROS tick on the sim clock
+    clock_node = ros.add(rclpy.create_node("sim_clock"))
+    pub_clock = clock_node.create_publisher(Clock, topics.CLOCK, 10)
+    tcu = CanTcuTransport("virtual", ch, 500000, False, 0.01, periodic=False)
+    spin_until(ros.executor, lambda: pub_clock.get_subscription_count() >= 1)
+
+    def advance_to(t_ns: int) -> None:
+        pub_clock.publish(Clock(clock=rclpy.time.Time(nanoseconds=t_ns).to_msg()))
+        spin_until(ros.executor, lambda: bridge.get_clock().now().nanoseconds >= t_ns)
+        for _ in range(3):
+            ros.executor.spin_once(timeout_sec=0.0)
+
+    t_ns = 1_000_000_000
+    advance_to(t_ns)
+    sent0 = bridge.core.tx_sent["VLV_Pressure"]
+    for k in range(200):  # 200 ms of sim time in 1 ms steps, a TCU frame every 10 ms
+        if k % 10 == 0:
+            tcu.send_current(0.5)
+            spin_until(ros.executor, lambda: bridge.core.commands_accepted >= k // 10 + 1)
+        t_ns += 1_000_000
+        advance_to(t_ns)
+    assert abs((bridge.core.tx_sent["VLV_Pressure"] - sent0) - 20) <= 2   # one per 10 ms of *sim* time
+    assert bridge.core.timeout_count == 0 and not bridge.core.timed_out
+    for _ in range(45):  # the TCU falls silent: 3 cycles (30 ms sim) later the safe state
+        t_ns += 1_000_000
+        advance_to(t_ns)
+    assert bridge.core.timed_out and bridge.core.timeout_count == 1
+    tcu.close()

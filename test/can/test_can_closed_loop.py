@@ -91,9 +91,9 @@ def test_closed_loop_shift_over_can_reaches_target_like_the_direct_loop(ros, cyc
     try:
         n_settle = int(round(0.45 / cycle_s))  # fill + hold + ramp are over by ~0.26 s
         tail = trace[n_settle:]
-        assert min(tail) > TARGET_PA - 0.15e5 and max(tail) < TARGET_PA + 0.15e5, (min(tail), max(tail))
-        assert abs(trace[-1] - ref[-1]) < 0.05e5
-        assert max(abs(a - b) for a, b in zip(trace, ref)) < 0.3e5  # same transient, within CAN quantisation
+        assert min(tail) > TARGET_PA - 0.05e5 and max(tail) < TARGET_PA + 0.05e5, (min(tail), max(tail))
+        assert abs(trace[-1] - ref[-1]) < 0.02e5
+        assert max(abs(a - b) for a, b in zip(trace, ref)) < 0.1e5  # same transient, within CAN quantisation
         # a clean bus: no drops on either side, no timeout after the first command, frames at the cycle
         assert bridge.core.receiver.dropped_total == 0 and tcu.receiver.dropped_total == 0
         assert bridge.core.timeout_count == 0

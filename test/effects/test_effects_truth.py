@@ -70,12 +70,10 @@ def test_truth_source_has_no_forbidden_imports():
             if isinstance(node, ast.Import):
                 mods = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
-                base = ("clutch_sim_ros.truth." * 0) + (node.module or "")
-                if node.level == 1:
-                    base = "clutch_sim_ros.truth." + base
-                elif node.level == 2:
-                    base = "clutch_sim_ros." + base
-                mods = [base.rstrip(".")] + [f"{base.rstrip('.')}.{a.name}" for a in node.names]
+                # resolve relative imports against the package (level 1: truth, level 2: clutch_sim_ros)
+                prefix = {0: "", 1: "clutch_sim_ros.truth.", 2: "clutch_sim_ros."}[node.level]
+                base = (prefix + (node.module or "")).rstrip(".")
+                mods = [base] + [f"{base}.{a.name}" for a in node.names]
             else:
                 continue
             for m in mods:

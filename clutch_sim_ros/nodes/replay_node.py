@@ -1,0 +1,177 @@
+"""`bench_replay`: plays a bench log (`io.benchlog.read_log`: CSV, MCAP) onto the `/bench/...` topics.
+
+Publishes, per log sample: topics.BENCH_CURRENT_CMD (std_msgs/Float64, A), topics.BENCH_PRESSURE and
+topics.BENCH_SUPPLY_PRESSURE (sensor_msgs/FluidPressure, Pa, when the log has them); with `drive_plant: true`
+also the command on topics.CURRENT_CMD so the plant is driven by the recorded log and can be compared live.
+
+Timing: wall clock at `rate` × real time (samples due at (t_k - t_0) / rate after the start, published
+in time order; several per wake-up when faster than the loop), or with `use_sim_time: true` on /clock:
+each clock tick publishes the samples due by then and — with `drive_plant` — exactly one current command
+(the latest due sample, held), which is what a lock-stepped plant needs.
+`loop: true` starts over at the end; otherwise the node exits (code 0) after the last sample.
+A bad log is a one-line error and exit code 2.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Sequence
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64
+
+from .. import topics
+from ..errors import ConfigError
+from ..io.benchlog import read_log
+from ._common import (COMMAND_QOS, REPLAY_COMMAND_QOS, SENSOR_QOS, check_overrides, declare, fluid_pressure,
+                      run_main)
+
+__all__ = ["BenchReplayNode", "main"]
+
+
+class BenchReplayNode(Node):
+    """Replays one log; `run()` is the wall-clock loop, sim time is callback-driven."""
+
+    def __init__(self, node_name: str = "bench_replay", **kwargs: Any):
+        super().__init__(node_name, **kwargs)
+        self.log_path = declare(self, "log_path", "", "bench log to play (.csv, .mcap or rosbag2 directory)",
+                                read_only=True)
+        self.rate = declare(self, "rate", 1.0, "playback speed, multiple of real time", lo=0.01, hi=1000.0,
+                            read_only=True)
+        self.loop = declare(self, "loop", False, "start over at the end of the log", read_only=True)
+        self.drive_plant = declare(self, "drive_plant", False, "also publish the recorded command on "
+                                   f"{topics.CURRENT_CMD}", read_only=True)
+        self.start_delay_s = declare(self, "start_delay_s", 0.0, "wall clock: wait this long before the first "
+                                     "sample [s]", lo=0.0, hi=3600.0, read_only=True)
+        self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "wall clock: wait (up to 30 s) "
+                                            f"until this many subscribers of {topics.BENCH_CURRENT_CMD} match",
+                                            lo=0, hi=100, read_only=True)
+        self.frame_id = declare(self, "frame_id", "bench", "header.frame_id of the pressure messages",
+                                read_only=True)
+        check_overrides(self)
+        if not self.log_path:
+            raise ConfigError(f"node {self.get_name()}: parameter 'log_path' is required")
+        log = read_log(self.log_path)
+        self.t = log.t - log.t[0]
+        self.cmd = log.current_cmd
+        self.p = log.p_clutch
+        self.ps = log.p_supply
+        self.n = int(self.t.size)
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.pub_cmd = self.create_publisher(Float64, topics.BENCH_CURRENT_CMD, REPLAY_COMMAND_QOS)
+        self.pub_p = self.create_publisher(FluidPressure, topics.BENCH_PRESSURE, SENSOR_QOS) \
+            if self.p is not None else None
+        self.pub_ps = self.create_publisher(FluidPressure, topics.BENCH_SUPPLY_PRESSURE, SENSOR_QOS) \
+            if self.ps is not None else None
+        self.pub_drive = self.create_publisher(Float64, topics.CURRENT_CMD, COMMAND_QOS) if self.drive_plant else None
+        self.k = 0
+        self.passes = 0
+        self.finished = False
+        self._t0_sim: float | None = None
+        if self.sim_time:
+            self.create_subscription(Clock, topics.CLOCK, self._on_clock, SENSOR_QOS)
+        self.get_logger().info(f"replaying {self.log_path}: {self.n} samples, {self.t[-1]:.3f} s at {self.rate:g}x"
+                               + (" (sim time)" if self.sim_time else "") + (", looping" if self.loop else ""))
+
+    def _publish(self, k: int, drive: bool = True) -> None:
+        stamp = self.get_clock().now().to_msg()
+        self.pub_cmd.publish(Float64(data=float(self.cmd[k])))
+        if self.pub_p is not None:
+            self.pub_p.publish(fluid_pressure(stamp, float(self.p[k]), self.frame_id))
+        if self.pub_ps is not None:
+            self.pub_ps.publish(fluid_pressure(stamp, float(self.ps[k]), self.frame_id))
+        if drive and self.pub_drive is not None:
+            self.pub_drive.publish(Float64(data=float(self.cmd[k])))
+
+    def _wrap(self) -> bool:
+        """At the end: loop or finish; True while there is more to play."""
+        if self.k < self.n:
+            return True
+        self.passes += 1
+        if self.loop:
+            self.k = 0
+            return True
+        if not self.finished:
+            self.finished = True
+            self.get_logger().info(f"replay done: {self.n} samples")
+        return False
+
+    # ---- sim time: driven by /clock -----------------------------------------------------------
+    def _on_clock(self, msg: Clock) -> None:
+        now = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self._t0_sim is None or (self.loop and self.k == 0 and self.passes and now < self._t0_sim):
+            self._t0_sim = now
+        if not self._wrap():
+            return
+        elapsed = (now - self._t0_sim) * self.rate
+        last = None
+        while self.k < self.n and self.t[self.k] <= elapsed + 1e-9:
+            self._publish(self.k, drive=False)
+            last = self.k
+            self.k += 1
+            if self.k >= self.n and self.loop:
+                self._t0_sim = now
+                self.k = 0
+                self.passes += 1
+                break
+        if self.pub_drive is not None:
+            hold = last if last is not None else max(self.k - 1, 0)
+            self.pub_drive.publish(Float64(data=float(self.cmd[hold])))
+
+    # ---- wall clock ---------------------------------------------------------------------------
+    def run(self, executor=None) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        ex = executor or SingleThreadedExecutor(context=self.context)
+        if executor is None:
+            ex.add_node(self)
+        try:
+            if self.sim_time:
+                while self.context.ok() and not self.finished:
+                    ex.spin_once(timeout_sec=0.1)
+                return
+            deadline = time.monotonic() + 30.0
+            while self.wait_for_subscribers and self.pub_cmd.get_subscription_count() < self.wait_for_subscribers:
+                if time.monotonic() > deadline:
+                    self.get_logger().warning("wait_for_subscribers: timed out after 30 s, playing anyway")
+                    break
+                ex.spin_once(timeout_sec=0.05)
+            t_end_delay = time.perf_counter() + self.start_delay_s
+            while time.perf_counter() < t_end_delay and self.context.ok():
+                ex.spin_once(timeout_sec=min(0.05, max(t_end_delay - time.perf_counter(), 0.0)))
+            self._play_wall(ex)
+        finally:
+            if executor is None:
+                ex.shutdown()
+
+    def _play_wall(self, ex) -> None:
+        t_start = time.perf_counter()
+        while self.context.ok():
+            if not self._wrap():
+                return
+            if self.k == 0 and self.passes:
+                t_start = time.perf_counter()
+            due = t_start + self.t[self.k] / self.rate
+            wait = due - time.perf_counter()
+            if wait > 0.002:
+                ex.spin_once(timeout_sec=wait - 0.001)
+                continue
+            while time.perf_counter() < due:
+                pass
+            elapsed = (time.perf_counter() - t_start) * self.rate
+            # everything due by now, in order (several per wake-up when rate x sample rate > loop rate)
+            last = int(np.searchsorted(self.t, elapsed, side="right"))
+            for k in range(self.k, max(last, self.k + 1)):
+                self._publish(k)
+            self.k = max(last, self.k + 1)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_main(BenchReplayNode, args if args is not None else sys.argv, run=lambda node: node.run())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
