@@ -30,17 +30,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="print residual RMS vs the nominal plant / noise")
     args = ap.parse_args(argv)
 
+    import tempfile
+
     import numpy as np
 
+    from clutch_sim_ros.errors import ClutchSimError
     from clutch_sim_ros.truth import generate_case, generate_suite
 
-    t0 = time.perf_counter()
-    generate_case("none", 0, os.path.join(args.out, "_warmup"), tests=[0])   # numba cache load / compile
-    warm = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    infos = generate_suite(args.n_per_effect, args.seed, args.out, n_none=args.n_none, effects=args.effects,
-                           jobs=args.jobs)
-    wall = time.perf_counter() - t1
+    try:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            generate_case("none", 0, tmp, tests=[0])   # numba cache load / compile, not timed below
+        warm = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        infos = generate_suite(args.n_per_effect, args.seed, args.out, n_none=args.n_none, effects=args.effects,
+                               jobs=args.jobs)
+        wall = time.perf_counter() - t1
+    except ClutchSimError as exc:
+        print(f"make_truth_logs: {exc}", file=sys.stderr)
+        return 2
     per = {}
     for i in infos:
         per.setdefault(i.effect, []).append(i.seconds)

@@ -18,6 +18,7 @@ valve_plant:
     spin_margin_s: 0.00015
     executor: events
     frame_id: clutch
+    wait_for_subscribers: 0      # before the first step, wait for this many /clutch/pressure subscribers
 
 tcu_controller:
   ros__parameters:

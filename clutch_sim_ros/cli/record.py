@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (default: until Ctrl-C)")
     p.add_argument("--chunk-duration", type=float, default=1.0,
                    help="close a chunk after this many seconds [s] (bounds the loss on a crash; default 1)")
-    p.add_argument("--qos-depth", type=int, default=1000, help="subscription queue depth (default 1000)")
+    p.add_argument("--qos-depth", type=int, default=5000,
+                   help="subscription queue depth (default 5000 = 5 s of a 1 kHz topic)")
     p.set_defaults(func=run)
 
 

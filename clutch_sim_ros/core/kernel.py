@@ -764,6 +764,12 @@ def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, i
         pr_out[0] = pr
         if err < lim:
             return True
+        if it >= 1:
+            # Hairer-Wanner stopping rule: with the observed contraction theta, the error left after this
+            # increment is at most theta / (1 - theta) * |increment|  (squared norms throughout)
+            th2 = err / err_prev
+            if th2 < 0.25 and th2 * err < lim * (1.0 - math.sqrt(th2)) ** 2:
+                return True
         if it >= 2 and err > 0.25 * err_prev and not fresh:
             return False
         err_prev = err

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import threading
 import time
 from typing import Any, Mapping, Sequence
 
@@ -115,6 +116,11 @@ class BagWriter:
                               use_statistics=True, use_summary_offsets=True, enable_crcs=True)
         self._writer.start(profile="ros2", library=LIBRARY)
         self._fsync = fsync
+        self._fsync_wanted = threading.Event()
+        self._fsync_thread: threading.Thread | None = None
+        if fsync:  # fsync off the writing thread: a slow disk must not stall the recorder's executor
+            self._fsync_thread = threading.Thread(target=self._fsync_loop, name="mcap-fsync", daemon=True)
+            self._fsync_thread.start()
         self._chunk_ns = int(chunk_duration_s * 1e9)
         self._wall = wall_clock_chunks  # live recording: bound the crash loss in wall time too
         self._chunk_open_wall: int | None = None  # monotonic ns when the current chunk got its first message
@@ -185,10 +191,29 @@ class BagWriter:
             self._chunk_open_wall = None
 
     def _flush_chunk(self) -> None:
-        self._writer.flush()  # finishes the chunk + its message indexes and flushes the stream
+        self._writer.flush()  # finishes the chunk + its message indexes and flushes the stream to the OS
         if self._fsync:
-            os.fsync(self._fh.fileno())
+            self._fsync_wanted.set()
         self.chunks_flushed += 1
+
+    def _fsync_loop(self) -> None:
+        fd = self._fh.fileno()
+        while True:
+            self._fsync_wanted.wait()
+            self._fsync_wanted.clear()
+            if self._closed:
+                return
+            try:
+                os.fsync(fd)
+            except OSError:  # closed under us at shutdown; close() does the last fsync itself
+                return
+
+    def _stop_fsync_thread(self) -> None:
+        if self._fsync_thread is not None:
+            self._closed = True
+            self._fsync_wanted.set()
+            self._fsync_thread.join(timeout=30)
+            self._fsync_thread = None
 
     # -- end -----------------------------------------------------------------------------------------
     @property
@@ -209,6 +234,7 @@ class BagWriter:
             "ros_distro": ROS_DISTRO})
         self._writer.finish()
         self._fh.flush()
+        self._stop_fsync_thread()
         if self._fsync:
             os.fsync(self._fh.fileno())
         self._fh.close()
@@ -228,6 +254,7 @@ class BagWriter:
     def abort(self) -> None:
         """Drop everything written (atomic mode: nothing appears at the target)."""
         if not self._closed:
+            self._stop_fsync_thread()
             try:
                 self._fh.close()
             finally:

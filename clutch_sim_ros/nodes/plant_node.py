@@ -109,6 +109,9 @@ class ValvePlantNode(Node):
         self.timing_log = declare(self, "timing_log_path", "", "wall clock: write every period and step cost "
                                   "(npz) here at exit (benchmarks)", read_only=True)
         self.frame_id = declare(self, "frame_id", "clutch", "header.frame_id of the pressure messages")
+        self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "before the first step, wait (up to "
+                                            f"60 s) until this many subscribers of {topics.PRESSURE} match",
+                                            lo=0, hi=100, read_only=True)
         check_overrides(self)
         if self.executor_kind not in ("events", "single"):
             raise ConfigError(f"node {self.get_name()}: parameter 'executor' must be 'events' or 'single', "
@@ -264,6 +267,12 @@ class ValvePlantNode(Node):
         """Run until shutdown, `stop()` or `duration_s` of plant time."""
         ex = executor or self.make_executor()
         try:
+            deadline = time.monotonic() + 60.0
+            while self.pub_p.get_subscription_count() < self.wait_for_subscribers and not self._done():
+                if time.monotonic() > deadline:
+                    self.get_logger().warning("wait_for_subscribers: timed out after 60 s, starting anyway")
+                    break
+                ex.spin_once(timeout_sec=0.05)
             if self.sim_time:
                 self._run_sim(ex)
             else:

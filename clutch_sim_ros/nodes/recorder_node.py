@@ -10,7 +10,7 @@ the open chunk (<= chunk_duration_s) unwritten, see `clutch-sim recover`.
 
 ROS parameters: topics (string[]; default: every bench, clutch and diagnostics topic of topics.py),
 out (string, required: FILE.mcap or a rosbag2 directory), duration (double s, 0 = until stopped),
-chunk_duration_s (double, 1.0), qos_depth (int, 1000).
+chunk_duration_s (double, 1.0), qos_depth (int, 5000: 5 s of a 1 kHz topic).
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ class RecorderNode(Node):
         self.declare_parameter("out", out or "")
         self.declare_parameter("duration", 0.0)
         self.declare_parameter("chunk_duration_s", 1.0 if chunk_duration_s is None else float(chunk_duration_s))
-        self.declare_parameter("qos_depth", 1000 if qos_depth is None else int(qos_depth))
+        self.declare_parameter("qos_depth", 5000 if qos_depth is None else int(qos_depth))
         self.topics = [str(t) for t in self.get_parameter("topics").value]
         self.out = str(self.get_parameter("out").value)
         self.duration = float(self.get_parameter("duration").value)
@@ -158,7 +158,7 @@ def _make_executor():
 
 
 def run_recorder(topics: Sequence[str] | None, out: str, duration: float = 0.0, chunk_duration_s: float = 1.0,
-                 qos_depth: int = 1000, args: list[str] | None = None) -> str:
+                 qos_depth: int = 5000, args: list[str] | None = None) -> str:
     """Record until `duration` elapses or SIGINT/SIGTERM; always finishes the file. Returns the summary."""
     stop = {"flag": False}
 
@@ -176,12 +176,13 @@ def run_recorder(topics: Sequence[str] | None, out: str, duration: float = 0.0, 
         executor.add_node(node)
         while not stop["flag"] and not node.stop_requested:
             executor.spin_once(timeout_sec=0.05)
-        # drain what already arrived, without waiting for more
-        for _ in range(10000):
-            before = node.received
-            executor.spin_once(timeout_sec=0.0)
-            if node.received == before:
-                break
+        # drain what already arrived: spin until nothing new came for 0.3 s (at most 10 s)
+        t_end = time.monotonic() + 10.0
+        last, quiet_since = node.received, time.monotonic()
+        while time.monotonic() < t_end and time.monotonic() - quiet_since < 0.3:
+            executor.spin_once(timeout_sec=0.05)
+            if node.received != last:
+                last, quiet_since = node.received, time.monotonic()
         summary = node.finish()
         executor.remove_node(node)
         return summary

@@ -132,6 +132,7 @@ class BenchReplayNode(Node):
             if self.sim_time:
                 while self.context.ok() and not self.finished:
                     ex.spin_once(timeout_sec=0.1)
+                self._linger(ex)
                 return
             deadline = time.monotonic() + 30.0
             while self.wait_for_subscribers and self.pub_cmd.get_subscription_count() < self.wait_for_subscribers:
@@ -143,9 +144,21 @@ class BenchReplayNode(Node):
             while time.perf_counter() < t_end_delay and self.context.ok():
                 ex.spin_once(timeout_sec=min(0.05, max(t_end_delay - time.perf_counter(), 0.0)))
             self._play_wall(ex)
+            self._linger(ex)
         finally:
             if executor is None:
                 ex.shutdown()
+
+    def _linger(self, ex) -> None:
+        """Let the last samples leave before the process exits (reliable: until acknowledged)."""
+        from rclpy.duration import Duration
+
+        for pub in (self.pub_cmd, self.pub_drive):
+            if pub is not None and self.context.ok():
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+        t_end = time.perf_counter() + 0.2
+        while time.perf_counter() < t_end and self.context.ok():
+            ex.spin_once(timeout_sec=0.05)
 
     def _play_wall(self, ex) -> None:
         t_start = time.perf_counter()

@@ -154,6 +154,8 @@ def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | Non
         if e not in TRUTH_EFFECTS:
             raise ConfigError(f"unknown truth effect '{e}' (known: {', '.join(EFFECT_IDS)})")
     n_none = 2 * n_per_effect if n_none is None else n_none
+    if n_per_effect < 0 or n_none < 0 or n_per_effect * len(effects) + n_none == 0:
+        raise ConfigError(f"need at least one case (n_per_effect = {n_per_effect}, n_none = {n_none})")
     rng = np.random.default_rng(seed)
     plan = [(e, k) for e in effects for k in range(n_per_effect)] + [("none", k) for k in range(n_none)]
     order = rng.permutation(len(plan))

@@ -1,5 +1,5 @@
 """Load publisher for the recorder tests (run as a separate process): N FluidPressure topics at RATE Hz
-plus /diagnostics-type messages at 10 Hz, reliable QoS (depth 1000) so every message can be accounted for.
+plus /diagnostics-type messages at 10 Hz, reliable QoS (depth 5000) so every message can be accounted for.
 
 Waits until every publisher sees a subscription, publishes exactly SECONDS*RATE messages per topic on a
 fixed time grid, waits until the subscribers acknowledged everything, then prints one JSON line
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("load_publisher")
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     names = [f"{a.prefix}/p{k}" for k in range(a.topics)]
     pubs = [node.create_publisher(FluidPressure, n, qos) for n in names]
     diag_name = f"{a.prefix}/diagnostics"

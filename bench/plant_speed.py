@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""Speed benchmark of the physics core (a benchmark script, not a timed test).
+
+Prints, for 10 s of simulated time at 1 kHz (shift + staircase + shift + staircase profiles):
+  * the fast path's real-time factor (Plant.simulate incl. the initial equilibration; median of runs),
+  * the Radau reference's real-time factor at rtol 1e-9 and at the loosest rtol that reaches the fast
+    path's accuracy, and the ratio fast / Radau in the same run,
+  * the per-Stepper.step() cost from a Python loop (median, p99) as a node would call it,
+  * batched throughput (simulated s per wall s) for 64 and 128 parameter sets drawn within the uncertain
+    ranges, numba threads = 2,
+  * the fast path's NRMSE vs Radau 1e-9, and the CLI start-up time with a cached JIT.
+
+    python bench/plant_speed.py [--repeats 7] [--skip-radau] [--skip-cli]
+
+Wall-clock figures depend on the machine load (printed); CPU-time figures are printed next to them.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+from clutch_sim_ros.core import kernel as K  # noqa: E402
+from clutch_sim_ros.core.batch import simulate_batch  # noqa: E402
+from clutch_sim_ros.core.params import PARAM_INDEX, load_config  # noqa: E402
+from clutch_sim_ros.core.plant import Inputs, Plant  # noqa: E402
+from clutch_sim_ros.core.profiles import shift_profile, staircase_profile  # noqa: E402
+from clutch_sim_ros.core.reference import reference_simulate  # noqa: E402
+
+SUPPLY = 1.0e6
+
+
+def ten_second_input() -> Inputs:
+    """10 s at 1 kHz: shift (2 s), staircase (3 s), shift, staircase."""
+    _, i1 = shift_profile(duration=2.0)
+    _, i2 = staircase_profile(duration=3.0)
+    cur = np.concatenate([i1[:-1], i2[:-1], i1[:-1], i2[:-1], [0.0]])
+    t = np.arange(cur.size) / 1000.0
+    return Inputs.make(t, cur, SUPPLY)
+
+
+def nrmse(ref: np.ndarray, sim: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(((ref - sim) / np.ptp(ref)) ** 2)))
+
+
+def timed(fn, repeats: int) -> tuple[float, float, object]:
+    """(median wall s, median CPU s, last result)."""
+    walls, cpus, res = [], [], None
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return float(np.median(walls)), float(np.median(cpus)), res
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--skip-radau", action="store_true")
+    ap.add_argument("--skip-cli", action="store_true")
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+    cfg = load_config()
+    plant = Plant(cfg)
+    inp = ten_second_input()
+    t_sim = float(inp.t[-1] - inp.t[0])
+    rows: list[tuple[str, str]] = []
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; 10 s at 1 kHz = {inp.t.size} samples")
+
+    # ---- fast path ----
+    plant.simulate(inp)  # JIT / cache load
+    w, c, fast = timed(lambda: plant.simulate(inp), args.repeats)
+    rtf_fast = t_sim / w
+    rows.append(("fast path real-time factor (median wall)", f"{rtf_fast:.0f}x  ({1e3 * w:.1f} ms; CPU {t_sim / c:.0f}x)"))
+    stp = plant.stepper(0.0, SUPPLY)
+    wq, _, _ = timed(lambda: plant.stepper(0.63, SUPPLY), args.repeats)
+    rows.append(("equilibration (Stepper construction)", f"{1e3 * wq:.2f} ms"))
+
+    # ---- Radau reference ----
+    if not args.skip_radau:
+        w9, _, ref9 = timed(lambda: reference_simulate(plant, inp, rtol=1e-9), 1)
+        err_fast = nrmse(ref9["p_clutch"], fast.p_clutch)
+        rows.append(("fast path NRMSE vs Radau rtol 1e-9", f"{100 * err_fast:.4f} %"))
+        rows.append(("Radau rtol 1e-9 real-time factor", f"{t_sim / w9:.2f}x  ({w9:.2f} s)"))
+        match = None
+        for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7):
+            wr, _, refr = timed(lambda rtol=rtol: reference_simulate(plant, inp, rtol=rtol), 1)
+            err = nrmse(ref9["p_clutch"], refr["p_clutch"])
+            print(f"  Radau rtol {rtol:.0e}: NRMSE {100 * err:.4f} %, {t_sim / wr:.2f}x real time")
+            if err <= err_fast:
+                match = (rtol, wr, err)
+                break
+        if match is not None:
+            rtol, wr, err = match
+            rows.append((f"Radau at the same accuracy (rtol {rtol:.0e}, NRMSE {100 * err:.4f} %)", f"{t_sim / wr:.2f}x  ({wr:.2f} s)"))
+            rows.append(("ratio fast / Radau (same accuracy, same run)", f"{wr / w:.0f}x"))
+        rows.append(("ratio fast / Radau rtol 1e-9 (same run)", f"{w9 / w:.0f}x"))
+
+    # ---- Stepper.step from a Python loop ----
+    u = inp.current
+    step = stp.step
+    for k in range(1, 500):  # warm-up
+        step(float(u[k]), SUPPLY, 1e-3)
+    stp = plant.stepper(float(u[0]), SUPPLY)
+    step = stp.step
+    dts = np.empty(u.size - 1)
+    clock = time.perf_counter_ns
+    for k in range(1, u.size):
+        uk = float(u[k])
+        a = clock()
+        step(uk, SUPPLY, 1e-3)
+        dts[k - 1] = clock() - a
+    dts *= 1e-3
+    rows.append(("Stepper.step() from Python, median / p99", f"{np.median(dts):.2f} / {np.percentile(dts, 99):.2f} us"))
+
+    # ---- batched ----
+    import numba
+
+    rng = np.random.default_rng(2024)
+    base = cfg.params.to_array()
+    simulate_batch(np.tile(base, (2, 1)), inp, threads=2)  # JIT / cache load
+    for n in (64, 128):
+        Pb = np.tile(base, (n, 1))
+        for name, r in cfg.uncertain.items():
+            Pb[:, PARAM_INDEX[name]] = rng.uniform(r.min, r.max, n)
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = simulate_batch(Pb, inp, threads=2)
+        wb, cb = time.perf_counter() - w0, time.process_time() - c0
+        assert res.ok.all()
+        rows.append((f"batched, {n} parameter sets x 10 s, 2 threads", f"{n * t_sim / wb:.0f} sim s / wall s  (CPU {cb:.2f} s, wall {wb:.2f} s)"))
+    rows.append(("numba threads available", str(numba.config.NUMBA_NUM_THREADS)))
+
+    # ---- CLI start-up ----
+    if not args.skip_cli:
+        out = os.path.join(tempfile.mkdtemp(), "x.csv")
+        cmd = [sys.executable, "-m", "clutch_sim_ros", "simulate", "--profile", "step", "--out", out]
+        subprocess.run(cmd, check=True, capture_output=True, cwd=os.path.dirname(HERE))  # populate the cache
+        times = []
+        for _ in range(3):
+            w0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, cwd=os.path.dirname(HERE))
+            times.append(time.perf_counter() - w0)
+        rows.append(("CLI `simulate --profile step` start-to-end (cached JIT, median of 3)", f"{np.median(times):.2f} s"))
+
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    width = max(len(r[0]) for r in rows)
+    print("\n" + "-" * (width + 50))
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    print("-" * (width + 50))
+    _ = K
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

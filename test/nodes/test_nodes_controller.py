@@ -1,0 +1,112 @@
+"""tcu_controller: parameter validation over the real parameter services, the CAN branch's clear error, the core."""
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+
+from clutch_sim_ros.core.controller import ControllerSettings, Phase, ShiftController, settings_problem
+from clutch_sim_ros.core.params import load_config
+from clutch_sim_ros.core.plant import Plant
+from clutch_sim_ros.errors import ConfigError
+
+from ._nodes_support import REPO, START_TIMEOUT_S, Probe, node_env, read_log, spawn, stop
+
+
+def _set(probe: Probe, client, **values: float) -> list:
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    fut = client.call_async(req)
+    assert probe.spin_until(fut.done, 30.0)
+    return fut.result().results
+
+
+def test_controller_parameter_callback_rejects_with_reason(ros_domain, tmp_path):
+    tcu = spawn("controller_node", {}, ros_domain, str(tmp_path))
+    probe = Probe(ros_domain)
+    try:
+        client = probe.node.create_client(SetParameters, "/tcu_controller/set_parameters")
+        assert probe.spin_until(client.service_is_ready, START_TIMEOUT_S, (tcu,)), read_log(str(tmp_path), "controller_node")
+        ok = _set(probe, client, kp_A_per_Pa=2.0e-7)
+        assert ok[0].successful
+        bad = _set(probe, client, min_current_A=0.8, max_current_A=0.5)
+        assert not bad[0].successful and "min_current_A" in bad[0].reason
+        fill = _set(probe, client, fast_fill_current_A=1.5)
+        assert not fill[0].successful and "exceeds max_current_A" in fill[0].reason
+        rng = _set(probe, client, ki_A_per_Pa_s=-1.0)  # outside the descriptor range: rclpy refuses
+        assert not rng[0].successful
+        ro = _set(probe, client, transport="can")  # read-only
+        assert not ro[0].successful
+    finally:
+        probe.close()
+        stop(tcu)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("clutch_sim_ros.io.can_tcu") is not None,
+                    reason="clutch_sim_ros.io.can_tcu exists: the missing-module error path cannot be exercised")
+def test_controller_can_transport_without_module_is_clear_error(ros_domain):
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros.nodes.controller_node", "--ros-args", "-p",
+                          "transport:=can"], cwd=REPO, env=node_env(ros_domain), capture_output=True, text=True,
+                         timeout=START_TIMEOUT_S)
+    assert res.returncode == 2
+    assert "clutch_sim_ros.io.can_tcu" in res.stderr and "Traceback" not in res.stderr
+
+
+# ---- the pure controller (no ROS) --------------------------------------------------------------------------
+def _closed_loop(ctrl: ShiftController, steps: int, target: float, t_shift: float = 0.1):
+    stepper = Plant(load_config()).stepper(0.0, 1.0e6)
+    ctrl.request(target, t_shift)
+    p, u, phases = np.zeros(steps), np.zeros(steps), []
+    for k in range(steps):
+        u[k] = ctrl.update(k * 1e-3, stepper.p_clutch)
+        phases.append(ctrl.phase)
+        stepper.step(u[k], 1.0e6, 1e-3)
+        p[k] = stepper.p_clutch
+    return p, u, phases
+
+
+@pytest.mark.parametrize("target", [3.0e5, 5.0e5, 7.0e5])
+def test_fill_strategy_phases_and_settling(target):
+    p, u, phases = _closed_loop(ShiftController(), 1200, target)
+    s = ControllerSettings()
+    order = [ph for k, ph in enumerate(phases) if k == 0 or ph != phases[k - 1]]
+    assert order == [Phase.IDLE, Phase.FAST_FILL, Phase.FILL_HOLD, Phase.RAMP, Phase.CONTROL]
+    k_fill = phases.index(Phase.FAST_FILL)
+    assert k_fill == 100 and u[k_fill] == s.profile.fast_fill_current_A
+    assert np.all((u >= s.min_current_A) & (u <= s.max_current_A))
+    assert np.all(np.abs(p[600:] - target) < 0.02 * target), f"{target}: {p[600:].min()}..{p[600:].max()}"
+
+
+def test_release_and_anti_windup():
+    ctrl = ShiftController(ControllerSettings().replace(max_current_A=0.6))  # 0.6 A cannot reach 9 bar
+    p, u, _ = _closed_loop(ctrl, 800, 9.0e5)
+    assert u[-1] == 0.6 and p[-1] < 9.0e5
+    i_sat = ctrl.integral_A
+    ctrl.request(0.0)
+    assert ctrl.update(0.8, p[-1]) == 0.0 and ctrl.phase == Phase.IDLE
+    # the integrator stopped growing while saturated (conditional integration)
+    assert i_sat < 0.6 - ControllerSettings().ff.current_for(9.0e5) + 0.05
+
+
+def test_feed_forward_map_is_seed_004_eq5():
+    ff = ControllerSettings().ff
+    assert ff.pressure_for(0.30) == 0.0
+    assert ff.pressure_for(0.36 + 0.1) == pytest.approx(1.93e5)
+    assert ff.current_for(ff.pressure_for(0.63)) == pytest.approx(0.63)
+
+
+@pytest.mark.parametrize("change, needle", [
+    ({"min_current_A": 0.9, "max_current_A": 0.5}, "min_current_A"),
+    ({"slope_Pa_per_A": 0.0}, "slope_Pa_per_A"),
+    ({"ramp_time_s": -0.1}, "ramp_time_s"),
+    ({"kp_A_per_Pa": float("nan")}, "finite"),
+])
+def test_settings_problem_names_the_setting(change, needle):
+    problem = settings_problem(ControllerSettings().replace(**change))
+    assert problem and needle in problem
+    with pytest.raises(ConfigError, match=needle):
+        ShiftController(ControllerSettings().replace(**change))
