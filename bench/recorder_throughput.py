@@ -127,12 +127,33 @@ def bench_live(n_topics: int, seconds: float, tmp: str, domain: str) -> dict[str
     with open_checked(out) as fh:
         stats = make_reader(fh).get_summary().statistics
     recorded = int(stats.message_count)
+    missing = _missing_ticks(out, topics[:-1], published)
     m = re.search(r"cpu ([0-9.]+) s", rout)
     cpu = float(m.group(1)) if m else float("nan")
     size = os.path.getsize(out)
     os.unlink(out)
     return {"published": sum(published.values()), "recorded": recorded, "dropped": sum(published.values()) - recorded,
-            "publish_wall_s": wall, "recorder_cpu_s": cpu, "cpu_share": cpu / seconds, "file_MB": size / 1e6}
+            "publish_wall_s": wall, "recorder_cpu_s": cpu, "cpu_share": cpu / seconds, "file_MB": size / 1e6,
+            "missing": missing}
+
+
+def _missing_ticks(path: str, topics: list[str], published: dict[str, int]) -> str:
+    """Where the drops are (the publisher's FluidPressure value is 1e6 + tick): '' when none."""
+    import struct
+
+    from mcap.reader import make_reader
+
+    seen: dict[str, set[int]] = {t: set() for t in topics}
+    with open(path, "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages(topics=topics, log_time_order=False):
+            # CDR: 4-byte encapsulation, stamp (8), frame_id '' (4 + 1), pad to 8 -> fluid_pressure at byte 20
+            seen[channel.topic].add(int(struct.unpack_from("<d", message.data, 20)[0] - 1e6))
+    parts = []
+    for t in topics:
+        miss = sorted(set(range(published[t])) - seen[t])
+        if miss:
+            parts.append(f"{t}: {len(miss)} missing, ticks {miss[0]}..{miss[-1]} of {published[t]}")
+    return "; ".join(parts)
 
 
 def bench_recover(target_mb: float, tmp: str) -> dict[str, float]:
@@ -245,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"published {r['published']}, recorded {r['recorded']}, dropped {r['dropped']}; "
                   f"recorder cpu {r['recorder_cpu_s']:.2f} s for {a.live_seconds:g} s "
                   f"({100 * r['cpu_share']:.1f} % of one core, incl. start-up); file {r['file_MB']:.2f} MB", flush=True)
+            if r["missing"]:
+                print(f"   drops: {r['missing']}")
         if a.recover_mb > 0:
             print(f"== recover: killed-recording copy of a ~{a.recover_mb:g} MB MCAP (4 x FluidPressure, last chunk cut)")
             r = bench_recover(a.recover_mb, tmp)

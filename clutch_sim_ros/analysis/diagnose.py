@@ -47,9 +47,11 @@ class DiagnoseOptions:
     validation: Sequence[int] | None = None      # indices of held-out logs (default: the last, if >= 2 logs)
     jobs: int | None = None                      # numba threads (None: all cores)
     base_nfev: int = 30
-    polish_nfev: int = 10
+    polish_nfev: int = 5
     final_nfev: int = 6
     polish_top: int = 10                         # polish at most this many screened candidates
+    refine_top: int = 3                          # ... and refine the best few of those further
+    refine_nfev: int = 12
     progress: bool = True
     uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
 
@@ -210,7 +212,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     nominal = Model({p.name: getattr(config.params, p.name) for p in unc}, base_effects)
     sigma = [noise_floor(lg.p_meas) for lg in logs]
     noise_n = [s / lg.span for s, lg in zip(sigma, logs)]
-    bar = _Bar(4 + min(opt.polish_top, len(cands)), opt.progress, sim)
+    bar = _Bar(5 + min(opt.polish_top, len(cands)), opt.progress, sim)
     try:
         # ---- 0. nominal ------------------------------------------------------------------------
         nom_sims = sim.run([nominal])[0]
@@ -239,6 +241,9 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                               0.0, float(np.mean(base_val)), len(unc))
         bar.tick("base on all logs")
         # ---- 3a. screening -------------------------------------------------------------------
+        # every grid point twice: with the base-calibrated uncertain values (which may already compensate
+        # for the effect, e.g. F_0 at a bound for a deadband) and with the nominal ones
+        unc_sets = [base_fit.z, np.array([p.unit_coord(getattr(config.params, p.name)) for p in unc])]
         screen_models, owners = [], []
         fps_of: dict[str, list[FitParam]] = {}
         for c in cands:
@@ -249,35 +254,40 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             for g in _grid(c, fps):
                 eff = dict(base_effects)
                 eff[c] = g
-                screen_models.append(Model(dict(base_fit.model.params), eff))
-                owners.append(c)
+                for si, zu in enumerate(unc_sets):
+                    screen_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, eff))
+                    owners.append((c, si))
         screen = sim.run(screen_models, fit_idx) if screen_models else []
-        best_screen: dict[str, tuple[float, dict[str, float]]] = {}
-        for m, c, sims in zip(screen_models, owners, screen):
+        # best grid point per (candidate, uncertain start set)
+        best_screen: dict[str, dict[int, tuple[float, dict[str, float]]]] = {}
+        for m, (c, si), sims in zip(screen_models, owners, screen):
             if any(s is None for s in sims):
                 continue
             cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
-            if c not in best_screen or cost < best_screen[c][0]:
-                best_screen[c] = (cost, dict(m.effects[c]))
+            cur = best_screen.setdefault(c, {})
+            if si not in cur or cost < cur[si][0]:
+                cur[si] = (cost, dict(m.effects[c]))
         bar.tick("screened")
-        # ---- 3b. polish ----------------------------------------------------------------------
-        order = sorted(best_screen, key=lambda c: best_screen[c][0])
+        # ---- 3b. polish from both starts for every candidate, then refine the leading few -----
+        order = sorted(best_screen, key=lambda c: min(v[0] for v in best_screen[c].values()))
         fitted: dict[str, FitResult] = {}
         for c in order[: opt.polish_top]:
-            cost0, start = best_screen[c]
             fps = fps_of[c]
-            fixed_eff = dict(base_effects)
-            fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
-            fixed = Model(dict(base_fit.model.params), fixed_eff)
-            params = fps + unc
-            z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(base_fit.z))
-            if cost0 >= base_fit.cost:  # no grid point beats the base: a short polish only
-                res = calibrate(sim, params, fixed, fit_idx, z0=z0, max_nfev=2)
-            else:
-                res = calibrate(sim, params, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
+            for si, (cost0, start) in sorted(best_screen[c].items(), key=lambda kv: kv[1][0]):
+                fixed_eff = dict(base_effects)
+                fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
+                fixed = Model(dict(base_fit.model.params), fixed_eff)
+                z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(unc_sets[si]))
+                res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
                                 on_iter=lambda c=c: bar.note(f"polish {c}"))
-            fitted[c] = res
+                if c not in fitted or res.cost < fitted[c].cost:
+                    fitted[c] = res
             bar.tick(f"polished {c}")
+        for c in sorted(fitted, key=lambda c: fitted[c].cost)[: opt.refine_top]:
+            res = fitted[c]
+            fitted[c] = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
+                                  on_iter=lambda c=c: bar.note(f"refine {c}"))
+        bar.tick("refined")
         # ---- 3c. fair base: continue the base fit from the best candidates' uncertain values --------
         # (a candidate's polish also keeps optimising the uncertain parameters; its gain must not be
         # mere extra convergence of the base model)

@@ -18,11 +18,14 @@ coil lag, sensor lag) act on the arrays around the kernel and need no hook.
 
 Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Simplified Newton: one
 analytic Jacobian and one LU per step (shared by both stages, never reused across steps); the first
-stage-1 iteration reuses f(y_n) from the Jacobian call. A stalling stage restarts as full Newton
-(fresh Jacobian every iteration), and a failing step is retried as two halves (step-halving fallback).
-NaN/divergence checks return a status code instead of writing NaN.
+stage-1 iteration reuses f(y_n) from the Jacobian call; iterations stop when the increment, or the
+Hairer-Wanner estimate theta/(1-theta)|increment| of the remaining error, is below the tolerance. A
+stalling stage restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried
+as two halves (step-halving fallback). NaN/divergence checks return a status code instead of writing NaN.
 
-Speed notes (docs/core.md): every division by a parameter is precomputed once per parameter set into a
+Speed notes (docs/core.md): the hot internal functions are compiled with `_nrt=False` (no reference
+counting of the array arguments — they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic
+on this machine); every division by a parameter is precomputed once per parameter set into a
 derived-constant vector `D` (cached in the caller's `work` array, keyed by the parameter and hook
 vectors, so a changed parameter is always picked up); the clutch-pressure inversion V(p) = V_cl starts
 from the linear predictor p_k + (V - V_k)/C_k of its previous solution, so it usually needs one V(p)
@@ -76,8 +79,8 @@ GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 # ---- derived constants (computed once per parameter set by _derive) ----
 D_KOR, D_DPTR2, D_INV_TAU, D_HKA, D_INV_MV, D_C1, D_C2, D_C3, D_C4, D_PPRE, D_PCON, D_INV_WS, D_VOFF, \
     D_DC21, D_DC32, D_DC43, D_DC21W, D_DC32W, D_DC43W, D_SEAL_SH, D_PATM, D_INV_KR, D_INV_KRKP, D_INV_CV, \
-    D_INV_IL, D_INV_RS, D_INV_CSUP, D_INV_QE, D_INV_TSEAL, D_INV_VEPS, D_INV_WS2 = range(31)
-ND = 31
+    D_INV_IL, D_INV_RS, D_INV_CSUP, D_INV_QE, D_INV_TSEAL, D_INV_VEPS = range(30)
+ND = 30
 
 # ---- layout of the `work` scratch array (6, WS, WS) ----
 # work[0, 0] f       work[1] J       work[2] M (LU)
@@ -170,7 +173,6 @@ def _derive(P, aug, D):
     D[D_INV_QE] = 1.0 / (aug[AUG_Q_EPS] if aug[AUG_Q_EPS] > 0.0 else 1e-6)
     D[D_INV_TSEAL] = 1.0 / aug[AUG_TAU_SEAL] if aug[AUG_F_SEAL] > 0.0 else 0.0
     D[D_INV_VEPS] = 1.0 / (aug[AUG_V_EPS] if aug[AUG_V_EPS] > 0.0 else 1e-3)
-    D[D_INV_WS2] = D[D_INV_WS]
 
 
 @njit(cache=True, error_model="numpy")

@@ -83,14 +83,37 @@ def test_html_report_has_before_after_plots(dead_time_case):
     assert "dead_time" in text and "<img" in text
 
 
-def test_effect_free_logs_answer_none(tmp_path):
+def test_effect_free_logs_answer_none_without_reading_the_truth(tmp_path):
+    from clutch_sim_ros.analysis.discovery import run_case
+
     cfg = load_config()
-    logs = load_logs(make_logs(perturbed(cfg, OFF_CENTRE), str(tmp_path), noise_Pa=2000.0, seed=5), 1e6)
-    d = diagnose(cfg, logs, DiagnoseOptions(candidates=CANDIDATES.split(","), progress=False))
-    assert d.effect == "none", d.decision
-    assert d.final_model.effects == {}
-    assert d.nrmse_after < 1.5 * np.mean([p["noise_nrmse"] for p in d.per_log])
-    assert "No candidate" in d.explanation
+    paths = make_logs(perturbed(cfg, OFF_CENTRE), str(tmp_path), noise_Pa=2000.0, seed=5)
+    (tmp_path / "truth.json").mkdir()  # a truth.json the diagnosis could not even open
+    effect, fig = run_case(str(tmp_path), paths, cfg, candidates=CANDIDATES.split(","))
+    assert effect == "none", fig
+    assert fig["fitted"] == {}
+    assert fig["heldout_after"] == pytest.approx(fig["heldout_before"])  # the base model is the answer
+    assert fig["heldout_before"] < 0.5 * fig["heldout_nominal"]         # calibration alone closes the gap
+    assert "No candidate" in fig["explanation"]
+
+
+def test_benchmark_summary_counts_confusions_and_false_alarms():
+    from clutch_sim_ros.analysis.discovery import CaseResult, format_summary, summarise
+
+    def case(truth, pred, before, after):
+        return CaseResult("c", truth, pred, "h.csv", 0.05, before, after, 0.0, 0.0, 1.0, "", {}, {})
+
+    res = [case("leakage", "leakage", 0.02, 0.01), case("leakage", "none", 0.02, 0.02),
+           case("dead_time", "dead_time", 0.03, 0.01), case("none", "none", 0.01, 0.01),
+           case("none", "sensor_lag", 0.01, 0.009)]
+    s = summarise(res)
+    assert s["confusion"]["leakage"]["none"] == 1 and s["confusion"]["none"]["sensor_lag"] == 1
+    assert s["top1_accuracy"] == pytest.approx(2 / 3)
+    assert s["false_alarm_rate"] == pytest.approx(0.5)
+    assert s["heldout_improved_fraction"] == pytest.approx(2 / 3)
+    assert s["median_heldout_before"] == pytest.approx(0.02)
+    text = format_summary(s)
+    assert "top-1 accuracy on effect cases: 66.7 %" in text and "false-alarm rate on none cases: 50.0 %" in text
 
 
 def _run_cli(args, repo):

@@ -127,6 +127,14 @@ def test_mcap_dir_metadata_yaml_matches_channels(csv_log, tmp_path):
     assert tm[T.BENCH_PRESSURE]["message_count"] == 1500
     assert tm[T.BENCH_PRESSURE]["topic_metadata"]["type_description_hash"] == type_hash("sensor_msgs/msg/FluidPressure")
     assert len(rosbags_messages(out)) == 6000
+    from pathlib import Path
+
+    from rosbags.rosbag2 import Reader
+
+    with Reader(Path(out)) as reader:  # rosbags' rosbag2 reader itself, on metadata.yaml
+        assert reader.message_count == 6000
+        assert {c.topic: c.msgcount for c in reader.connections}[T.BENCH_PRESSURE] == 1500
+        assert sum(1 for _ in reader.messages()) == 6000
 
 
 def test_mcap_msg_definition_has_all_dependencies_once():
@@ -190,3 +198,38 @@ def test_mcap_time_in_other_units_survives_to_the_nanosecond(tmp_path):
     assert np.max(np.abs(a.t - b.t)) < 0.5e-9
     assert np.array_equal(np.rint(a.t * 1e9), np.rint(b.t * 1e9))
     assert np.array_equal(a.current_cmd, b.current_cmd)
+
+
+def test_mcap_round_trip_any_finite_doubles(tmp_path_factory):
+    """Property: BenchLog -> MCAP -> BenchLog -> exact CSV -> BenchLog keeps every finite double's bits."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from clutch_sim_ros.io.benchlog import BenchLog
+    from clutch_sim_ros.io.mcap_log import write_csv_exact
+
+    finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+    @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(st.lists(st.tuples(finite, finite, finite), min_size=2, max_size=40),
+           st.integers(min_value=1, max_value=10**9), st.dictionaries(
+               st.text("abcdefgh_", min_size=1, max_size=8), st.text("xyz 0123:.,", max_size=12), max_size=3))
+    def check(rows, step_ns, meta):
+        d = tmp_path_factory.mktemp("prop")
+        n = len(rows)
+        t = (np.arange(n, dtype=np.int64) * step_ns) / 1e9
+        cols = np.array(rows, dtype=np.float64)
+        meta = {k: v.strip() for k, v in meta.items()}
+        log = BenchLog(str(d / "src.csv"), {"time_s": t, "current_cmd_A": cols[:, 0], "p_clutch_Pa": cols[:, 1],
+                                           "x_piston_m": cols[:, 2]}, meta)
+        write_bench_mcap(log, str(d / "a.mcap"))
+        back = read_bench_mcap(str(d / "a.mcap"))
+        write_csv_exact(str(d / "b.csv"), back)
+        again = read_bench_csv(str(d / "b.csv"))
+        for other in (back, again):
+            assert list(other.columns) == list(log.columns)
+            for k in log.columns:
+                assert np.array_equal(other.columns[k], log.columns[k]), k
+            assert other.metadata == log.metadata
+
+    check()

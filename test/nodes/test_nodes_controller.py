@@ -33,8 +33,8 @@ def test_controller_parameter_callback_rejects_with_reason(ros_domain, tmp_path)
         assert probe.spin_until(client.service_is_ready, START_TIMEOUT_S, (tcu,)), read_log(str(tmp_path), "controller_node")
         ok = _set(probe, client, kp_A_per_Pa=2.0e-7)
         assert ok[0].successful
-        bad = _set(probe, client, min_current_A=0.8, max_current_A=0.5)
-        assert not bad[0].successful and "min_current_A" in bad[0].reason
+        bad = _set(probe, client, min_current_A=0.8, max_current_A=0.5)  # rclpy checks one by one: the 2nd fails
+        assert bad[0].successful and not bad[1].successful and "min_current_A" in bad[1].reason
         fill = _set(probe, client, fast_fill_current_A=1.5)
         assert not fill[0].successful and "exceeds max_current_A" in fill[0].reason
         rng = _set(probe, client, ki_A_per_Pa_s=-1.0)  # outside the descriptor range: rclpy refuses
@@ -82,14 +82,15 @@ def test_fill_strategy_phases_and_settling(target):
 
 
 def test_release_and_anti_windup():
-    ctrl = ShiftController(ControllerSettings().replace(max_current_A=0.6))  # 0.6 A cannot reach 9 bar
+    ctrl = ShiftController(ControllerSettings().replace(max_current_A=0.6, fast_fill_current_A=0.6))  # 0.6 A cannot reach 9 bar
     p, u, _ = _closed_loop(ctrl, 800, 9.0e5)
     assert u[-1] == 0.6 and p[-1] < 9.0e5
     i_sat = ctrl.integral_A
     ctrl.request(0.0)
     assert ctrl.update(0.8, p[-1]) == 0.0 and ctrl.phase == Phase.IDLE
-    # the integrator stopped growing while saturated (conditional integration)
-    assert i_sat < 0.6 - ControllerSettings().ff.current_for(9.0e5) + 0.05
+    # conditional integration: ~0.5 s saturated with a >= 1 bar error would wind a plain integrator up by
+    # ki * e * t >= 1e-5 * 1e5 * 0.5 = 0.5 A; here it stays at what it gathered before saturating
+    assert abs(i_sat) < 0.05
 
 
 def test_feed_forward_map_is_seed_004_eq5():

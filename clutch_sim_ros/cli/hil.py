@@ -1,0 +1,308 @@
+"""`clutch-sim hil`: bring up the HIL node set as separate processes, run a scenario, summarise, shut down.
+
+    clutch-sim hil --sim-time --duration 3 --scenario shift
+    clutch-sim hil --scenario replay bags/step_630mA.csv --out hil_out
+
+The nodes are started as `python -m clutch_sim_ros.nodes.<node> --ros-args --params-file config/hil.yaml ...`
+(the same parameter file `launch/clutch_hil.launch.py` uses); a monitor node in this process records the
+clutch pressure. At the end, or on Ctrl-C, every child gets SIGINT, then SIGTERM, then SIGKILL (with
+timeouts), so none outlives the command.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+__all__ = ["register", "run", "default_params_file"]
+
+START_TIMEOUT_S = 240.0  # numba cache load / first compile of the plant kernel on a busy machine
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("hil", help="bring up plant + TCU (+ replay) as ROS 2 processes and run a scenario",
+                       description="Start valve_plant, tcu_controller and/or bench_replay as separate processes over "
+                                   "DDS (loopback only), run a scenario, print a summary and shut everything down.")
+    p.add_argument("--config", help="model YAML for the plant (default: bundled config/valve_clutch.yaml)")
+    p.add_argument("--params", help="ROS parameter file (default: config/hil.yaml)")
+    p.add_argument("--duration", type=float, default=3.0, help="scenario length [s] (sim or wall time; default 3)")
+    p.add_argument("--sim-time", action="store_true",
+                   help="sim time: the plant publishes /clock and lock-steps to its input (deterministic)")
+    p.add_argument("--scenario", nargs="+", default=["shift"], metavar="NAME",
+                   help="'shift' (TCU shift to --target-bar) or 'replay LOG' (the log drives the plant)")
+    p.add_argument("--target-bar", type=float, default=5.0, help="shift target [bar] (default 5)")
+    p.add_argument("--shift-at", type=float, default=0.2, help="shift start after the first sample [s]")
+    p.add_argument("--rate", type=float, default=1.0, help="replay speed (wall clock; default 1x)")
+    p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
+    p.set_defaults(func=run)
+
+
+def default_params_file() -> str:
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    cand = os.path.join(here, "config", "hil.yaml")
+    if os.path.isfile(cand):
+        return cand
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return os.path.join(get_package_share_directory("clutch_sim_ros"), "config", "hil.yaml")
+    except Exception:  # not installed as an ament package either
+        return cand
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env["PYTHONUNBUFFERED"] = "1"
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+class _Children:
+    """The node processes; `stop()` escalates SIGINT -> SIGTERM -> SIGKILL."""
+
+    def __init__(self, log_dir: str):
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, module: str, node_name: str, params_file: str, params: dict[str, object]) -> subprocess.Popen:
+        """Start a node with the parameter file and `params` on top of its section.
+
+        rcl gives a --params-file precedence over -p, so the overrides are merged into a copy of the file.
+        """
+        import yaml
+
+        from ..errors import ConfigError
+
+        try:
+            with open(params_file, encoding="utf-8") as fh:
+                doc = yaml.safe_load(fh) or {}
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{params_file}: not valid YAML ({exc.__class__.__name__})") from None
+        if not isinstance(doc, dict):
+            raise ConfigError(f"{params_file}: expected a mapping of node names to ros__parameters")
+        key = next((k for k in (node_name, "/" + node_name) if k in doc), node_name)
+        section = doc.setdefault(key, {}).setdefault("ros__parameters", {})
+        section.update(params)
+        merged = os.path.join(self.log_dir, f"{node_name}.params.yaml")
+        with open(merged, "w", encoding="utf-8") as fh:
+            yaml.safe_dump(doc, fh, sort_keys=False)
+        cmd = [sys.executable, "-m", f"clutch_sim_ros.nodes.{module}", "--ros-args", "--params-file", merged]
+        log = open(os.path.join(self.log_dir, f"{module}.log"), "w")
+        proc = subprocess.Popen(cmd, env=_child_env(), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        log.close()
+        self.procs[module] = proc
+        return proc
+
+    def failed(self) -> str | None:
+        for name, p in self.procs.items():
+            if p.poll() not in (None, 0):
+                return f"{name} exited with code {p.returncode}: {self.tail(name)}"
+        return None
+
+    def tail(self, name: str) -> str:
+        try:
+            with open(os.path.join(self.log_dir, f"{name}.log")) as fh:
+                lines = [ln.strip() for ln in fh if ln.strip()]
+            return lines[-1] if lines else "(no output)"
+        except OSError:
+            return "(no log)"
+
+    def stop(self) -> None:
+        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            if not alive:
+                return
+            for p in alive:
+                try:
+                    p.send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            t_end = time.monotonic() + wait
+            for p in alive:
+                try:
+                    p.wait(max(t_end - time.monotonic(), 0.01))
+                except subprocess.TimeoutExpired:
+                    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import ConfigError
+
+    scen = args.scenario
+    if scen[0] == "shift" and len(scen) == 1:
+        log_path = None
+    elif scen[0] == "replay" and len(scen) == 2:
+        log_path = scen[1]
+        from ..io.benchlog import read_log
+
+        read_log(log_path)  # a bad log fails here, in one line, before anything starts
+    else:
+        raise ConfigError(f"--scenario must be 'shift' or 'replay LOG', got {' '.join(scen)!r}")
+    if not (0.05 <= args.duration <= 3600):
+        raise ConfigError(f"--duration must be within 0.05..3600 s, got {args.duration}")
+    if not (0.0 < args.target_bar <= 25.0):
+        raise ConfigError(f"--target-bar must be within (0, 25] bar, got {args.target_bar}")
+    params_file = args.params or default_params_file()
+    if not os.path.isfile(params_file):
+        raise ConfigError(f"{params_file}: parameter file not found")
+    if args.config and not os.path.isfile(args.config):
+        raise ConfigError(f"{args.config}: model config not found")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+    tmp = None
+    if args.out:
+        os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
+        log_dir = os.path.join(args.out, "logs")
+    else:
+        tmp = tempfile.TemporaryDirectory(prefix="clutch_hil_")
+        log_dir = tmp.name
+    children = _Children(log_dir)
+    try:
+        return _run_scenario(args, log_path, params_file, children)
+    finally:
+        children.stop()
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: str, children: _Children) -> int:
+    import numpy as np
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import FluidPressure
+
+    from .. import topics
+    from ..io.benchlog import write_csv
+    from ..nodes._common import DIAG_QOS, level_of
+
+    sim = bool(args.sim_time)
+    target = args.target_bar * 1e5
+    plant_params: dict[str, object] = {"use_sim_time": sim, "wait_for_subscribers": 1 if log_path else 2}
+    if args.config:
+        plant_params["config_path"] = os.path.abspath(args.config)
+    if sim:
+        plant_params.update(lockstep=True, duration_s=float(args.duration))
+    children.start("plant_node", "valve_plant", params_file, plant_params)
+    if log_path is None:
+        children.start("controller_node", "tcu_controller", params_file, {"use_sim_time": sim, "auto_shift_target_Pa": target,
+                                                        "auto_shift_delay_s": float(args.shift_at)})
+    else:
+        children.start("replay_node", "bench_replay", params_file, {"use_sim_time": sim, "log_path": os.path.abspath(log_path),
+                                                    "drive_plant": True, "rate": 1.0 if sim else float(args.rate),
+                                                    "loop": True})
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt
+    node = rclpy.create_node("hil_monitor", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    t_s: list[float] = []
+    p_s: list[float] = []
+    bench: list[float] = []
+    diag = {"watchdog_trips": 0, "deadline_misses": 0, "worst": 0}
+
+    def on_p(msg: FluidPressure) -> None:
+        t_s.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        p_s.append(msg.fluid_pressure)
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name.endswith("plant"):
+                vals = {kv.key: kv.value for kv in st.values}
+                diag["watchdog_trips"] = int(vals.get("watchdog_trips", 0))
+                diag["deadline_misses"] = int(vals.get("deadline_misses", 0))
+                diag["worst"] = max(diag["worst"], level_of(st)) if vals.get("commands", "0") != "0" else diag["worst"]
+
+    deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_subscription(FluidPressure, topics.PRESSURE, on_p, deep)
+    node.create_subscription(FluidPressure, topics.BENCH_PRESSURE, lambda m: bench.append(m.fluid_pressure), deep)
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
+    print(f"hil: {'sim time (lockstep)' if sim else 'wall clock'}, scenario {' '.join(args.scenario)}, "
+          f"{args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, logs {children.log_dir}",
+          flush=True)
+    interrupted = False
+    failure = None
+    try:
+        t_start = time.monotonic()
+        t_first_wall = None
+        while True:
+            ex.spin_once(timeout_sec=0.02)
+            failure = children.failed()
+            if failure:
+                break
+            if t_first_wall is None:
+                if t_s:
+                    t_first_wall = time.monotonic()
+                elif time.monotonic() - t_start > START_TIMEOUT_S:
+                    failure = f"no clutch pressure within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
+                    break
+                continue
+            if sim:
+                plant = children.procs["plant_node"]
+                if plant.poll() is not None or (t_s and t_s[-1] >= args.duration - 1e-9):
+                    t_end = time.monotonic() + 0.5
+                    while time.monotonic() < t_end:
+                        ex.spin_once(timeout_sec=0.02)
+                    break
+            elif time.monotonic() - t_first_wall >= args.duration:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+    if failure:
+        print(f"hil: error: {failure}", file=sys.stderr)
+        return 1
+    if not p_s:
+        print("hil: interrupted before any sample" if interrupted else "hil: no samples received", file=sys.stderr)
+        return 130 if interrupted else 1
+    order = np.argsort(t_s, kind="stable")
+    t = np.asarray(t_s)[order]
+    p = np.asarray(p_s)[order]
+    t_rel = t - t[0]
+    lines = [f"samples received: {t.size} clutch pressure over {t_rel[-1]:.3f} s"
+             f" ({(t.size - 1) / max(t_rel[-1], 1e-9):.0f} Hz); "
+             f"p_clutch {p.min() / 1e5:.3f}..{p.max() / 1e5:.3f} bar, final {p[-1] / 1e5:.3f} bar"]
+    ok = True
+    if log_path is None:
+        inside = np.abs(p - target) <= 0.02 * target
+        outside = np.nonzero(~inside)[0]
+        settled = t_rel[outside[-1] + 1] if outside.size and outside[-1] + 1 < t.size else (0.0 if not outside.size else math.nan)
+        ok = bool(abs(p[-1] - target) <= 0.05 * target)
+        lines.append(f"shift to {target / 1e5:.2f} bar at {args.shift_at:g} s: final error "
+                     f"{(p[-1] - target) / 1e5:+.3f} bar, overshoot {(p.max() - target) / 1e5:+.3f} bar, "
+                     + (f"within ±2 % from t = {settled:.3f} s" if math.isfinite(settled) else "not settled to ±2 %")
+                     + (" — target reached" if ok else " — TARGET NOT REACHED"))
+    else:
+        lines.append(f"bench samples replayed (seen): {len(bench)} from {log_path}")
+    lines.append(f"plant diagnostics: watchdog trips {diag['watchdog_trips']}, deadline misses "
+                 f"{diag['deadline_misses']}" + (" (sim time)" if sim else ""))
+    if interrupted:
+        lines.append("interrupted (Ctrl-C): nodes shut down")
+    for ln in lines:
+        print(ln)
+    if args.out:
+        write_csv(os.path.join(args.out, "hil_pressure.csv"), {"time_s": t_rel, "p_clutch_Pa": p},
+                  {"generator": "clutch-sim hil", "scenario": " ".join(args.scenario),
+                   "clock": "sim" if sim else "wall"})
+        with open(os.path.join(args.out, "summary.txt"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        print(f"wrote {os.path.join(args.out, 'hil_pressure.csv')} and summary.txt")
+    if interrupted:
+        return 130
+    return 0 if ok else 1
