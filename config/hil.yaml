@@ -13,7 +13,7 @@ valve_plant:
     diagnostics_rate_hz: 2.0
     publish_every: 1             # measurements every step (1 kHz)
     lockstep: true               # sim time: one step per received command (deterministic closed loop)
-    lockstep_timeout_s: 0.2
+    lockstep_timeout_s: 1.0        # re-send the last sample after 1 s (wall) without a command
     duration_s: 0.0              # 0 = run until shut down
     spin_margin_s: 0.00015
     executor: events

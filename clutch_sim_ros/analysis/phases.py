@@ -37,8 +37,8 @@ def label_phases(t: np.ndarray, current: np.ndarray, p_sim: np.ndarray, params: 
     """Phase index (into PHASES) per sample from the simulated pressure and the command."""
     t = np.asarray(t, dtype=np.float64)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1e-3
-    p = _smooth(np.asarray(p_sim, dtype=np.float64), max(1, int(round(0.005 / dt))))
-    dp = np.gradient(p, t)
+    p = np.asarray(p_sim, dtype=np.float64)  # the stage from the pressure itself, the rate smoothed over 5 ms
+    dp = np.gradient(_smooth(p, max(1, int(round(0.005 / dt)))), t)
     cur = np.asarray(current, dtype=np.float64)
     dcur = np.diff(cur, prepend=cur[0])
     # direction of the most recent command change (+1 raised, -1 lowered, 0 never changed)

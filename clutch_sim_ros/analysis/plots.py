@@ -52,7 +52,7 @@ _PHASE_COLOURS = {"rest": "#ffffff", "fill": "#dbe9f6", "stroke": "#fde4c8", "en
 
 def plot_comparison(path: str, t: np.ndarray, measured: np.ndarray, sims: dict[str, np.ndarray],
                     phase_segments: list[tuple[str, int, int]] | None = None, title: str = "",
-                    residual_of: str | None = None, noise_sigma: float | None = None) -> None:
+                    residuals: list[str] | None = None, noise_sigma: float | None = None) -> None:
     """Measured vs simulated pressure(s) and the residual(s), clutch phases shaded (for compare/diagnose)."""
     plt = _plt()
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.6]})
@@ -64,11 +64,11 @@ def plot_comparison(path: str, t: np.ndarray, measured: np.ndarray, sims: dict[s
             axis.axvspan(t[a], t[min(b, t.size - 1)], color=_PHASE_COLOURS.get(name, "#eeeeee"), lw=0,
                          label=name if (axis is ax[0] and name not in seen) else None)
         seen.add(name)
-    ax[0].plot(t, measured / 1e5, color="0.35", lw=1.0, label="measured")
+    ax[0].plot(t, measured / 1e5, color="0.2", lw=0.8, label="measured", zorder=5)
     styles = ["C0", "C3", "C2", "C1"]
     for k, (name, p) in enumerate(sims.items()):
         ax[0].plot(t, p / 1e5, color=styles[k % len(styles)], lw=1.3, label=name)
-        if residual_of is None or name == residual_of or len(sims) <= 2:
+        if residuals is None or name in residuals:
             ax[1].plot(t, (measured - p) / 1e5, color=styles[k % len(styles)], lw=0.9, label=f"residual ({name})")
     if noise_sigma:
         for sgn in (-3, 3):

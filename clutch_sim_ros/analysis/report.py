@@ -110,7 +110,7 @@ def write_html_report(out_dir: str, d: Diagnosis, config: ModelConfig, logs: Seq
         pl = d.per_log[k]
         title = (f"{lg.name} [{pl['role']}]: NRMSE before {100 * pl['nrmse_before']:.2f} %, after "
                  f"{100 * pl['nrmse_after']:.2f} %")
-        plot_comparison(png, lg.t, lg.p_meas, sims, seg, title=title, residual_of=list(sims)[-1],
+        plot_comparison(png, lg.t, lg.p_meas, sims, seg, title=title, residuals=list(sims)[1:],
                         noise_sigma=d.noise_floor.get(lg.name))
         written.append(png)
         imgs.append(os.path.basename(png))

@@ -166,10 +166,19 @@ def run(args: argparse.Namespace) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="clutch_hil_")
         log_dir = tmp.name
     children = _Children(log_dir)
+
+    def _terminate(signum, frame):  # SIGTERM: clean up like Ctrl-C
+        raise KeyboardInterrupt
+
+    # Ctrl-C must interrupt even when SIGINT was inherited as ignored (e.g. started with `&` from a script)
+    old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+           signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
     try:
         return _run_scenario(args, log_path, params_file, children)
     finally:
         children.stop()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
         if tmp is not None:
             tmp.cleanup()
 
@@ -227,7 +236,13 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
 
     deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
     node.create_subscription(FluidPressure, topics.PRESSURE, on_p, deep)
-    node.create_subscription(FluidPressure, topics.BENCH_PRESSURE, lambda m: bench.append(m.fluid_pressure), deep)
+    bench_t: list[float] = []
+
+    def on_bench(msg: FluidPressure) -> None:
+        bench_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        bench.append(msg.fluid_pressure)
+
+    node.create_subscription(FluidPressure, topics.BENCH_PRESSURE, on_bench, deep)
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
     print(f"hil: {'sim time (lockstep)' if sim else 'wall clock'}, scenario {' '.join(args.scenario)}, "
           f"{args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, logs {children.log_dir}",
@@ -271,9 +286,9 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     if not p_s:
         print("hil: interrupted before any sample" if interrupted else "hil: no samples received", file=sys.stderr)
         return 130 if interrupted else 1
-    order = np.argsort(t_s, kind="stable")
-    t = np.asarray(t_s)[order]
-    p = np.asarray(p_s)[order]
+    # sorted by stamp; a sample the lock-stepped plant re-sent (same stamp) counts once
+    t, first = np.unique(np.asarray(t_s), return_index=True)
+    p = np.asarray(p_s)[first]
     t_rel = t - t[0]
     lines = [f"samples received: {t.size} clutch pressure over {t_rel[-1]:.3f} s"
              f" ({(t.size - 1) / max(t_rel[-1], 1e-9):.0f} Hz); "
@@ -289,7 +304,17 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
                      + (f"within ±2 % from t = {settled:.3f} s" if math.isfinite(settled) else "not settled to ±2 %")
                      + (" — target reached" if ok else " — TARGET NOT REACHED"))
     else:
-        lines.append(f"bench samples replayed (seen): {len(bench)} from {log_path}")
+        line = f"bench samples replayed (seen): {len(bench)} from {log_path}"
+        if len(bench) > 10:
+            # live model-vs-bench comparison on the common stamps (plant reference §7 NRMSE)
+            bt, bp = np.asarray(bench_t), np.asarray(bench)
+            keep = (bt >= t[0]) & (bt <= t[-1])
+            rng = float(np.ptp(bp[keep])) if keep.any() else 0.0
+            if rng > 0:
+                sim_p = np.interp(bt[keep], t, p)
+                nrmse = float(np.sqrt(np.mean(((bp[keep] - sim_p) / rng) ** 2)))
+                line += f"; live NRMSE plant vs bench p_clutch {100 * nrmse:.2f} % over {int(keep.sum())} samples"
+        lines.append(line)
     lines.append(f"plant diagnostics: watchdog trips {diag['watchdog_trips']}, deadline misses "
                  f"{diag['deadline_misses']}" + (" (sim time)" if sim else ""))
     if interrupted:

@@ -18,10 +18,11 @@ coil lag, sensor lag) act on the arrays around the kernel and need no hook.
 
 Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Simplified Newton: one
 analytic Jacobian and one LU per step (shared by both stages, never reused across steps); the first
-stage-1 iteration reuses f(y_n) from the Jacobian call; iterations stop when the increment, or the
-Hairer-Wanner estimate theta/(1-theta)|increment| of the remaining error, is below the tolerance. A
-stalling stage restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried
-as two halves (step-halving fallback). NaN/divergence checks return a status code instead of writing NaN.
+stage-1 iteration reuses f(y_n) from the Jacobian call; iterations stop when the scaled increment is
+below the tolerance (a Hairer-Wanner theta/(1-theta) stopping rule saved 12 % of the rhs calls but made
+the result noisier in the parameters, which spoiled finite-difference calibration). A stalling stage
+restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried as two halves
+(step-halving fallback). NaN/divergence checks return a status code instead of writing NaN.
 
 Speed notes (docs/core.md): the hot internal functions are compiled with `_nrt=False` (no reference
 counting of the array arguments — they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic
@@ -766,12 +767,6 @@ def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, i
         pr_out[0] = pr
         if err < lim:
             return True
-        if it >= 1:
-            # Hairer-Wanner stopping rule: with the observed contraction theta, the error left after this
-            # increment is at most theta / (1 - theta) * |increment|  (squared norms throughout)
-            th2 = err / err_prev
-            if th2 < 0.25 and th2 * err < lim * (1.0 - math.sqrt(th2)) ** 2:
-                return True
         if it >= 2 and err > 0.25 * err_prev and not fresh:
             return False
         err_prev = err

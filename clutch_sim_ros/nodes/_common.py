@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
@@ -140,7 +140,3 @@ def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Calla
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     return 0
-
-
-def iter_floats(values: Iterable[Any]) -> list[float]:
-    return [float(v) for v in values]

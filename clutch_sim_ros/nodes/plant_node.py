@@ -95,7 +95,7 @@ class ValvePlantNode(Node):
         self.publish_every = declare(self, "publish_every", 1, "publish measurements every N steps", lo=1, hi=1000)
         self.lockstep = declare(self, "lockstep", True, "sim time only: advance one step per received command",
                                 read_only=True)
-        self.lockstep_timeout_s = declare(self, "lockstep_timeout_s", 0.2,
+        self.lockstep_timeout_s = declare(self, "lockstep_timeout_s", 1.0,
                                           "sim time, lockstep: re-publish the last sample after this wall time "
                                           "without a command (lost message, late subscriber) [s]", lo=0.001, hi=10.0)
         self.duration_s = declare(self, "duration_s", 0.0, "stop after this much plant time [s]; 0 = run forever",

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import importlib.util
+
+import rclpy
 import subprocess
 import sys
 
@@ -54,6 +56,54 @@ def test_controller_can_transport_without_module_is_clear_error(ros_domain):
                          timeout=START_TIMEOUT_S)
     assert res.returncode == 2
     assert "clutch_sim_ros.io.can_tcu" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_controller_can_transport_closes_the_loop_on_a_virtual_bus(ros_domain):
+    """transport 'can': the TCU node (in-process: python-can 'virtual' buses live in one process) against a plant
+    that answers on the same virtual channel with E2E-protected VLV_Pressure frames."""
+    can = pytest.importorskip("can")
+    from rclpy.executors import SingleThreadedExecutor
+
+    from clutch_sim_ros.io.can_codec import MSG_CMD, MSG_PRESSURE, E2EReceiver, E2ESender, Qualifier, TcuBus
+    from clutch_sim_ros.nodes.controller_node import TcuControllerNode
+
+    channel = f"tcu_test_{ros_domain}"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    tcu = TcuControllerNode(context=ctx, parameter_overrides=[
+        Parameter("transport", value="can"), Parameter("can_interface", value="virtual"),
+        Parameter("can_channel", value=channel), Parameter("can_cycle_s", value=0.002),
+        Parameter("auto_shift_target_Pa", value=5.0e5), Parameter("auto_shift_delay_s", value=0.05)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(tcu)
+    bus_def = TcuBus()
+    plant_bus = can.Bus(interface="virtual", channel=channel)
+    rx = E2EReceiver(bus_def, [MSG_CMD])
+    tx = E2ESender(bus_def, MSG_PRESSURE)
+    stepper = Plant(load_config()).stepper(0.0, 1.0e6)
+    currents: list[float] = []
+    try:
+        for _ in range(1500):  # 1.5 s of plant time, 1 ms per iteration
+            frame = tx.frame({"PR_Qualifier": float(Qualifier.VALID), "PR_ClutchPressure": stepper.p_clutch,
+                              "PR_ReducedPressure": stepper.p_clutch, "PR_SupplyPressure": 1.0e6})
+            plant_bus.send(can.Message(arbitration_id=bus_def.frame_id(MSG_PRESSURE), is_extended_id=False,
+                                       data=frame))
+            ex.spin_once(timeout_sec=0.001)
+            while (msg := plant_bus.recv(timeout=0.0)) is not None:
+                res = rx.check_message(msg)
+                if res.accepted:
+                    currents.append(res.values["VC_CurrentSetpoint"] if res.values["VC_DriverEnable"] else 0.0)
+            stepper.step(currents[-1] if currents else 0.0, 1.0e6, 1e-3)
+    finally:
+        ex.shutdown()
+        tcu.close()
+        tcu.destroy_node()
+        plant_bus.shutdown()
+        rclpy.shutdown(context=ctx)
+    assert currents, "no TCU_ValveCmd frame received"
+    assert max(currents) == pytest.approx(ControllerSettings().profile.fast_fill_current_A, abs=1e-3)  # fast fill
+    assert tcu.ctrl.phase in (Phase.RAMP, Phase.CONTROL) and tcu.samples > 100
+    assert stepper.p_clutch > 2.0e5, f"clutch pressure {stepper.p_clutch / 1e5:.2f} bar after the CAN shift"
 
 
 # ---- the pure controller (no ROS) --------------------------------------------------------------------------

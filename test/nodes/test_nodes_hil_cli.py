@@ -1,0 +1,56 @@
+"""`clutch-sim hil`: a short sim-time shift end to end (separate processes), clean shutdown, bad input."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+from clutch_sim_ros.io.benchlog import read_bench_csv
+
+from ._nodes_support import REPO, START_TIMEOUT_S, node_env
+
+
+def _children_of(marker: str) -> list[str]:
+    """Command lines of live processes that mention `marker` (the node processes get their params file there)."""
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if marker in cmd and "clutch_sim_ros.nodes" in cmd:
+            found.append(cmd)
+    return found
+
+
+def test_hil_sim_time_shift_summary_output_and_no_orphans(ros_domain, tmp_path):
+    out = tmp_path / "hil"
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--sim-time", "--duration", "1.0",
+                          "--scenario", "shift", "--target-bar", "4", "--out", str(out)], cwd=REPO,
+                         env=node_env(ros_domain), capture_output=True, text=True, timeout=START_TIMEOUT_S + 60)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "target reached" in res.stdout and "samples received" in res.stdout
+    trace = read_bench_csv(str(out / "hil_pressure.csv"), required=("time_s", "p_clutch_Pa"))
+    assert trace.t.size > 800 and abs(trace.p_clutch[-1] - 4.0e5) < 0.02 * 4.0e5
+    assert (out / "summary.txt").read_text().startswith("samples received")
+    assert sorted(os.listdir(out / "logs")) == ["controller_node.log", "plant_node.log", "tcu_controller.params.yaml",
+                                                "valve_plant.params.yaml"]
+    assert _children_of(str(out)) == [], "node processes outlived clutch-sim hil"
+
+
+def test_hil_bad_scenario_is_one_line_exit_2(ros_domain):
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--scenario", "drift"], cwd=REPO,
+                         env=node_env(ros_domain), capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "--scenario" in res.stderr
+
+
+def test_hil_bad_replay_log_fails_before_starting_nodes(ros_domain, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,current_cmd_A\n0.0,0.1\n")
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--scenario", "replay", str(bad)], cwd=REPO,
+                         env=node_env(ros_domain), capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and str(bad) in res.stderr and res.stderr.count("\n") == 1, res.stderr
