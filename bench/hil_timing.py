@@ -84,7 +84,7 @@ def run_baseline(duration: float, tmp: str) -> dict[str, float]:
     return jitter_figures(np.load(out)["period_s"])
 
 
-def run_plant(duration: float, tmp: str) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+def run_plant(duration: float, tmp: str, executor: str = "events") -> tuple[dict[str, float], np.ndarray, np.ndarray]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -97,7 +97,7 @@ def run_plant(duration: float, tmp: str) -> tuple[dict[str, float], np.ndarray, 
     e = env()
     plant = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.plant_node", "--ros-args",
                               "-p", f"timing_log_path:={timing}", "-p", "wait_for_subscribers:=1",
-                              "-p", "watchdog_timeout_s:=0.05"], cwd=REPO, env=e,
+                              "-p", "watchdog_timeout_s:=0.05", "-p", f"executor:={executor}"], cwd=REPO, env=e,
                              stdout=open(os.path.join(tmp, "plant.log"), "w"), stderr=subprocess.STDOUT)
     tcu = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.controller_node"], cwd=REPO, env=e,
                            stdout=open(os.path.join(tmp, "tcu.log"), "w"), stderr=subprocess.STDOUT)
@@ -154,8 +154,9 @@ def run_plant(duration: float, tmp: str) -> tuple[dict[str, float], np.ndarray, 
         raise SystemExit("plant wrote no timing log:\n" + open(os.path.join(tmp, "plant.log")).read()[-3000:])
     data = np.load(timing)
     period, cost = data["period_s"], data["step_cost_s"]
-    # only the measured window: the last `duration` seconds of the run
-    n = min(period.size, int(duration * 1000))
+    # only the measured window: the periods of the last `duration` seconds of the run
+    from_end = np.cumsum(period[::-1])
+    n = max(int(np.searchsorted(from_end, duration, side="right")), 1)
     return jitter_figures(period[-n:]) | {"cost_med_us": 1e6 * np.median(cost[-n:]),
                                            "cost_p99_us": 1e6 * np.percentile(cost[-n:], 99)}, \
         np.asarray(latencies), period[-n:]
@@ -164,14 +165,19 @@ def run_plant(duration: float, tmp: str) -> tuple[dict[str, float], np.ndarray, 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per measurement (default 60)")
+    ap.add_argument("--executor", choices=("events", "single"), default="events",
+                    help="executor of the plant loop (default: rclpy.experimental.EventsExecutor)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="hil_timing_") as tmp:
         print(f"bare rclpy 1 kHz timer, {args.duration:g} s ...", flush=True)
         base = run_baseline(args.duration, tmp)
-        print(f"plant node 1 kHz wall clock + tcu_controller (separate processes), {args.duration:g} s ...", flush=True)
-        plant, lat, _ = run_plant(args.duration, tmp)
+        print(f"plant node 1 kHz wall clock ({args.executor} executor) + tcu_controller (separate processes), "
+              f"{args.duration:g} s ...", flush=True)
+        plant, lat, _ = run_plant(args.duration, tmp, args.executor)
+        load = os.getloadavg()
     lat_us = 1e6 * lat
-    print()
+    print(f"\nmachine: {os.cpu_count()} CPUs, load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
+          "(1/5/15 min): other processes share the cores")
     print(f"{'':28s} {'rate Hz':>9s} {'jit med us':>11s} {'jit p99 us':>11s} {'jit max us':>11s} {'misses':>8s}")
     for name, f in (("bare rclpy timer", base), ("valve_plant loop", plant)):
         print(f"{name:28s} {f['rate_hz']:9.1f} {f['jit_med_us']:11.1f} {f['jit_p99_us']:11.1f} {f['jit_max_us']:11.1f} "

@@ -28,7 +28,6 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from clutch_sim_ros.core import kernel as K  # noqa: E402
 from clutch_sim_ros.core.batch import simulate_batch  # noqa: E402
 from clutch_sim_ros.core.params import PARAM_INDEX, load_config  # noqa: E402
 from clutch_sim_ros.core.plant import Inputs, Plant  # noqa: E402
@@ -89,23 +88,24 @@ def main() -> int:
 
     # ---- Radau reference ----
     if not args.skip_radau:
-        w9, _, ref9 = timed(lambda: reference_simulate(plant, inp, rtol=1e-9), 1)
+        w9, c9, ref9 = timed(lambda: reference_simulate(plant, inp, rtol=1e-9), 1)
         err_fast = nrmse(ref9["p_clutch"], fast.p_clutch)
         rows.append(("fast path NRMSE vs Radau rtol 1e-9", f"{100 * err_fast:.4f} %"))
-        rows.append(("Radau rtol 1e-9 real-time factor", f"{t_sim / w9:.2f}x  ({w9:.2f} s)"))
+        rows.append(("Radau rtol 1e-9 real-time factor", f"{t_sim / w9:.2f}x  ({w9:.2f} s; CPU {t_sim / c9:.2f}x)"))
         match = None
         for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7):
-            wr, _, refr = timed(lambda rtol=rtol: reference_simulate(plant, inp, rtol=rtol), 1)
+            wr, cr, refr = timed(lambda rtol=rtol: reference_simulate(plant, inp, rtol=rtol), 1)
             err = nrmse(ref9["p_clutch"], refr["p_clutch"])
             print(f"  Radau rtol {rtol:.0e}: NRMSE {100 * err:.4f} %, {t_sim / wr:.2f}x real time")
             if err <= err_fast:
-                match = (rtol, wr, err)
+                match = (rtol, wr, cr, err)
                 break
         if match is not None:
-            rtol, wr, err = match
-            rows.append((f"Radau at the same accuracy (rtol {rtol:.0e}, NRMSE {100 * err:.4f} %)", f"{t_sim / wr:.2f}x  ({wr:.2f} s)"))
-            rows.append(("ratio fast / Radau (same accuracy, same run)", f"{wr / w:.0f}x"))
-        rows.append(("ratio fast / Radau rtol 1e-9 (same run)", f"{w9 / w:.0f}x"))
+            rtol, wr, cr, err = match
+            rows.append((f"Radau at the same accuracy (rtol {rtol:.0e}, NRMSE {100 * err:.4f} %)",
+                         f"{t_sim / wr:.2f}x  ({wr:.2f} s; CPU {t_sim / cr:.2f}x)"))
+            rows.append(("ratio fast / Radau (same accuracy, same run)", f"{wr / w:.0f}x wall, {cr / c:.0f}x CPU"))
+        rows.append(("ratio fast / Radau rtol 1e-9 (same run)", f"{w9 / w:.0f}x wall, {c9 / c:.0f}x CPU"))
 
     # ---- Stepper.step from a Python loop ----
     u = inp.current
@@ -159,7 +159,6 @@ def main() -> int:
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
     print("-" * (width + 50))
-    _ = K
     return 0
 
 

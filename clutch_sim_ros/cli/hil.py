@@ -170,7 +170,10 @@ def run(args: argparse.Namespace) -> int:
     def _terminate(signum, frame):  # SIGTERM: clean up like Ctrl-C
         raise KeyboardInterrupt
 
-    # Ctrl-C must interrupt even when SIGINT was inherited as ignored (e.g. started with `&` from a script)
+    # Ctrl-C must raise KeyboardInterrupt here: importing rclpy replaces the process's C-level SIGINT handler,
+    # so import it first and then (re)install Python's handlers
+    import rclpy  # noqa: F401
+
     old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
            signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
     try:

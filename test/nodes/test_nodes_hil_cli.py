@@ -54,3 +54,32 @@ def test_hil_bad_replay_log_fails_before_starting_nodes(ros_domain, tmp_path):
     res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--scenario", "replay", str(bad)], cwd=REPO,
                          env=node_env(ros_domain), capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and str(bad) in res.stderr and res.stderr.count("\n") == 1, res.stderr
+
+
+def test_hil_ctrl_c_stops_every_node(ros_domain, tmp_path):
+    """SIGINT (Ctrl-C) during a wall-clock run: summary, exit 130, and no node process left behind."""
+    import signal
+    import time
+
+    out = tmp_path / "hil"
+    proc = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros", "hil", "--duration", "300", "--scenario", "shift",
+                             "--out", str(out)], cwd=REPO, env=node_env(ros_domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        plant_log = out / "logs" / "plant_node.log"
+        t_end = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < t_end and proc.poll() is None:
+            if plant_log.exists() and "commands back" in plant_log.read_text():
+                break  # plant and TCU are in the loop
+            time.sleep(0.2)
+        assert proc.poll() is None, "hil ended early"
+        assert _children_of(str(out)), "no node processes running"
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stdout
+    assert "interrupted (Ctrl-C)" in stdout
+    assert _children_of(str(out)) == [], "node processes outlived clutch-sim hil"
