@@ -41,6 +41,9 @@ class CaseResult:
     explanation: str
     fitted: dict[str, Any]
     truth_params: dict[str, Any]
+    decision: dict[str, Any] | None = None
+    ranking: list[dict[str, Any]] | None = None
+    base_validation: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -62,7 +65,11 @@ def run_case(case_dir: str, logs: Sequence[str], config: ModelConfig, jobs: int 
     return d.effect, {"heldout_log": os.path.basename(held_path), "heldout_nominal": vals[0], "heldout_before": vals[1],
                       "heldout_after": vals[2], "nrmse_fit_before": d.nrmse_calibrated,
                       "nrmse_fit_after": d.nrmse_after, "runtime_s": runtime, "explanation": d.explanation,
-                      "fitted": {k: dict(v) for k, v in d.final_model.effects.items()}}
+                      "fitted": {k: dict(v) for k, v in d.final_model.effects.items()},
+                      "decision": {k: v for k, v in d.decision.items() if k != "rule"},
+                      "ranking": [{"effect": c.effect, "nrmse_fit": c.nrmse_fit, "nrmse_validation": c.nrmse_validation,
+                                   "delta_bic": c.dbic, "score": c.score} for c in d.ranking[:4]],
+                      "base_validation": d.base.nrmse_validation}
 
 
 def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discovery", n_none: int | None = None,

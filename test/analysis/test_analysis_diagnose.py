@@ -8,8 +8,6 @@ import sys
 import numpy as np
 import pytest
 
-from clutch_sim_ros.analysis.dataset import load_logs
-from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
 from clutch_sim_ros.cli import main
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.io.benchlog import read_log
@@ -121,7 +119,7 @@ def _run_cli(args, repo):
                           env=_env(repo), cwd=repo)
 
 
-def test_bad_inputs_give_one_line_and_exit_2(tmp_path, repo):
+def test_bad_inputs_give_one_line_and_exit_2(tmp_path, repo, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,current_cmd_A,p_clutch_Pa\n0.0,0.0,0\n0.001,abc,0\n")
     good = make_logs(load_config(), str(tmp_path), noise_Pa=1000.0)[:1]
@@ -141,12 +139,16 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, repo):
         (["diagnose", *good, "--json", str(tmp_path / "nodir" / "R.json"), "--save-model", str(tmp_path / "F.yaml")], "nodir"),
         (["compare", str(bad)], "bad.csv:3"),
     ]
-    for args, needle in cases:
-        r = _run_cli(args, repo)
-        assert r.returncode == 2, (args, r.stderr)
-        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
-        assert "Traceback" not in r.stderr
+    r = _run_cli(cases[0][0], repo)  # the installed entry point, as a process
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "missing.csv" in r.stderr
+    assert "Traceback" not in r.stderr
+    for args, needle in cases:  # the same CLI in-process (no interpreter start-up per case)
+        capsys.readouterr()
+        rc = main(args)
+        err = capsys.readouterr().err
+        assert rc == 2, (args, err)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and needle in lines[0], (args, err)
 
 
 def test_compare_reports_nrmse_per_phase_and_plots(tmp_path, repo):
