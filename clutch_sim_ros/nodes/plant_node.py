@@ -278,11 +278,15 @@ class ValvePlantNode(Node):
             else:
                 self._run_wall(ex)
         finally:
-            if self.context.ok():
-                self.publish_diagnostics()
+            # measurements first: a SIGINT may invalidate the context at any moment from here on
             if self.timing_log:
                 np.savez(self.timing_log, period_s=np.array(self.stats.all_period),
                          step_cost_s=np.array(self.stats.all_cost), misses=self.stats.total_misses)
+            try:
+                if self.context.ok():
+                    self.publish_diagnostics()
+            except Exception:  # noqa: BLE001 - context shut down between the check and the publish
+                pass
             if executor is None:
                 ex.shutdown()
 
