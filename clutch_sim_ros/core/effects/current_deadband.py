@@ -21,7 +21,7 @@ class CurrentDeadband(Effect):
     title = "driver current deadband"
     seed = "seed 004 (threshold current i0 of the current-to-pressure law)"
     params = (EffectParam("deadband_A", 0.0, 0.0, 0.15, "A", "command current lost in the driver deadband"),)
-    typical: ClassVar[dict[str, float]] = {"deadband_A": 0.03}
+    typical: ClassVar[dict[str, float]] = {"deadband_A": 0.035}
 
     def transform_input(self, values: Mapping[str, float], t: np.ndarray, current: np.ndarray) -> np.ndarray:
         db = float(values["deadband_A"])
