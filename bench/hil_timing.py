@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -29,6 +28,7 @@ import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+from clutch_sim_ros.procs import stop_processes  # noqa: E402
 
 BASELINE = r"""
 import sys, time, numpy as np, rclpy
@@ -57,18 +57,7 @@ def env() -> dict[str, str]:
 
 
 def stop(*procs: subprocess.Popen) -> None:
-    for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-        alive = [p for p in procs if p.poll() is None]
-        if not alive:
-            return
-        for p in alive:
-            p.send_signal(sig)
-        t_end = time.monotonic() + wait
-        for p in alive:
-            try:
-                p.wait(max(t_end - time.monotonic(), 0.01))
-            except subprocess.TimeoutExpired:
-                pass
+    stop_processes(procs)
 
 
 def jitter_figures(period: np.ndarray, nominal: float = 1e-3) -> dict[str, float]:

@@ -19,6 +19,8 @@ import sys
 import tempfile
 import time
 
+from ..procs import stop_processes
+
 __all__ = ["register", "run", "default_params_file"]
 
 START_TIMEOUT_S = 240.0  # numba cache load / first compile of the plant kernel on a busy machine
@@ -116,21 +118,7 @@ class _Children:
             return "(no log)"
 
     def stop(self) -> None:
-        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            alive = [p for p in self.procs.values() if p.poll() is None]
-            if not alive:
-                return
-            for p in alive:
-                try:
-                    p.send_signal(sig)
-                except ProcessLookupError:
-                    pass
-            t_end = time.monotonic() + wait
-            for p in alive:
-                try:
-                    p.wait(max(t_end - time.monotonic(), 0.01))
-                except subprocess.TimeoutExpired:
-                    pass
+        stop_processes(self.procs.values())
 
 
 def run(args: argparse.Namespace) -> int:

@@ -116,6 +116,20 @@ def diagnostic_array(stamp: TimeMsg, name: str, hardware_id: str, level: int, me
     return arr
 
 
+def spin_node(node: Node, events: bool = False) -> None:
+    """Spin one node on its own executor (EventsExecutor when `events`, else SingleThreadedExecutor)."""
+    if events:
+        from rclpy.experimental import EventsExecutor as Executor
+    else:
+        from rclpy.executors import SingleThreadedExecutor as Executor
+    ex = Executor(context=node.context)
+    ex.add_node(node)
+    try:
+        ex.spin()
+    finally:
+        ex.shutdown()
+
+
 def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Callable[[Node], None] | None = None) -> int:
     """Common `main()`: init, build the node, run it (default: spin), clean shutdown; ClutchSimError -> 1 line, exit 2."""
     from rclpy.executors import ExternalShutdownException

@@ -38,7 +38,7 @@ from ..errors import ConfigError
 from ..io.can_codec import (MSG_CMD, MSG_DRIVER, MSG_PRESSURE, MSG_STATUS, DriverMode, DriverState, E2EReceiver,
                             E2ESender, PistonStatus, Qualifier, SpoolStatus, TcuBus)
 from ..io.can_transport import BusFactory, CanTransport
-from ._common import (COMMAND_QOS, DIAG_QOS, ERROR, OK, SENSOR_QOS, WARN, check_overrides, declare,
+from ._common import (COMMAND_QOS, DIAG_QOS, ERROR, OK, SENSOR_QOS, WARN, check_overrides, declare, spin_node,
                       diagnostic_array, run_main)
 
 __all__ = ["BridgeCore", "CanBridgeNode", "main", "SAFE_CURRENT_A"]
@@ -489,14 +489,7 @@ class CanBridgeNode(Node):
 
 
 def _spin(node: Node) -> None:
-    from rclpy.experimental import EventsExecutor
-
-    ex = EventsExecutor(context=node.context)
-    ex.add_node(node)
-    try:
-        ex.spin()
-    finally:
-        ex.shutdown()
+    spin_node(node, events=True)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -30,7 +30,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from .. import topics
 from ..core.controller import ControllerSettings, ShiftController, settings_problem
 from ..errors import ConfigError
-from ._common import (COMMAND_QOS, DIAG_QOS, OK, SENSOR_QOS, WARN, check_overrides, declare, diagnostic_array,
+from ._common import (COMMAND_QOS, DIAG_QOS, OK, SENSOR_QOS, WARN, check_overrides, declare, spin_node, diagnostic_array,
                       run_main, stamp_seconds)
 
 __all__ = ["TcuControllerNode", "main", "SETTING_DOCS"]
@@ -209,14 +209,7 @@ class TcuControllerNode(Node):
 
 
 def _spin(node: Node) -> None:
-    from rclpy.executors import SingleThreadedExecutor
-
-    ex = SingleThreadedExecutor(context=node.context)
-    ex.add_node(node)
-    try:
-        ex.spin()
-    finally:
-        ex.shutdown()
+    spin_node(node, events=False)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -9,6 +9,8 @@ import time
 from typing import Any, Callable
 
 import rclpy
+
+from clutch_sim_ros.procs import stop_processes
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -44,18 +46,7 @@ def spawn(module: str, params: dict[str, Any], domain: int, log_dir: str) -> sub
 
 def stop(*procs: subprocess.Popen) -> None:
     """SIGINT, then SIGTERM, then SIGKILL: no process outlives the test."""
-    for sig, wait in ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-        alive = [p for p in procs if p.poll() is None]
-        if not alive:
-            return
-        for p in alive:
-            p.send_signal(sig)
-        t_end = time.monotonic() + wait
-        for p in alive:
-            try:
-                p.wait(max(t_end - time.monotonic(), 0.01))
-            except subprocess.TimeoutExpired:
-                pass
+    stop_processes(procs, ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)))
 
 
 class Probe:
