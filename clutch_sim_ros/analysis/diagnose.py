@@ -37,7 +37,7 @@ __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_confi
 
 GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typical strength
 MIN_EXCESS = 0.5          # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
-MIN_GAIN = 0.35           # the winner must remove >= 35 % of the base error power above noise (held out)
+MIN_GAIN = 0.25          # the winner must remove >= 25 % of the base error power above noise (held out)
 MIN_DBIC = -2.0           # ... and improve the penalised in-sample fit (BIC) by at least 2
 
 
