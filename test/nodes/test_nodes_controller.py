@@ -101,7 +101,11 @@ def test_controller_can_transport_closes_the_loop_on_a_virtual_bus(ros_domain):
         plant_bus.shutdown()
         rclpy.shutdown(context=ctx)
     assert currents, "no TCU_ValveCmd frame received"
-    assert max(currents) == pytest.approx(ControllerSettings().profile.fast_fill_current_A, abs=1e-3)  # fast fill
+    # the fast-fill pulse went out over CAN (the PI may exceed it later when the wall-clock TCU outruns the
+    # test's plant on a loaded machine, so this is not a bound on max(currents))
+    fast_fill = ControllerSettings().profile.fast_fill_current_A
+    assert any(abs(c - fast_fill) < 1e-3 for c in currents), sorted(set(round(c, 3) for c in currents))[-5:]
+    assert max(currents) <= ControllerSettings().max_current_A + 1e-3  # the current limit holds
     assert tcu.ctrl.phase in (Phase.RAMP, Phase.CONTROL) and tcu.samples > 100
     assert stepper.p_clutch > 2.0e5, f"clutch pressure {stepper.p_clutch / 1e5:.2f} bar after the CAN shift"
 
