@@ -20,7 +20,7 @@ import numpy as np
 from ..core.params import PlantParams
 from .dataset import LogData
 from .metrics import noise_floor
-from .phases import PHASES, label_phases
+from .phases import PHASES, command_direction, label_phases
 
 __all__ = ["Window", "locate_windows", "moving_rms"]
 
@@ -127,16 +127,7 @@ def locate_windows(log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: 
 
 def _mark_hysteresis(windows: list[Window], log: LogData, p_sim: np.ndarray) -> None:
     """Offsets of opposite sign after raising vs after lowering the command are one hysteresis, not two offsets."""
-    cur = log.current
-    dcur = np.diff(cur, prepend=cur[0])
-    last = np.zeros(cur.size)
-    d = 0.0
-    for k in range(cur.size):
-        if dcur[k] > 1e-6:
-            d = 1.0
-        elif dcur[k] < -1e-6:
-            d = -1.0
-        last[k] = d
+    last = command_direction(log.current)
     t = log.t
     ups = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) > 0.5]
     downs = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) < -0.5]

@@ -17,13 +17,28 @@ import numpy as np
 
 from ..core.params import PlantParams
 
-__all__ = ["PHASES", "label_phases", "segments", "phase_names"]
+__all__ = ["PHASES", "label_phases", "command_direction", "segments", "phase_names"]
 
 PHASES = ("rest", "fill", "stroke", "engagement", "hold", "release")
 REST, FILL, STROKE, ENGAGEMENT, HOLD, RELEASE = range(len(PHASES))
 RATE_HOLD = 3.0e5      # Pa/s below which the pressure counts as settled (3 bar/s)
 CURRENT_OFF = 0.05     # A: command at or below this counts as "off"
 
+
+
+def command_direction(current: np.ndarray) -> np.ndarray:
+    """Direction of the most recent command change per sample: +1 raised, -1 lowered, 0 never changed."""
+    cur = np.asarray(current, dtype=np.float64)
+    dcur = np.diff(cur, prepend=cur[0])
+    direction = np.zeros(cur.size)
+    last = 0.0
+    for k in range(cur.size):
+        if dcur[k] > 1e-6:
+            last = 1.0
+        elif dcur[k] < -1e-6:
+            last = -1.0
+        direction[k] = last
+    return direction
 
 def _smooth(y: np.ndarray, n: int) -> np.ndarray:
     if n <= 1 or y.size < n:
@@ -40,16 +55,7 @@ def label_phases(t: np.ndarray, current: np.ndarray, p_sim: np.ndarray, params: 
     p = np.asarray(p_sim, dtype=np.float64)  # the stage from the pressure itself, the rate smoothed over 5 ms
     dp = np.gradient(_smooth(p, max(1, int(round(0.005 / dt)))), t)
     cur = np.asarray(current, dtype=np.float64)
-    dcur = np.diff(cur, prepend=cur[0])
-    # direction of the most recent command change (+1 raised, -1 lowered, 0 never changed)
-    direction = np.zeros(t.size)
-    last = 0.0
-    for k in range(t.size):
-        if dcur[k] > 1e-6:
-            last = 1.0
-        elif dcur[k] < -1e-6:
-            last = -1.0
-        direction[k] = last
+    direction = command_direction(cur)
     margin = 2.0 * params.w_s
     p_pre, p_con = params.p_pre, params.p_con
     lab = np.full(t.size, HOLD, dtype=np.int64)
