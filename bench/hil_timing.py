@@ -1,19 +1,22 @@
 #!/usr/bin/env python3
 """HIL timing benchmark: the wall-clock plant at 1 kHz with the TCU in another process, vs a bare rclpy timer.
 
-    python bench/hil_timing.py               # 60 s each (baseline, then plant + TCU)
-    python bench/hil_timing.py --duration 10
+    python bench/hil_timing.py                       # 60 s per run: normal scheduling, then SCHED_FIFO 80
+    python bench/hil_timing.py --duration 10 --realtime-priority 0     # normal scheduling only
 
 Prints, for the plant loop: achieved rate, period jitter |T - 1 ms| (median, p99, max), deadline misses
-(period > 2 ms), step cost (step + publish), and the command -> plant-output latency across processes
-(median, p99); and the same jitter figures for a bare rclpy 1 kHz timer (SingleThreadedExecutor) run in the
-same invocation, with the p99 ratio. Loopback DDS only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+(period > 2 ms), step cost (step + publish), and the cross-process command -> pressure latency (median, p99);
+and the same jitter figures for a bare rclpy 1 kHz timer (SingleThreadedExecutor) run in the same invocation,
+with the p99 ratio. Each pair is run twice: with normal scheduling, and with the real-time set-up of a HIL
+rig (`realtime_priority`: SCHED_FIFO for the plant's and the TCU's processes, and for the bare timer's, so
+the ratio compares like with like). Loopback DDS only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
 Latency: this process subscribes both the TCU's /clutch/current_cmd and the plant's /clutch/current_applied
-(published in the same step as, right after, the pressure); each new command value is matched to the first
+(published in the same step as the pressure, right after it); each new command value is matched to the first
 plant output that applied it: latency = source_timestamp(applied) - source_timestamp(command), the DDS write
-times (system clock, same machine) of the TCU's command and of the plant output. It includes the transport
-TCU -> plant, the wait for the next 1 ms plant tick, the step and the publication.
+times (system clock, same machine) of the TCU's command and of the plant's output. It includes the transport
+TCU -> plant, the wait for the next 1 ms plant tick, the step and the publication. (The plant cannot stamp
+this itself: rclpy's EventsExecutor in these wheels fails on subscription callbacks that take MessageInfo.)
 """
 from __future__ import annotations
 
@@ -33,12 +36,14 @@ from clutch_sim_ros.procs import stop_processes  # noqa: E402
 BASELINE = r"""
 import sys, time, numpy as np, rclpy
 from rclpy.executors import SingleThreadedExecutor
-duration, out = float(sys.argv[1]), sys.argv[2]
+from clutch_sim_ros.nodes._common import make_realtime
+duration, out, priority = float(sys.argv[1]), sys.argv[2], int(sys.argv[3])
 rclpy.init()
 node = rclpy.create_node("bare_timer")
 stamps = []
 node.create_timer(0.001, lambda: stamps.append(time.perf_counter()))
 ex = SingleThreadedExecutor(); ex.add_node(node)
+make_realtime(priority)  # the plant's own real-time set-up, so the comparison is like for like
 t_end = time.perf_counter() + duration
 while time.perf_counter() < t_end:
     ex.spin_once(timeout_sec=0.01)
@@ -66,58 +71,71 @@ def jitter_figures(period: np.ndarray, nominal: float = 1e-3) -> dict[str, float
             "jit_max_us": 1e6 * jit.max(), "misses": int(np.sum(period > 2 * nominal)), "n": int(period.size)}
 
 
-def run_baseline(duration: float, tmp: str) -> dict[str, float]:
+def run_baseline(duration: float, tmp: str, priority: int = 0) -> dict[str, float]:
     out = os.path.join(tmp, "baseline.npz")
-    subprocess.run([sys.executable, "-c", BASELINE, str(duration), out], env=env(), check=True,
+    subprocess.run([sys.executable, "-c", BASELINE, str(duration), out, str(priority)], env=env(), check=True,
                    timeout=duration + 120)
     return jitter_figures(np.load(out)["period_s"])
 
 
-def run_plant(duration: float, tmp: str, executor: str = "events") -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+def run_plant(duration: float, tmp: str, executor: str = "events",
+              priority: int = 0) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+    """Plant + TCU for `duration` s: (loop figures, command -> plant output latencies, measured periods)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64, Float64MultiArray
 
     from clutch_sim_ros import topics
-    from clutch_sim_ros.nodes._common import COMMAND_QOS
+    from clutch_sim_ros.nodes._common import COMMAND_QOS, DIAG_QOS
 
     timing = os.path.join(tmp, "plant_timing.npz")
     e = env()
     plant = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.plant_node", "--ros-args",
                               "-p", f"timing_log_path:={timing}", "-p", "wait_for_subscribers:=1",
-                              "-p", "watchdog_timeout_s:=0.05", "-p", f"executor:={executor}"], cwd=REPO, env=e,
+                              "-p", "watchdog_timeout_s:=0.05", "-p", f"executor:={executor}",
+                              "-p", f"realtime_priority:={priority}"], cwd=REPO, env=e,
                              stdout=open(os.path.join(tmp, "plant.log"), "w"), stderr=subprocess.STDOUT)
-    tcu = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.controller_node"], cwd=REPO, env=e,
+    tcu = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.controller_node", "--ros-args",
+                            "-p", f"realtime_priority:={priority}"], cwd=REPO, env=e,
                            stdout=open(os.path.join(tmp, "tcu.log"), "w"), stderr=subprocess.STDOUT)
     rclpy.init(domain_id=int(e["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("hil_timing_probe")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    cmd_arrival: dict[float, float] = {}
-    latencies: list[float] = []
+    cmd_written: dict[float, float] = {}
+    probe_latencies: list[float] = []
     last_applied = [None]
+    plant_commands = [0]
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.hardware_id == "clutch_sim_ros/plant":
+                plant_commands[0] = int(next((kv.value for kv in st.values if kv.key == "commands"), "0"))
 
     # DDS source timestamps (system clock, set when each message was written): independent of how far this
     # probe lags behind in processing its queues
     def on_cmd(msg: Float64, info) -> None:
-        cmd_arrival.setdefault(msg.data, info["source_timestamp"] * 1e-9)
+        cmd_written.setdefault(msg.data, info["source_timestamp"] * 1e-9)
 
     def on_applied(msg: Float64, info) -> None:
         v = msg.data
         if v != last_applied[0]:
             last_applied[0] = v
-            t_cmd = cmd_arrival.pop(v, None)
+            t_cmd = cmd_written.pop(v, None)
             if t_cmd is not None:
-                latencies.append(info["source_timestamp"] * 1e-9 - t_cmd)
+                probe_latencies.append(info["source_timestamp"] * 1e-9 - t_cmd)
 
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
-    node.create_subscription(Float64, topics.CURRENT_CMD, on_cmd, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(Float64, topics.CURRENT_CMD, on_cmd,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     node.create_subscription(Float64, topics.CURRENT_APPLIED, on_applied, deep)
     shift = node.create_publisher(Float64MultiArray, topics.SHIFT_REQUEST, COMMAND_QOS)
     try:
         t0 = time.monotonic()
-        while last_applied[0] is None or not cmd_arrival:  # plant + TCU up and matched
+        while plant_commands[0] == 0:  # plant + TCU up and in closed loop
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() - t0 > 240 or plant.poll() is not None or tcu.poll() is not None:
                 raise SystemExit("plant/TCU did not come up; see " + tmp)
@@ -126,14 +144,14 @@ def run_plant(duration: float, tmp: str, executor: str = "events") -> tuple[dict
             ex.spin_once(timeout_sec=0.01)
         t_start = time.monotonic()
         k = 0
-        latencies.clear()
+        probe_latencies.clear()
         while time.monotonic() - t_start < duration:
             if time.monotonic() - t_start >= 0.5 * k:  # keep the TCU busy: 3 <-> 6 bar every 0.5 s
                 shift.publish(Float64MultiArray(data=[3.0e5 if k % 2 == 0 else 6.0e5]))
                 k += 1
             ex.spin_once(timeout_sec=0.005)
-            if len(cmd_arrival) > 20000:  # values never applied (superseded in the same tick)
-                cmd_arrival.clear()
+            if len(cmd_written) > 20000:  # values never applied (superseded in the same tick)
+                cmd_written.clear()
     finally:
         stop(tcu, plant)
         ex.shutdown()
@@ -148,7 +166,7 @@ def run_plant(duration: float, tmp: str, executor: str = "events") -> tuple[dict
     n = max(int(np.searchsorted(from_end, duration, side="right")), 1)
     return jitter_figures(period[-n:]) | {"cost_med_us": 1e6 * np.median(cost[-n:]),
                                            "cost_p99_us": 1e6 * np.percentile(cost[-n:], 99)}, \
-        np.asarray(latencies), period[-n:]
+        np.asarray(probe_latencies), period[-n:]
 
 
 def main() -> int:
@@ -156,28 +174,39 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per measurement (default 60)")
     ap.add_argument("--executor", choices=("events", "single"), default="events",
                     help="executor of the plant loop (default: rclpy.experimental.EventsExecutor)")
+    ap.add_argument("--realtime-priority", type=int, default=80, metavar="N",
+                    help="also measure both loops under SCHED_FIFO priority N (default 80; 0 = normal only)")
     args = ap.parse_args()
+    policies = [0] + ([args.realtime_priority] if args.realtime_priority > 0 else [])
+    rows: list[tuple[str, dict[str, float], dict[str, float], np.ndarray]] = []
     with tempfile.TemporaryDirectory(prefix="hil_timing_") as tmp:
-        print(f"bare rclpy 1 kHz timer, {args.duration:g} s ...", flush=True)
-        base = run_baseline(args.duration, tmp)
-        print(f"plant node 1 kHz wall clock ({args.executor} executor) + tcu_controller (separate processes), "
-              f"{args.duration:g} s ...", flush=True)
-        plant, lat, _ = run_plant(args.duration, tmp, args.executor)
+        for prio in policies:
+            label = f"SCHED_FIFO {prio}" if prio else "normal scheduling"
+            print(f"[{label}] bare rclpy 1 kHz timer, {args.duration:g} s ...", flush=True)
+            base = run_baseline(args.duration, tmp, prio)
+            print(f"[{label}] plant node 1 kHz wall clock ({args.executor} executor) + tcu_controller "
+                  f"(separate processes), {args.duration:g} s ...", flush=True)
+            plant, lat, _ = run_plant(args.duration, tmp, args.executor, prio)
+            rows.append((label, base, plant, 1e6 * lat))
         load = os.getloadavg()
-    lat_us = 1e6 * lat
     print(f"\nmachine: {os.cpu_count()} CPUs, load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
           "(1/5/15 min): other processes share the cores")
-    print(f"{'':28s} {'rate Hz':>9s} {'jit med us':>11s} {'jit p99 us':>11s} {'jit max us':>11s} {'misses':>8s}")
-    for name, f in (("bare rclpy timer", base), ("valve_plant loop", plant)):
-        print(f"{name:28s} {f['rate_hz']:9.1f} {f['jit_med_us']:11.1f} {f['jit_p99_us']:11.1f} {f['jit_max_us']:11.1f} "
-              f"{f['misses']:5d} ({100 * f['misses'] / max(f['n'], 1):.3f} %)")
-    print(f"p99 jitter ratio plant / bare timer: {plant['jit_p99_us'] / max(base['jit_p99_us'], 1e-9):.2f} (target <= 2)")
-    print(f"plant step cost (step + 5 publishes): median {plant['cost_med_us']:.0f} us, p99 {plant['cost_p99_us']:.0f} us")
-    if lat_us.size:
-        print(f"command -> plant output latency: median {np.median(lat_us):.0f} us, p99 {np.percentile(lat_us, 99):.0f} us "
-              f"({lat_us.size} matched commands; target p99 <= 1500 us)")
-    else:
-        print("command -> plant output latency: no matched commands")
+    for label, base, plant, lat_us in rows:
+        print(f"\n== {label} ==")
+        print(f"{'':28s} {'rate Hz':>9s} {'jit med us':>11s} {'jit p99 us':>11s} {'jit max us':>11s} {'misses':>8s}")
+        for name, f in (("bare rclpy timer", base), ("valve_plant loop", plant)):
+            print(f"{name:28s} {f['rate_hz']:9.1f} {f['jit_med_us']:11.1f} {f['jit_p99_us']:11.1f} "
+                  f"{f['jit_max_us']:11.1f} {f['misses']:5d} ({100 * f['misses'] / max(f['n'], 1):.3f} %)")
+        print(f"p99 jitter ratio plant / bare timer: {plant['jit_p99_us'] / max(base['jit_p99_us'], 1e-9):.2f} "
+              "(target <= 2)")
+        print(f"plant step cost (step + 5 publishes): median {plant['cost_med_us']:.0f} us, "
+              f"p99 {plant['cost_p99_us']:.0f} us")
+        if lat_us.size:
+            print(f"command -> plant output latency: median {np.median(lat_us):.0f} us, p99 "
+                  f"{np.percentile(lat_us, 99):.0f} us, max {lat_us.max():.0f} us ({lat_us.size} matched commands; "
+                  "target p99 <= 1500 us)")
+        else:
+            print("command -> plant output latency: no matched commands")
     return 0
 
 

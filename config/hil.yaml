@@ -17,6 +17,8 @@ valve_plant:
     duration_s: 0.0              # 0 = run until shut down
     spin_margin_s: 0.00015
     executor: events
+    realtime_priority: 0         # wall clock: SCHED_FIFO priority (1-98) on a real-time rig; 0 = normal
+    cpu_affinity: [-1]           # wall clock: CPUs to pin the plant to; [-1] = any
     frame_id: clutch
     wait_for_subscribers: 0      # before the first step, wait for this many /clutch/pressure subscribers
 
@@ -39,6 +41,7 @@ tcu_controller:
     auto_shift_target_Pa: 0.0    # scripted shift (0 = wait for /clutch/shift_request)
     auto_shift_delay_s: 0.2
     diagnostics_rate_hz: 2.0
+    realtime_priority: 0         # SCHED_FIFO priority (1-98) for a virtual TCU sharing a real-time rig
     can_interface: virtual
     can_channel: vcan0
     can_bitrate: 500000

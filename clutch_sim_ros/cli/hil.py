@@ -40,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target-bar", type=float, default=5.0, help="shift target [bar] (default 5)")
     p.add_argument("--shift-at", type=float, default=0.2, help="shift start after the first sample [s]")
     p.add_argument("--rate", type=float, default=1.0, help="replay speed (wall clock; default 1x)")
+    p.add_argument("--realtime-priority", type=int, default=None, metavar="N",
+                   help="wall clock: run the plant and the TCU under SCHED_FIFO priority N (1-98; needs CAP_SYS_NICE)")
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
     p.set_defaults(func=run)
 
@@ -192,12 +194,14 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     plant_params: dict[str, object] = {"use_sim_time": sim, "wait_for_subscribers": 1 if log_path else 2}
     if args.config:
         plant_params["config_path"] = os.path.abspath(args.config)
+    realtime = {} if args.realtime_priority is None else {"realtime_priority": int(args.realtime_priority)}
+    plant_params.update(realtime)
     if sim:
         plant_params.update(lockstep=True, duration_s=float(args.duration))
     children.start("plant_node", "valve_plant", params_file, plant_params)
     if log_path is None:
         children.start("controller_node", "tcu_controller", params_file, {"use_sim_time": sim, "auto_shift_target_Pa": target,
-                                                        "auto_shift_delay_s": float(args.shift_at)})
+                                                        "auto_shift_delay_s": float(args.shift_at), **realtime})
     else:
         children.start("replay_node", "bench_replay", params_file, {"use_sim_time": sim, "log_path": os.path.abspath(log_path),
                                                     "drive_plant": True, "rate": 1.0 if sim else float(args.rate),

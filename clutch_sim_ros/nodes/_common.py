@@ -5,7 +5,9 @@ messages and Python floats (SI units both sides).
 """
 from __future__ import annotations
 
+import gc
 import math
+import os
 import sys
 from typing import Any, Callable, Mapping, Sequence
 
@@ -21,7 +23,7 @@ from ..errors import ClutchSimError, ConfigError
 
 __all__ = ["SENSOR_QOS", "COMMAND_QOS", "REPLAY_COMMAND_QOS", "DIAG_QOS", "CLOCK_QOS", "declare", "check_overrides",
            "time_msg", "stamp_seconds", "fluid_pressure", "diagnostic_array", "OK", "WARN", "ERROR", "STALE",
-           "LEVEL_NAMES", "level_of", "run_main"]
+           "LEVEL_NAMES", "level_of", "run_main", "make_realtime"]
 
 #: measurements: best effort, keep last 5 (a late sample is worth nothing; never block the 1 kHz loop)
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
@@ -114,6 +116,38 @@ def diagnostic_array(stamp: TimeMsg, name: str, hardware_id: str, level: int, me
     arr.header.stamp = stamp
     arr.status = [st]
     return arr
+
+
+def make_realtime(priority: int, cpus: Sequence[int] = ()) -> str:
+    """Real-time set-up of this process for a hard-rate loop; returns what was done, for the log.
+
+    `priority` 1-99: SCHED_FIFO at that priority for *every* thread of the process (the DDS receive threads
+    too: a command waiting for a normal-priority reader thread is late however punctual the loop is);
+    threads created later inherit it. 0 leaves the normal scheduler. `cpus` pins the process to those CPUs.
+    Either way the objects built so far are moved out of the cyclic garbage collector's reach (`gc.freeze`),
+    so a collection in the loop only scans what the loop itself allocates. Raises OSError when the
+    scheduler refuses (no CAP_SYS_NICE / rtprio limit); the caller decides whether that is fatal.
+    """
+    done = []
+    if cpus:
+        os.sched_setaffinity(0, set(cpus))
+        done.append(f"pinned to CPU {','.join(map(str, sorted(set(cpus))))}")
+    if priority > 0:
+        param = os.sched_param(int(priority))
+        try:
+            tids = [int(t) for t in os.listdir("/proc/self/task")]
+        except OSError:  # no procfs: only the calling thread
+            tids = [0]
+        for tid in tids:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            except ProcessLookupError:  # a thread that ended meanwhile
+                pass
+        done.append(f"SCHED_FIFO priority {int(priority)} on {len(tids)} threads")
+    gc.collect()
+    gc.freeze()
+    done.append("gc frozen")
+    return ", ".join(done)
 
 
 def spin_node(node: Node, events: bool = False) -> None:

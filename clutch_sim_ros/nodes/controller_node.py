@@ -31,7 +31,7 @@ from .. import topics
 from ..core.controller import ControllerSettings, ShiftController, settings_problem
 from ..errors import ConfigError
 from ._common import (COMMAND_QOS, DIAG_QOS, OK, SENSOR_QOS, WARN, check_overrides, declare, spin_node, diagnostic_array,
-                      run_main, stamp_seconds)
+                      make_realtime, run_main, stamp_seconds)
 
 __all__ = ["TcuControllerNode", "main", "SETTING_DOCS"]
 
@@ -77,6 +77,9 @@ class TcuControllerNode(Node):
         self.auto_delay = declare(self, "auto_shift_delay_s", 0.2, "scripted shift: start this long after the "
                                   "first pressure sample [s]", lo=0.0, hi=3600.0)
         diag_rate = declare(self, "diagnostics_rate_hz", 2.0, "diagnostics rate [Hz] (node clock)", lo=0.1, hi=50.0)
+        self.realtime_priority = declare(self, "realtime_priority", 0, "SCHED_FIFO priority of the TCU process "
+                                         "(1-98; 0 = normal scheduling); needs CAP_SYS_NICE", lo=0, hi=98,
+                                         read_only=True)
         check_overrides(self)
         if self.transport_kind not in ("ros", "can"):
             raise ConfigError(f"node {self.get_name()}: parameter 'transport' must be 'ros' or 'can', "
@@ -209,6 +212,12 @@ class TcuControllerNode(Node):
 
 
 def _spin(node: Node) -> None:
+    prio = getattr(node, "realtime_priority", 0)
+    if prio:
+        try:
+            node.get_logger().info("real-time set-up: " + make_realtime(prio))
+        except OSError as exc:
+            node.get_logger().warning(f"real-time set-up refused ({exc}); running with normal scheduling")
     spin_node(node, events=False)
 
 

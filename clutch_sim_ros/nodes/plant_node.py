@@ -34,7 +34,7 @@ from ..core.params import load_config
 from ..core.plant import Plant
 from ..errors import ConfigError
 from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, SENSOR_QOS, WARN, check_overrides,
-                      declare, diagnostic_array, fluid_pressure, run_main, time_msg)
+                      declare, diagnostic_array, fluid_pressure, make_realtime, run_main, time_msg)
 
 __all__ = ["ValvePlantNode", "main"]
 
@@ -108,6 +108,11 @@ class ValvePlantNode(Node):
                                      read_only=True, additional="one of: events, single")
         self.timing_log = declare(self, "timing_log_path", "", "wall clock: write every period and step cost "
                                   "(npz) here at exit (benchmarks)", read_only=True)
+        self.realtime_priority = declare(self, "realtime_priority", 0, "wall clock: SCHED_FIFO priority of the "
+                                         "plant process (1-98; 0 = normal scheduling); needs CAP_SYS_NICE or an "
+                                         "rtprio limit, as on a real HIL rig", lo=0, hi=98, read_only=True)
+        self.cpu_affinity = declare(self, "cpu_affinity", [-1], "wall clock: pin the plant process to these CPUs "
+                                    "([-1] = no pinning)", read_only=True)
         self.frame_id = declare(self, "frame_id", "clutch", "header.frame_id of the pressure messages")
         self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "before the first step, wait (up to "
                                             f"60 s) until this many subscribers of {topics.PRESSURE} match",
@@ -215,13 +220,14 @@ class ValvePlantNode(Node):
             self.pub_clock.publish(clock)
             self._time_source.clock_callback(clock)
         s = self.stepper
+        # what closes the loop first (pressure, and the current that produced it), the rest after
         self.pub_p.publish(fluid_pressure(stamp, s.output(K.OUT_P_CLUTCH), self.frame_id))
+        self.pub_applied.publish(Float64(data=float(self._applied_A)))
         self.pub_pr.publish(fluid_pressure(stamp, s.output(K.OUT_P_REDUCED), self.frame_id))
         self.pub_ps.publish(fluid_pressure(stamp, s.output(K.OUT_PSUP), self.frame_id))
         self._state_msg.data = [s.output(K.OUT_X), s.output(K.OUT_XP), s.output(K.OUT_Q), s.output(K.OUT_I),
                                 s.output(K.OUT_V)]
         self.pub_state.publish(self._state_msg)
-        self.pub_applied.publish(Float64(data=float(self._applied_A)))
 
     def publish_diagnostics(self) -> None:
         w = self.stats.window()
@@ -276,6 +282,7 @@ class ValvePlantNode(Node):
             if self.sim_time:
                 self._run_sim(ex)
             else:
+                self._setup_realtime()
                 self._run_wall(ex)
         finally:
             # measurements first: a SIGINT may invalidate the context at any moment from here on
@@ -289,6 +296,14 @@ class ValvePlantNode(Node):
                 pass
             if executor is None:
                 ex.shutdown()
+
+    def _setup_realtime(self) -> None:
+        cpus = [int(c) for c in self.cpu_affinity if int(c) >= 0]
+        try:
+            self.get_logger().info("real-time set-up: " + make_realtime(self.realtime_priority, cpus))
+        except OSError as exc:  # e.g. no CAP_SYS_NICE: keep running, at normal priority, and say so
+            self.get_logger().warning(f"real-time set-up refused ({exc}); running with normal scheduling")
+            make_realtime(0)
 
     def _run_wall(self, ex) -> None:
         period = self.dt

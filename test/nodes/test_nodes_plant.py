@@ -109,3 +109,39 @@ def test_plant_bad_parameters_are_one_line_exit_2(ros_domain, args, needle):
     assert res.returncode == 2, res.stderr
     err = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(err) == 1 and needle in err[0] and "Traceback" not in res.stderr, res.stderr
+
+
+def test_plant_realtime_setup_applies_fifo_to_every_thread(ros_domain, tmp_path):
+    """realtime_priority: SCHED_FIFO on all the plant's threads (DDS readers too), pinned CPUs, still running."""
+    import os
+
+    try:  # the same privilege the node needs; without it the node must warn and carry on (checked below)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        allowed = True
+    except PermissionError:
+        allowed = False
+    cpu = min(os.sched_getaffinity(0))
+    plant = spawn("plant_node", {"realtime_priority": 10, "cpu_affinity": [cpu]}, ros_domain, str(tmp_path))
+    probe = Probe(ros_domain)
+    p_msgs: list[FluidPressure] = []
+    probe.node.create_subscription(FluidPressure, topics.PRESSURE, p_msgs.append, LATEST)
+    try:
+        assert probe.spin_until(lambda: len(p_msgs) > 10, START_TIMEOUT_S, (plant,)), read_log(str(tmp_path), "plant_node")
+        log = read_log(str(tmp_path), "plant_node")
+        if not allowed:
+            assert "real-time set-up refused" in log, log
+            return
+        assert "SCHED_FIFO priority 10" in log, log
+        tids = [int(t) for t in os.listdir(f"/proc/{plant.pid}/task")]
+        policies = {tid: os.sched_getscheduler(tid) for tid in tids}
+        assert len(tids) > 1 and all(p == os.SCHED_FIFO for p in policies.values()), policies
+        assert os.sched_getparam(plant.pid).sched_priority == 10
+        assert os.sched_getaffinity(plant.pid) == {cpu}
+        n = len(p_msgs)
+        probe.spin_for(0.5)
+        assert len(p_msgs) > n, "the loop keeps publishing under SCHED_FIFO"
+    finally:
+        probe.close()
+        stop(plant)
+    assert plant.returncode == 0, read_log(str(tmp_path), "plant_node")
