@@ -8,8 +8,8 @@ Prints, for the plant loop: achieved rate, period jitter |T - 1 ms| (median, p99
 (period > 2 ms), step cost (step + publish), and the cross-process command -> pressure latency (median, p99);
 and the same jitter figures for a bare rclpy 1 kHz timer (SingleThreadedExecutor) run in the same invocation,
 with the p99 ratio. Each pair is run twice: with normal scheduling, and with the real-time set-up of a HIL
-rig (`realtime_priority`: SCHED_FIFO for the plant's and the TCU's processes, and for the bare timer's, so
-the ratio compares like with like). Loopback DDS only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+rig (`realtime_priority`: SCHED_FIFO for the plant's process, one level lower for the TCU's, and the plant's
+level for the bare timer's, so the ratio compares like with like). Loopback DDS only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
 Latency: this process subscribes both the TCU's /clutch/current_cmd and the plant's /clutch/current_applied
 (published in the same step as the pressure, right after it); each new command value is matched to the first
@@ -95,10 +95,10 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
     plant = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.plant_node", "--ros-args",
                               "-p", f"timing_log_path:={timing}", "-p", "wait_for_subscribers:=1",
                               "-p", "watchdog_timeout_s:=0.05", "-p", f"executor:={executor}",
-                              "-p", f"realtime_priority:={priority}"], cwd=REPO, env=e,
+                              "-p", f"realtime_priority:={max(priority - 1, 0)}"], cwd=REPO, env=e,
                              stdout=open(os.path.join(tmp, "plant.log"), "w"), stderr=subprocess.STDOUT)
     tcu = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.controller_node", "--ros-args",
-                            "-p", f"realtime_priority:={priority}"], cwd=REPO, env=e,
+                            "-p", f"realtime_priority:={max(priority - 1, 0)}"], cwd=REPO, env=e,
                            stdout=open(os.path.join(tmp, "tcu.log"), "w"), stderr=subprocess.STDOUT)
     rclpy.init(domain_id=int(e["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("hil_timing_probe")

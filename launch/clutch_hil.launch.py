@@ -23,7 +23,8 @@ def generate_launch_description():
     replay_log = LaunchConfiguration("replay_log")
     drive_plant = LaunchConfiguration("drive_plant")
     shift_target = LaunchConfiguration("shift_target_Pa")
-    realtime = {"realtime_priority": ParameterValue(LaunchConfiguration("realtime_priority"), value_type=int)}
+    plant_rt = {"realtime_priority": ParameterValue(LaunchConfiguration("realtime_priority"), value_type=int)}
+    tcu_rt = {"realtime_priority": ParameterValue(LaunchConfiguration("tcu_realtime_priority"), value_type=int)}
     sim_time = {"use_sim_time": ParameterValue(use_sim_time, value_type=bool)}
     has_log = PythonExpression(["'", replay_log, "' != ''"])
     tcu_on = PythonExpression(["not (", has_log, " and '", drive_plant, "'.lower() == 'true')"])
@@ -39,11 +40,13 @@ def generate_launch_description():
         DeclareLaunchArgument("shift_target_Pa", default_value="0.0",
                               description="scripted TCU shift target [Pa]; 0 = wait for a shift request"),
         DeclareLaunchArgument("realtime_priority", default_value="0",
-                              description="SCHED_FIFO priority (1-98) of the plant and TCU; 0 = normal scheduling"),
+                              description="SCHED_FIFO priority (1-98) of the plant; 0 = normal scheduling"),
+        DeclareLaunchArgument("tcu_realtime_priority", default_value="0",
+                              description="SCHED_FIFO priority of the virtual TCU (below the plant's); 0 = normal"),
         Node(package="clutch_sim_ros", executable="valve_plant", name="valve_plant", output="screen",
-             parameters=[params_file, sim_time, realtime]),
+             parameters=[params_file, sim_time, plant_rt]),
         Node(package="clutch_sim_ros", executable="tcu_controller", name="tcu_controller", output="screen",
-             parameters=[params_file, sim_time, realtime,
+             parameters=[params_file, sim_time, tcu_rt,
                          {"auto_shift_target_Pa": ParameterValue(shift_target, value_type=float)}],
              condition=IfCondition(tcu_on)),
         Node(package="clutch_sim_ros", executable="bench_replay", name="bench_replay", output="screen",

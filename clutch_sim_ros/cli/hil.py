@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shift-at", type=float, default=0.2, help="shift start after the first sample [s]")
     p.add_argument("--rate", type=float, default=1.0, help="replay speed (wall clock; default 1x)")
     p.add_argument("--realtime-priority", type=int, default=None, metavar="N",
-                   help="wall clock: run the plant and the TCU under SCHED_FIFO priority N (1-98; needs CAP_SYS_NICE)")
+                   help="wall clock: run the plant under SCHED_FIFO priority N and the TCU at N-1 (1-98; needs "
+                        "CAP_SYS_NICE)")
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
     p.set_defaults(func=run)
 
@@ -194,8 +195,10 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     plant_params: dict[str, object] = {"use_sim_time": sim, "wait_for_subscribers": 1 if log_path else 2}
     if args.config:
         plant_params["config_path"] = os.path.abspath(args.config)
-    realtime = {} if args.realtime_priority is None else {"realtime_priority": int(args.realtime_priority)}
-    plant_params.update(realtime)
+    # the TCU one step below the plant: on a shared core the plant's tick must preempt the TCU's callback
+    realtime = {} if args.realtime_priority is None else {"realtime_priority": max(int(args.realtime_priority) - 1, 0)}
+    if args.realtime_priority is not None:
+        plant_params["realtime_priority"] = int(args.realtime_priority)
     if sim:
         plant_params.update(lockstep=True, duration_s=float(args.duration))
     children.start("plant_node", "valve_plant", params_file, plant_params)
