@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -75,8 +76,13 @@ def _driver_input(effect: str, d: dict, t: np.ndarray, cmd: np.ndarray, rng: np.
         jitter = rng.uniform(0.0, d["jitter_s"], t.size)
         return t + d["delay_s"] + jitter, cmd.copy()
     if code == DEADBAND:
+        # play (driver hysteresis), then a deadband whose knee is rounded over ~knee_A: a PWM driver's
+        # minimum duty does not switch the current on at one sharp threshold
         z = _play(cmd, d["hysteresis_half_A"])
-        return t.copy(), np.maximum(z - d["deadband_A"], 0.0)
+        w = d["knee_A"]
+        x = z - d["deadband_A"]
+        soft = 0.5 * (x + np.sqrt(x * x + w * w))
+        return t.copy(), np.maximum(soft - 0.5 * (-d["deadband_A"] + math.hypot(d["deadband_A"], w)), 0.0)
     return t.copy(), cmd.copy()
 
 

@@ -15,7 +15,7 @@ visible above the 0.01-0.03 bar sensor noise yet realistic for a transmission be
     line_dynamics    two-segment line: 2 inertances, distributed compliance    one R-I segment
                      with hose-wall damping, laminar + turbulent loss
     entrained_air    polytropic free air with pressure-driven dissolution      isothermal fixed air
-    current_deadband driver deadband with hysteresis (play operator)           deadband
+    current_deadband driver hysteresis (play) + deadband with a rounded knee    play + sharp deadband
     sensor_lag       second-order sensor (natural frequency, damping)          first-order lag
     seal_friction    Stribeck seal friction with a lagged friction state       Coulomb, direction state
 """
@@ -155,7 +155,8 @@ def _pack_air(d):
 
 # ---- deadband ---------------------------------------------------------------------------------
 def _draw_deadband(rng, _ka):
-    return {"deadband_A": _u(rng, 0.025, 0.045), "hysteresis_half_A": _u(rng, 0.003, 0.01)}
+    return {"deadband_A": _u(rng, 0.025, 0.045), "hysteresis_half_A": _u(rng, 0.003, 0.01),
+            "knee_A": _u(rng, 0.002, 0.008)}
 
 
 # ---- sensor -----------------------------------------------------------------------------------
@@ -200,8 +201,10 @@ TRUTH_EFFECTS: dict[str, TruthEffect] = {
                                  "with hose-wall damping, laminar + turbulent loss", _draw_line, _pack_line, _eq_line),
     "entrained_air": TruthEffect("entrained_air", "polytropic free air with pressure-driven dissolution", _draw_air,
                                  _pack_air, lambda d: {"V_air": d["V_air0_m3"]}),
-    "current_deadband": TruthEffect("current_deadband", "driver deadband with hysteresis (play operator)",
-                                    _draw_deadband, _EMPTY, lambda d: {"deadband_A": d["deadband_A"]}),
+    "current_deadband": TruthEffect("current_deadband", "driver hysteresis (play) and a deadband with a rounded "
+                                    "knee", _draw_deadband, _EMPTY,
+                                    lambda d: {"deadband_A": d["deadband_A"],
+                                               "hysteresis_half_A": d["hysteresis_half_A"]}),
     "sensor_lag": TruthEffect("sensor_lag", "second-order pressure sensor", _draw_sensor, _pack_sensor, _eq_sensor),
     "seal_friction": TruthEffect("seal_friction", "Stribeck piston-seal friction with a lagged friction state",
                                  _draw_seal, _pack_seal, lambda d: {"F_seal_N": d["F_coulomb_N"]}),
