@@ -65,6 +65,16 @@ def stop(*procs: subprocess.Popen) -> None:
     stop_processes(procs)
 
 
+def cpu_times() -> tuple[float, float]:
+    """(steal, total) jiffies of all CPUs from /proc/stat: the hypervisor's share of a run (VMs only)."""
+    try:
+        with open("/proc/stat") as fh:
+            vals = [float(v) for v in fh.readline().split()[1:]]
+    except OSError:
+        return 0.0, 0.0
+    return (vals[7] if len(vals) > 7 else 0.0), sum(vals)
+
+
 def jitter_figures(period: np.ndarray, nominal: float = 1e-3) -> dict[str, float]:
     jit = np.abs(period - nominal)
     return {"rate_hz": 1.0 / period.mean(), "jit_med_us": 1e6 * np.median(jit), "jit_p99_us": 1e6 * np.percentile(jit, 99),
@@ -183,20 +193,29 @@ def main() -> int:
         for prio in policies:
             label = f"SCHED_FIFO {prio}" if prio else "normal scheduling"
             print(f"[{label}] bare rclpy 1 kHz timer, {args.duration:g} s ...", flush=True)
+            c0 = cpu_times()
             base = run_baseline(args.duration, tmp, prio)
+            c1 = cpu_times()
             print(f"[{label}] plant node 1 kHz wall clock ({args.executor} executor) + tcu_controller "
                   f"(separate processes), {args.duration:g} s ...", flush=True)
             plant, lat, _ = run_plant(args.duration, tmp, args.executor, prio)
+            c2 = cpu_times()
+            base["steal_pct"] = 100 * (c1[0] - c0[0]) / max(c1[1] - c0[1], 1.0)
+            plant["steal_pct"] = 100 * (c2[0] - c1[0]) / max(c2[1] - c1[1], 1.0)
             rows.append((label, base, plant, 1e6 * lat))
         load = os.getloadavg()
     print(f"\nmachine: {os.cpu_count()} CPUs, load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
           "(1/5/15 min): other processes share the cores")
+    print("CPU steal: share of all CPU time the hypervisor gave to other guests during the run (/proc/stat); "
+          "a stolen vCPU stalls even a SCHED_FIFO loop")
     for label, base, plant, lat_us in rows:
         print(f"\n== {label} ==")
-        print(f"{'':28s} {'rate Hz':>9s} {'jit med us':>11s} {'jit p99 us':>11s} {'jit max us':>11s} {'misses':>8s}")
+        print(f"{'':28s} {'rate Hz':>9s} {'jit med us':>11s} {'jit p99 us':>11s} {'jit max us':>11s} {'misses':>8s}"
+              f"{'':11s}{'CPU steal':>10s}")
         for name, f in (("bare rclpy timer", base), ("valve_plant loop", plant)):
             print(f"{name:28s} {f['rate_hz']:9.1f} {f['jit_med_us']:11.1f} {f['jit_p99_us']:11.1f} "
-                  f"{f['jit_max_us']:11.1f} {f['misses']:5d} ({100 * f['misses'] / max(f['n'], 1):.3f} %)")
+                  f"{f['jit_max_us']:11.1f} {f['misses']:5d} ({100 * f['misses'] / max(f['n'], 1):.3f} %)"
+                  f"{f['steal_pct']:8.1f} %")
         print(f"p99 jitter ratio plant / bare timer: {plant['jit_p99_us'] / max(base['jit_p99_us'], 1e-9):.2f} "
               "(target <= 2)")
         print(f"plant step cost (step + 5 publishes): median {plant['cost_med_us']:.0f} us, "
