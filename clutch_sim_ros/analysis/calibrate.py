@@ -26,6 +26,12 @@ __all__ = ["FitParam", "FitProblem", "FitResult", "uncertain_fit_params", "effec
 FD_STEP = 0.01        # finite-difference step in unit coordinates (1 % of a range): above solver noise, small
                       # enough for the strongly curved fill-timing valley (C_d vs V_dead); 2 % stalls there
 FAIL_RESIDUAL = 1.0   # normalised residual of a failed simulation (NRMSE 100 %): the optimiser backs off
+# Sample-crossing steps in the FD Jacobian (see FitProblem.jac): a change of one or a few samples by more
+# than EDGE_JUMP of the log's range, its run (consecutive samples changing by > EDGE_JUMP / 4) at most
+# EDGE_RUN samples long, is a sharp edge crossing a sample instant, not a slope.
+EDGE_JUMP = 0.04
+EDGE_RUN = 3
+EDGE_DROP_SHARE = 2 / 3  # share of a fit's evaluations with those steps dropped from the Jacobian
 
 
 @dataclass(frozen=True)
@@ -114,6 +120,7 @@ class FitProblem:
         self.params = list(params)
         self.fixed = fixed
         self.log_indices = list(log_indices)
+        self.drop_edges = True   # Jacobian without sample-crossing steps of sharp edges (see jac)
         self._cache: dict[bytes, np.ndarray] = {}
 
     def model(self, z: np.ndarray) -> Model:
@@ -165,7 +172,34 @@ class FitProblem:
             steps.append(h)
         res = self.residuals_many([z] + pts)
         r0 = res[0]
-        return np.column_stack([(rk - r0) / h for rk, h in zip(res[1:], steps)])
+        keep = self._drop_edge_crossings if self.drop_edges else (lambda d: d)
+        return np.column_stack([keep(rk - r0) / h for rk, h in zip(res[1:], steps)])
+
+    def _drop_edge_crossings(self, d: np.ndarray) -> np.ndarray:
+        """The FD difference without sample-crossing steps of sharp edges (zeroed).
+
+        The fill end and the release end are edges faster than the sampling (~10 % of the range within a
+        fraction of a millisecond). Point-sampled, their residual is a step function of every timing
+        parameter: where an FD step moves such an edge across a sample instant, that one sample changes by
+        the whole edge height, and where it does not, nothing changes. A smooth dependence moves a sample by
+        a few per mille per 1 % parameter step, so one 20 % spike outweighs the whole column: Gauss-Newton
+        then takes that timing direction for stiff and crawls (seed 2 case_022: a dead time stalled at
+        1.05 % NRMSE where it fits to the noise), and only candidates that keep the edges sharp suffer
+        (a sensor lag rounds them and has no such entries). The cost itself still counts those samples.
+        """
+        out = d.copy()
+        a = 0
+        for li in self.log_indices:
+            n = self.sim.logs[li].n
+            seg = out[a:a + n]
+            big = np.abs(seg) * math.sqrt(n)          # |change| / range, per sample
+            on = np.concatenate(([False], big > EDGE_JUMP / 4, [False]))
+            edges = np.flatnonzero(on[1:] != on[:-1])
+            for s0, s1 in zip(edges[::2], edges[1::2]):   # runs [s0, s1)
+                if s1 - s0 <= EDGE_RUN and big[s0:s1].max() > EDGE_JUMP:
+                    seg[s0:s1] = 0.0
+            a += n
+        return out
 
     def per_log_nrmse(self, z: np.ndarray) -> list[float]:
         r = self.fun(z)
@@ -203,15 +237,30 @@ def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log
             on_iter()
         return J
 
+    def cost(z):
+        r = prob.fun(z)
+        return float(r @ r)
+
+    # Two legs: first without the sample-crossing steps of sharp edges in the Jacobian (FitProblem.jac),
+    # so timing parameters can travel; then with the plain forward differences for the rest of the
+    # budget. The cost still counts the edge samples, whose small steps a Jacobian without them does not
+    # predict: near the minimum such steps reject trust-region steps until the region collapses (an
+    # xtol stop), where the plain differences, not slopes but of the right size, keep the steps short.
+    z, left = z0, max_nfev
     try:
-        sol = least_squares(fun, z0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0, max_nfev=max_nfev,
-                            ftol=ftol, xtol=1e-4, gtol=1e-10)
-        z = np.clip(sol.x, 0.0, 1.0)
+        for drop_edges, budget in ((True, max(1, round(EDGE_DROP_SHARE * max_nfev))), (False, max_nfev)):
+            budget = min(budget, left)
+            if budget < 1:
+                break
+            prob.drop_edges = drop_edges
+            sol = least_squares(fun, z, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0, max_nfev=budget,
+                                ftol=ftol, xtol=1e-4, gtol=1e-10)
+            left -= sol.nfev
+            z_end = np.clip(sol.x, 0.0, 1.0)
+            if cost(z_end) < cost(z):
+                z = z_end
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise FitError(f"least-squares fit of {', '.join(p.key for p in prob.params)} failed: {exc}") from None
-    # least_squares returns its best point; make sure it is no worse than the start
-    if prob.fun(z) @ prob.fun(z) > prob.fun(z0) @ prob.fun(z0):
-        z = z0
     nr = prob.per_log_nrmse(z)
     return FitResult(prob.params, z, prob.model(z), nr, float(np.sum(np.square(nr))), sim.n_sims - n0, history)
 

@@ -39,6 +39,10 @@ GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typic
 MIN_EXCESS = 0.5          # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
 MIN_GAIN = 0.25          # the winner must remove >= 25 % of the base error power above noise (held out)
 MIN_DBIC = -2.0           # ... and improve the penalised in-sample fit (BIC) by at least 2
+POLISH_STARTS = 2         # polish each candidate from its best two starts (calibrated, nominal, profile)
+PROFILE_SV_REL = 0.01     # profile correction: base Jacobian directions above 1 % of the largest singular value
+FAIR_BASE_PATH = (0.3,)   # fair base: the candidate's strength lowered to these fractions before 0 ...
+FAIR_BASE_LEG_NFEV = 4    # ... with this many evaluations of the uncertain values at each
 
 
 @dataclass
@@ -52,6 +56,7 @@ class DiagnoseOptions:
     polish_top: int = 10                         # polish at most this many screened candidates
     refine_top: int = 3                          # ... and refine the best few of those further
     refine_nfev: int = 12
+    profile_nfev: int = 4                        # uncertain-only refit at each candidate's profile start
     progress: bool = True
     uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
 
@@ -144,6 +149,41 @@ def _small_start(effect_id: str, fps: list[FitParam]) -> dict[str, float]:
     else:
         d[p0.name] = min(max(0.1 * d[p0.name], p0.lo), p0.hi)
     return d
+
+
+def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, base_fit: FitResult,
+                    fit_idx: list[int], logs: Sequence[LogData], models: list[Model], owners: list[tuple[str, int]],
+                    screen: list, nfev: int, on_iter: Callable[[], None] | None = None
+                    ) -> dict[str, tuple[float, dict[str, float], np.ndarray]]:
+    """Per candidate: (cost, effect values, uncertain z) after refitting the uncertain values at the grid point
+    that is best once the base's compensation is undone linearly (screening with the calibrated values, owner
+    start set 0)."""
+    prob = FitProblem(sim, unc, nominal, fit_idx)
+    J = prob.jac(base_fit.z)
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = sv > PROFILE_SV_REL * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
+    # (directions the fit logs do not determine are left alone: their pseudo-inverse is noise)
+    corr_models, corr_owner = [], []
+    for m, (c, si), sims in zip(models, owners, screen):
+        if si != 0 or any(s is None for s in sims):
+            continue
+        r = np.concatenate([(logs[k].p_meas - s) / (logs[k].span * math.sqrt(logs[k].n)) for k, s in zip(fit_idx, sims)])
+        dz = -(Vt[keep].T @ ((U[:, keep].T @ r) / sv[keep]))
+        zu = np.clip(base_fit.z + dz, 0.0, 1.0)
+        corr_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, m.effects))
+        corr_owner.append((c, zu, m))
+    best: dict[str, tuple[float, np.ndarray, Model]] = {}
+    for (c, zu, m), sims in zip(corr_owner, sim.run(corr_models, fit_idx) if corr_models else []):
+        if any(s is None for s in sims):
+            continue
+        cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
+        if c not in best or cost < best[c][0]:
+            best[c] = (cost, zu, m)
+    out = {}
+    for c, (cost, zu, m) in best.items():
+        res = calibrate(sim, unc, Model(dict(nominal.params), m.effects), fit_idx, z0=zu, max_nfev=nfev, on_iter=on_iter)
+        out[c] = (res.cost, dict(m.effects[c]), res.z)
+    return out
 
 
 def _corr_length(r: np.ndarray) -> float:
@@ -271,26 +311,37 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                     screen_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, eff))
                     owners.append((c, si))
         screen = sim.run(screen_models, fit_idx) if screen_models else []
-        # best grid point per (candidate, uncertain start set)
-        best_screen: dict[str, dict[int, tuple[float, dict[str, float]]]] = {}
+        # best grid point per (candidate, start set): (cost, effect values, uncertain z)
+        best_screen: dict[str, dict[int, tuple[float, dict[str, float], np.ndarray]]] = {}
         for m, (c, si), sims in zip(screen_models, owners, screen):
             if any(s is None for s in sims):
                 continue
             cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
             cur = best_screen.setdefault(c, {})
             if si not in cur or cost < cur[si][0]:
-                cur[si] = (cost, dict(m.effects[c]))
+                cur[si] = (cost, dict(m.effects[c]), unc_sets[si])
+        # ---- 3a'. profile start: the uncertain values refitted with the effect present ------------
+        # The calibrated base has already absorbed what it could of the missing effect (a dead time
+        # into the fill timing, a supply droop into V_dead/k_pack), so at a realistic strength the
+        # effect is penalised twice and the weakest grid point wins; the nominal values are far off
+        # in the directions the logs do determine. A linear correction (the base Jacobian's
+        # pseudo-inverse, well-determined directions only) undoes the compensation at every grid point;
+        # at the best corrected point the uncertain values are refitted with the effect held fixed.
+        profile = _profile_starts(sim, unc, nominal, base_fit, fit_idx, logs, screen_models, owners, screen,
+                                  opt.profile_nfev, on_iter=lambda: bar.note("profile starts"))
+        for c, start in profile.items():
+            best_screen.setdefault(c, {})[len(unc_sets)] = start
         bar.tick("screened")
-        # ---- 3b. polish from both starts for every candidate, then refine the leading few -----
+        # ---- 3b. polish from the best two starts of every candidate, then refine the leading few --
         order = sorted(best_screen, key=lambda c: min(v[0] for v in best_screen[c].values()))
         fitted: dict[str, FitResult] = {}
         for c in order[: opt.polish_top]:
             fps = fps_of[c]
-            for si, (cost0, start) in sorted(best_screen[c].items(), key=lambda kv: kv[1][0]):
+            for cost0, start, zu in sorted(best_screen[c].values(), key=lambda v: v[0])[:POLISH_STARTS]:
                 fixed_eff = dict(base_effects)
                 fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
                 fixed = Model(dict(base_fit.model.params), fixed_eff)
-                z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(unc_sets[si]))
+                z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(zu))
                 res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
                                 on_iter=lambda c=c: bar.note(f"polish {c}"))
                 if c not in fitted or res.cost < fitted[c].cost:
@@ -301,13 +352,25 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             fitted[c] = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
                                   on_iter=lambda c=c: bar.note(f"refine {c}"))
         bar.tick("refined")
-        # ---- 3c. fair base: continue the base fit from the best candidates' uncertain values --------
+        # ---- 3c. fair base: continue the base fit from the best candidates' fits --------------------
         # (a candidate's polish also keeps optimising the uncertain parameters; its gain must not be
-        # mere extra convergence of the base model)
+        # mere extra convergence of the base model). The base IS the candidate at strength 0, so the
+        # base is refitted along that path: the effect's strength lowered in steps, the uncertain values
+        # refitted at each. Dropping the effect at once leaves the uncertain values compensating for it
+        # (seed 2 case_003: without its 2.6 mA deadband a candidate's uncertain values fit at 1.08 %, the
+        # base at 0.46 %) and the base never reaches the basin the candidate's extra freedom found.
         improved = False
         for c in sorted(fitted, key=lambda c: fitted[c].cost)[:2]:
             res = fitted[c]
             zu = res.z[len(res.params) - len(unc):]
+            strength = fps_of[c][0]
+            eff_vals = dict(res.model.effects[c])
+            for frac in FAIR_BASE_PATH:
+                eff = dict(base_effects)
+                eff[c] = {**eff_vals, strength.name: strength.lo + frac * (eff_vals[strength.name] - strength.lo)}
+                leg = calibrate(sim, unc, Model(dict(nominal.params), eff), fit_idx, z0=zu, max_nfev=FAIR_BASE_LEG_NFEV,
+                                on_iter=lambda: bar.note("base re-check"))
+                zu = leg.z
             alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
             if alt.cost < base_fit.cost:
                 base_fit, improved = alt, True
@@ -365,8 +428,8 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par))
         for c in cands:  # screened but not polished (or not simulable): listed for completeness
             if c not in fitted:
-                start = best_screen.get(c, (float("nan"), _typical(c)))[1]
-                cost = best_screen.get(c, (float("nan"),))[0]
+                starts = best_screen.get(c, {})  # {start set: (cost, effect values, uncertain z)}
+                cost, start = min(starts.values(), key=lambda v: v[0])[:2] if starts else (float("nan"), _typical(c))
                 ranking.append(Candidate(c, start, {}, math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
                                          float("nan"), float("nan"), float("nan"), float("inf"), 0, True))
         ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf")))
@@ -375,9 +438,12 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         base_ms = float(np.mean(np.square(base_val)))
         e_base2 = max(base_ms - noise_val ** 2, 0.0)
         best = ranking[0] if ranking and math.isfinite(ranking[0].score) else None
+        noise_fit = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in fit_idx])))
+        e_fit2 = float(np.mean([max(e ** 2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
         decision: dict[str, Any] = {"noise_nrmse": noise_val, "base_excess_nrmse": math.sqrt(e_base2),
+                                    "noise_fit_nrmse": noise_fit, "base_excess_fit_nrmse": math.sqrt(e_fit2),
                                     "validation": "held-out" if val_idx else "in-sample (one log)",
-                                    "rule": f"base error above noise > {MIN_EXCESS} sigma, winner removes >= "
+                                    "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
                                             f"{100 * MIN_GAIN:.0f} % of it held out, dBIC < {MIN_DBIC}"}
         chosen = None
         if best is not None:
@@ -385,7 +451,12 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             e_c2 = max(cand_ms - noise_val ** 2, 0.0)
             gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
             decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
-            if math.sqrt(e_base2) > MIN_EXCESS * noise_val and gain >= MIN_GAIN and best.dbic < MIN_DBIC:
+            # missing physics shows in the fit logs too: a base that fits them to their noise has nothing
+            # left for an effect to explain there, and its held-out excess is extrapolation of uncertain
+            # values those logs do not pin down (seed 2 case_003, effect-free: fit logs 0.3 sigma above
+            # noise, held out 0.9 sigma; every effect case of seeds 2 and 5 is >= 2.5 sigma in-sample)
+            if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
+                    and gain >= MIN_GAIN and best.dbic < MIN_DBIC):
                 chosen = best
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:

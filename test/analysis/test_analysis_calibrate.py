@@ -1,8 +1,11 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
-from clutch_sim_ros.analysis.calibrate import FitParam, bound_flags, calibrate, uncertain_fit_params
+from clutch_sim_ros.analysis.calibrate import (FitParam, FitProblem, bound_flags, calibrate, effect_fit_params,
+                                                uncertain_fit_params)
 from clutch_sim_ros.analysis.dataset import load_logs
 from clutch_sim_ros.analysis.metrics import noise_floor
 from clutch_sim_ros.core.params import load_config
@@ -53,3 +56,36 @@ def test_fit_param_scales_round_trip():
         p = FitParam("x", lo, 1e-12 if sc == "log" else 2.0, scale=sc)
         for z in (0.0, 0.3, 1.0):
             assert p.unit_coord(p.value(z)) == pytest.approx(z, abs=1e-9)
+
+
+def test_fd_differences_drop_sample_crossings_of_sharp_edges_but_keep_smooth_changes():
+    n = 400
+    prob = FitProblem(SimpleNamespace(logs=[SimpleNamespace(n=n)]), [], Model({}, {}), [0])
+    change = np.zeros(n)                                     # per sample, in units of the log's range
+    change[50:150] = 0.03 * np.sin(np.linspace(0, np.pi, 100))  # a smooth shift of a fast rise: kept
+    change[200] = 0.2                                        # the fill-end jump crossed one sample instant
+    change[260:262] = -0.15                                  # ... or two
+    change[300:306] = 0.12                                   # an edge moved by six samples: a secant, kept
+    out = prob._drop_edge_crossings(change / np.sqrt(n)) * np.sqrt(n)
+    assert np.allclose(out[50:150], change[50:150])
+    assert out[200] == 0.0 and not np.any(out[260:262])
+    assert np.allclose(out[300:306], change[300:306])
+
+
+def test_dead_time_fit_leaves_the_delay_absorbing_base_calibration(tmp_path):
+    # sharp fill edges + a dead time the base calibration has absorbed into the fill timing (seed 2
+    # case_022): the joint fit must reach the noise, not stall where the point-sampled edges lock it
+    cfg = load_config()
+    truth = perturbed(cfg, {"k_a": 0.35, "F_0": 0.2, "C_d": 0.9, "c_v": 0.6, "V_dead": 0.25, "k_pack": 0.3})
+    truth = truth.with_effects({"dead_time": {"delay_s": 0.0045}})
+    logs = load_logs(make_logs(truth, str(tmp_path), noise_Pa=1000.0, seed=3), cfg.params.p_s_nominal)
+    sim = BatchSimulator(cfg, logs)
+    unc = uncertain_fit_params(cfg)
+    base = calibrate(sim, unc, Model({p.name: getattr(cfg.params, p.name) for p in unc}, {}), [0, 1, 2], max_nfev=30)
+    fps = effect_fit_params("dead_time")
+    start = Model(dict(base.model.params), {"dead_time": {"delay_s": 0.008}})
+    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=np.array([fps[0].unit_coord(0.008)] + list(base.z)),
+                    max_nfev=17)
+    assert res.mean_nrmse < 0.4 * base.mean_nrmse
+    assert res.mean_nrmse < 0.005
+    assert res.values["dead_time.delay_s"] == pytest.approx(0.0045, abs=0.0005)

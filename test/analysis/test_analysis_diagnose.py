@@ -166,3 +166,39 @@ def test_compare_reports_nrmse_per_phase_and_plots(tmp_path, repo):
     # the nominal model is off the perturbed rig by more than the noise
     assert step["nrmse"] > step["noise_nrmse"]
     assert len([f for f in os.listdir(rep) if f.endswith(".png")]) == 3
+
+
+def test_profile_start_undoes_what_the_base_calibration_absorbed(tmp_path):
+    from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
+    from clutch_sim_ros.analysis.calibrate import calibrate, effect_fit_params, uncertain_fit_params
+    from clutch_sim_ros.analysis.dataset import load_logs
+    from clutch_sim_ros.analysis.diagnose import _grid, _profile_starts
+    from clutch_sim_ros.analysis.metrics import nrmse
+
+    cfg = load_config()
+    truth = perturbed(cfg, OFF_CENTRE).with_effects({"dead_time": {"delay_s": 0.006}})
+    logs = load_logs(make_logs(truth, str(tmp_path), noise_Pa=1000.0, seed=2), cfg.params.p_s_nominal)
+    sim, unc, fit = BatchSimulator(cfg, logs), uncertain_fit_params(cfg), [0, 1]
+    nominal = Model({p.name: getattr(cfg.params, p.name) for p in unc}, {})
+    base = calibrate(sim, unc, nominal, fit, max_nfev=20)  # absorbs part of the delay into the fill timing
+    models = [Model(dict(base.model.params), {"dead_time": g}) for g in _grid("dead_time", effect_fit_params("dead_time"))]
+    screen = sim.run(models, fit)
+    best_screened = min(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit, sims)) for sims in screen)
+    starts = _profile_starts(sim, unc, nominal, base, fit, logs, models, [("dead_time", 0)] * len(models), screen, 4)
+    cost, start, zu = starts["dead_time"]
+    assert cost < 0.5 * best_screened
+    assert 0.003 < start["delay_s"] < 0.013 and zu.shape == base.z.shape
+
+
+def test_candidates_beyond_polish_top_are_listed_as_screened(tmp_path):
+    from clutch_sim_ros.analysis.dataset import load_logs
+    from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
+
+    cfg = load_config()
+    truth = perturbed(cfg, OFF_CENTRE).with_effects({"dead_time": {"delay_s": 0.012}})
+    logs = load_logs(make_logs(truth, str(tmp_path), noise_Pa=1500.0, seed=11), cfg.params.p_s_nominal)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=CANDIDATES.split(","), jobs=2, progress=False, polish_top=1,
+                                            refine_top=1))
+    assert [c.effect for c in d.ranking if not c.screened_only] == ["dead_time"]
+    screened = [c for c in d.ranking if c.screened_only]
+    assert len(screened) == 2 and all(np.isfinite(c.nrmse_fit) and c.params for c in screened)
