@@ -328,7 +328,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         # pseudo-inverse, well-determined directions only) undoes the compensation at every grid point;
         # at the best corrected point the uncertain values are refitted with the effect held fixed.
         profile = _profile_starts(sim, unc, nominal, base_fit, fit_idx, logs, screen_models, owners, screen,
-                                  opt.profile_nfev, on_iter=lambda: bar.note("profile starts"))
+                                  opt.profile_nfev, on_iter=lambda: bar.note("profile starts")) if screen_models else {}
         for c, start in profile.items():
             best_screen.setdefault(c, {})[len(unc_sets)] = start
         bar.tick("screened")
