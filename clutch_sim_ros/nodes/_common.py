@@ -23,7 +23,7 @@ from ..errors import ClutchSimError, ConfigError
 
 __all__ = ["SENSOR_QOS", "COMMAND_QOS", "REPLAY_COMMAND_QOS", "DIAG_QOS", "CLOCK_QOS", "declare", "check_overrides",
            "time_msg", "stamp_seconds", "fluid_pressure", "diagnostic_array", "OK", "WARN", "ERROR", "STALE",
-           "LEVEL_NAMES", "level_of", "run_main", "make_realtime"]
+           "LEVEL_NAMES", "level_of", "run_main", "make_realtime", "setup_realtime"]
 
 #: measurements: best effort, keep last 5 (a late sample is worth nothing; never block the 1 kHz loop)
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
@@ -148,6 +148,15 @@ def make_realtime(priority: int, cpus: Sequence[int] = ()) -> str:
     gc.freeze()
     done.append("gc frozen")
     return ", ".join(done)
+
+
+def setup_realtime(node: Node, priority: int, cpus: Sequence[int] = ()) -> None:
+    """`make_realtime` for a node, logged; refused (no CAP_SYS_NICE) -> a warning and normal scheduling."""
+    try:
+        node.get_logger().info("real-time set-up: " + make_realtime(priority, cpus))
+    except OSError as exc:
+        node.get_logger().warning(f"real-time set-up refused ({exc}); running with normal scheduling")
+        make_realtime(0)
 
 
 def spin_node(node: Node, events: bool = False) -> None:

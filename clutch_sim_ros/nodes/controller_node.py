@@ -31,7 +31,7 @@ from .. import topics
 from ..core.controller import ControllerSettings, ShiftController, settings_problem
 from ..errors import ConfigError
 from ._common import (COMMAND_QOS, DIAG_QOS, OK, SENSOR_QOS, WARN, check_overrides, declare, spin_node, diagnostic_array,
-                      make_realtime, run_main, stamp_seconds)
+                      run_main, setup_realtime, stamp_seconds)
 
 __all__ = ["TcuControllerNode", "main", "SETTING_DOCS"]
 
@@ -212,12 +212,8 @@ class TcuControllerNode(Node):
 
 
 def _spin(node: Node) -> None:
-    prio = getattr(node, "realtime_priority", 0)
-    if prio:
-        try:
-            node.get_logger().info("real-time set-up: " + make_realtime(prio))
-        except OSError as exc:
-            node.get_logger().warning(f"real-time set-up refused ({exc}); running with normal scheduling")
+    if node.realtime_priority:
+        setup_realtime(node, node.realtime_priority)
     spin_node(node, events=False)
 
 

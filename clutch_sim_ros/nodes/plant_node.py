@@ -34,7 +34,7 @@ from ..core.params import load_config
 from ..core.plant import Plant
 from ..errors import ConfigError
 from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, SENSOR_QOS, WARN, check_overrides,
-                      declare, diagnostic_array, fluid_pressure, make_realtime, run_main, time_msg)
+                      declare, diagnostic_array, fluid_pressure, run_main, setup_realtime, time_msg)
 
 __all__ = ["ValvePlantNode", "main"]
 
@@ -282,7 +282,7 @@ class ValvePlantNode(Node):
             if self.sim_time:
                 self._run_sim(ex)
             else:
-                self._setup_realtime()
+                setup_realtime(self, self.realtime_priority, [int(c) for c in self.cpu_affinity if int(c) >= 0])
                 self._run_wall(ex)
         finally:
             # measurements first: a SIGINT may invalidate the context at any moment from here on
@@ -296,14 +296,6 @@ class ValvePlantNode(Node):
                 pass
             if executor is None:
                 ex.shutdown()
-
-    def _setup_realtime(self) -> None:
-        cpus = [int(c) for c in self.cpu_affinity if int(c) >= 0]
-        try:
-            self.get_logger().info("real-time set-up: " + make_realtime(self.realtime_priority, cpus))
-        except OSError as exc:  # e.g. no CAP_SYS_NICE: keep running, at normal priority, and say so
-            self.get_logger().warning(f"real-time set-up refused ({exc}); running with normal scheduling")
-            make_realtime(0)
 
     def _run_wall(self, ex) -> None:
         period = self.dt
