@@ -247,10 +247,14 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
           flush=True)
     interrupted = False
     failure = None
+    # in the loop Ctrl-C only sets a flag: a KeyboardInterrupt raised inside rclpy's C++ take_message surfaces
+    # as a RuntimeError ("Unable to convert call argument"), not as an interrupt
+    ctrl_c = []
+    previous_sigint = signal.signal(signal.SIGINT, lambda *_: ctrl_c.append(True))
     try:
         t_start = time.monotonic()
         t_first_wall = None
-        while True:
+        while not ctrl_c:
             ex.spin_once(timeout_sec=0.02)
             failure = children.failed()
             if failure:
@@ -274,6 +278,8 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        signal.signal(signal.SIGINT, previous_sigint)
+        interrupted = interrupted or bool(ctrl_c)
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
