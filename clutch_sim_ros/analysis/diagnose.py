@@ -39,6 +39,8 @@ GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typic
 MIN_EXCESS = 0.5          # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
 MIN_GAIN = 0.25          # the winner must remove >= 25 % of the base error power above noise (held out)
 MIN_DBIC = -2.0           # ... and improve the penalised in-sample fit (BIC) by at least 2
+STRONG_DBIC = -10.0       # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
+MIN_GAIN_STRONG = 0.10    # ... that the held-out log confirms with a smaller gain
 POLISH_STARTS = 2         # polish each candidate from its best two starts (calibrated, nominal, profile)
 PROFILE_SV_REL = 0.01     # profile correction: base Jacobian directions above 1 % of the largest singular value
 FAIR_BASE_PATH = (0.3,)   # fair base: the candidate's strength lowered to these fractions before 0 ...
@@ -186,6 +188,71 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
     return out
 
 
+SCAN_COARSE = np.linspace(-0.10, 0.10, 21)   # strength scan: +-10 % in 1 % steps, then ...
+SCAN_FINE = np.linspace(-0.01, 0.01, 21)     # ... +-1 % in 0.1 % steps around the best
+
+
+def _strength_scan(sim: BatchSimulator, res: FitResult, effect_id: str, strength: FitParam, unc: list[FitParam],
+                   fit_idx: list[int], logs: Sequence[LogData], on_iter: Callable[[], None] | None = None) -> FitResult:
+    """A 1-D scan of the effect's strength around its fitted value (everything else held), then the uncertain
+    values refitted there; the better of that and `res`.
+
+    A timing parameter of an effect that keeps the plant's sharp edges (a dead time) has a cost that is
+    smooth only between sample crossings of those edges: near the optimum its valley is ~0.1 ms wide, less
+    than one finite-difference step (seed 22 case_024: 0.68 % NRMSE after the polish, 0.26 % at the best
+    delay 0.1 ms away). Gauss-Newton cannot see such a valley; a scan finds it for a few dozen simulations.
+    """
+    k = next(i for i, p in enumerate(res.params) if p.effect == effect_id and p.name == strength.name)
+    prob = FitProblem(sim, res.params, res.model, fit_idx)
+    v0 = strength.value(res.z[k])
+    if v0 <= strength.lo:
+        return res
+    best_z, best_cost = res.z, res.cost
+    for rel in (SCAN_COARSE, SCAN_FINE):
+        centre = strength.value(best_z[k])
+        pts = []
+        for f in rel:
+            z = best_z.copy()
+            z[k] = strength.unit_coord(centre * (1.0 + f))
+            pts.append(z)
+        for z, r in zip(pts, prob.residuals_many(pts)):
+            cost = float(r @ r)
+            if cost < best_cost:
+                best_z, best_cost = z, cost
+        if on_iter is not None:
+            on_iter()
+    if best_cost >= res.cost:
+        return res
+    n_unc = len(unc)
+    held = prob.model(best_z)
+    refit = calibrate(sim, unc, held, fit_idx, z0=best_z[-n_unc:], max_nfev=4, on_iter=on_iter)
+    z_full = np.concatenate([best_z[:-n_unc], refit.z]) if refit.cost < best_cost else best_z
+    nr = prob.per_log_nrmse(z_full)
+    return FitResult(res.params, z_full, prob.model(z_full), nr, float(np.sum(np.square(nr))), res.n_sims, res.history)
+
+
+def evidenced(gain: float, dbic: float) -> bool:
+    """The winner's evidence: a clear held-out gain with a better BIC, or a smaller held-out gain confirming
+    very strong in-sample evidence (see the decision in diagnose)."""
+    return (gain >= MIN_GAIN and dbic < MIN_DBIC) or (gain >= MIN_GAIN_STRONG and dbic < STRONG_DBIC)
+
+
+def _prefer_nested(ranking: list[Candidate]) -> list[Candidate]:
+    """Occam among nested candidates: when the leader reproduces a simpler fitted candidate with some of its
+    parameters fixed (Effect.nests), the simpler one leads unless the leader's extra freedom is very strongly
+    evidenced in-sample (its BIC, which already pays for the extra parameters, lower by more than
+    -STRONG_DBIC). A dead time fits a true dead time as well as a sensor lag with no lag share does; the
+    better held-out figure of either is then chance."""
+    if not ranking or not math.isfinite(ranking[0].score):
+        return ranking
+    lead = ranking[0]
+    for simpler in get_effect(lead.effect).nests if lead.effect != "none" else {}:
+        alt = next((r for r in ranking if r.effect == simpler and math.isfinite(r.score)), None)
+        if alt is not None and lead.bic - alt.bic > STRONG_DBIC:
+            return [alt] + [r for r in ranking if r is not alt]
+    return ranking
+
+
 def _corr_length(r: np.ndarray) -> float:
     """Samples to the first zero of the residual autocorrelation (>= 1): how many samples are one."""
     r = r - np.mean(r)
@@ -206,6 +273,8 @@ def _fmt_value(v: float, unit: str) -> str:
         return f"{v * 1e3:.3g} mA"
     if unit == "Pa":
         return f"{v / 1e5:.3g} bar"
+    if unit == "1":
+        return f"{v:.3g}"
     return f"{v:.3g} {unit}".strip()
 
 
@@ -347,10 +416,40 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                 if c not in fitted or res.cost < fitted[c].cost:
                     fitted[c] = res
             bar.tick(f"polished {c}")
+        # refine the leading few twice: on from the polish, and afresh from the calibrated base's uncertain
+        # values with the effect at its polished values. A polish that began at a profile start can settle
+        # in a neighbouring valley of the uncertain parameters (F_0 vs k_a vs the fill timing): seed 21
+        # case_019's dead time stalled at 0.69 % NRMSE there, where the base's own values lead to 0.31 %.
         for c in sorted(fitted, key=lambda c: fitted[c].cost)[: opt.refine_top]:
             res = fitted[c]
-            fitted[c] = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
-                                  on_iter=lambda c=c: bar.note(f"refine {c}"))
+            n_eff_par = len(res.params) - len(unc)
+            cont = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
+                             on_iter=lambda c=c: bar.note(f"refine {c}"))
+            fresh = calibrate(sim, res.params, Model(dict(base_fit.model.params), res.model.effects), fit_idx,
+                              z0=np.concatenate([res.z[:n_eff_par], base_fit.z]), max_nfev=opt.refine_nfev,
+                              on_iter=lambda c=c: bar.note(f"refine {c}"))
+            fitted[c] = min((cont, fresh, res), key=lambda r: r.cost)
+            fitted[c] = _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx, logs,
+                                       on_iter=lambda c=c: bar.note(f"scan {c}"))
+        # nested candidates (Effect.nests) start afresh from the richer candidate's fit reduced to them (a
+        # sensor lag fitted with no lag share IS a dead time of its latency): the simpler one's own polish
+        # may have ended in a worse valley, and the nested comparison in the ranking needs its best fit
+        for c in list(fitted):
+            eff = get_effect(c)
+            for simpler in eff.nests:
+                if simpler not in fps_of:
+                    continue
+                res = fitted[c]
+                vals = eff.reduce_to(simpler, {**res.model.effects[c], **{p.name: p.value(z) for p, z in
+                                                                           zip(res.params, res.z) if p.effect == c}})
+                fps = fps_of[simpler]
+                eff_y = dict(base_effects)
+                eff_y[simpler] = {**_typical(simpler), **vals}
+                z0 = np.array([p.unit_coord(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc):]))
+                red = calibrate(sim, fps + unc, Model(dict(base_fit.model.params), eff_y), fit_idx, z0=z0,
+                                max_nfev=opt.polish_nfev, on_iter=lambda s=simpler: bar.note(f"nested {s}"))
+                if simpler not in fitted or red.cost < fitted[simpler].cost:
+                    fitted[simpler] = red
         bar.tick("refined")
         # ---- 3c. fair base: continue the base fit from the best candidates' fits --------------------
         # (a candidate's polish also keeps optimising the uncertain parameters; its gain must not be
@@ -433,6 +532,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                 ranking.append(Candidate(c, start, {}, math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
                                          float("nan"), float("nan"), float("nan"), float("inf"), 0, True))
         ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf")))
+        ranking = _prefer_nested(ranking)
         # ---- decision ----------------------------------------------------------------------------
         noise_val = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in check_idx])))
         base_ms = float(np.mean(np.square(base_val)))
@@ -444,7 +544,8 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                                     "noise_fit_nrmse": noise_fit, "base_excess_fit_nrmse": math.sqrt(e_fit2),
                                     "validation": "held-out" if val_idx else "in-sample (one log)",
                                     "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
-                                            f"{100 * MIN_GAIN:.0f} % of it held out, dBIC < {MIN_DBIC}"}
+                                            f"{100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
+                                            f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}"}
         chosen = None
         if best is not None:
             cand_ms = float(np.mean(np.square([best.nrmse_validation])))
@@ -455,8 +556,12 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             # left for an effect to explain there, and its held-out excess is extrapolation of uncertain
             # values those logs do not pin down (seed 2 case_003, effect-free: fit logs 0.3 sigma above
             # noise, held out 0.9 sigma; every effect case of seeds 2 and 5 is >= 2.5 sigma in-sample)
+            # A weak effect can be strongly evidenced in the fit logs yet show only a little on the
+            # held-out log (a supply droop shows in the fast fill of a step and a staircase much more than
+            # in a shift's ramp: seed 21 case_006, dBIC -34 with 20 % held-out gain; seed 22 case_009,
+            # dBIC -134 with 18 %); no effect-free case of seeds 21/22 reached a negative dBIC at all.
             if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
-                    and gain >= MIN_GAIN and best.dbic < MIN_DBIC):
+                    and evidenced(gain, best.dbic)):
                 chosen = best
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:

@@ -16,7 +16,7 @@ visible above the 0.01-0.03 bar sensor noise yet realistic for a transmission be
                      with hose-wall damping, laminar + turbulent loss
     entrained_air    polytropic free air with pressure-driven dissolution      isothermal fixed air
     current_deadband driver hysteresis (play) + deadband with a rounded knee    play + sharp deadband
-    sensor_lag       second-order sensor (natural frequency, damping)          first-order lag
+    sensor_lag       second-order sensor (natural frequency, damping)          first-order lag + delay
     seal_friction    Stribeck seal friction with a lagged friction state       Coulomb, direction state
 """
 from __future__ import annotations
@@ -169,7 +169,8 @@ def _pack_sensor(d):
 
 
 def _eq_sensor(d):
-    return {"tau_sensor_s": 2 * d["zeta"] / (2 * math.pi * d["f_n_Hz"])}
+    # the second-order sensor's low-frequency group delay 2 zeta / omega_n is the candidate's total latency
+    return {"latency_sensor_s": 2 * d["zeta"] / (2 * math.pi * d["f_n_Hz"])}
 
 
 # ---- seal -------------------------------------------------------------------------------------

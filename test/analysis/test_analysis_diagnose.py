@@ -202,3 +202,31 @@ def test_candidates_beyond_polish_top_are_listed_as_screened(tmp_path):
     assert [c.effect for c in d.ranking if not c.screened_only] == ["dead_time"]
     screened = [c for c in d.ranking if c.screened_only]
     assert len(screened) == 2 and all(np.isfinite(c.nrmse_fit) and c.params for c in screened)
+
+
+def _cand(effect, val, bic, score):
+    from clutch_sim_ros.analysis.diagnose import Candidate
+    return Candidate(effect, {}, {}, 0.004, val, bic, bic, score, 7)
+
+
+def test_nested_candidate_leads_unless_the_extra_freedom_is_strongly_evidenced():
+    from clutch_sim_ros.analysis.diagnose import _prefer_nested
+    # a sensor lag that fits no better than the dead time it nests (BIC only paying its extra parameter)
+    ranking = [_cand("sensor_lag", 0.0040, -640.0, 0.0039), _cand("dead_time", 0.0042, -646.0, 0.0041),
+               _cand("leakage", 0.0100, -20.0, 0.0100)]
+    assert [c.effect for c in _prefer_nested(ranking)] == ["dead_time", "sensor_lag", "leakage"]
+    # a sensor lag whose lag share is strongly evidenced keeps the lead
+    strong = [_cand("sensor_lag", 0.0040, -760.0, 0.0039), _cand("dead_time", 0.0060, -600.0, 0.0061)]
+    assert [c.effect for c in _prefer_nested(strong)] == ["sensor_lag", "dead_time"]
+    # the rule only concerns declared nestings
+    other = [_cand("leakage", 0.0040, -100.0, 0.0039), _cand("dead_time", 0.0041, -101.0, 0.0040)]
+    assert _prefer_nested(other)[0].effect == "leakage"
+
+
+def test_decision_accepts_small_heldout_gain_only_with_very_strong_insample_evidence():
+    from clutch_sim_ros.analysis.diagnose import evidenced
+    assert evidenced(0.30, -3.0)
+    assert not evidenced(0.30, -1.0)          # held-out gain alone is not enough
+    assert not evidenced(0.20, -5.0)          # small gain, ordinary evidence
+    assert evidenced(0.20, -34.0)             # small gain confirming very strong evidence
+    assert not evidenced(0.05, -134.0)        # the held-out log must still confirm it

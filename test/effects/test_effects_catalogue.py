@@ -110,11 +110,22 @@ def test_current_deadband_lowers_holds_by_slope_times_band(cfg, step_inputs, nom
 
 
 def test_sensor_lag_smooths_edges(cfg, step_inputs, nominal):
-    res = _run(cfg, step_inputs, "sensor_lag", {"tau_sensor_s": 0.01})
+    res = _run(cfg, step_inputs, "sensor_lag", {"latency_sensor_s": 0.01, "lag_share": 1.0})
     slope = lambda p: np.max(np.abs(np.diff(p)))  # noqa: E731
     assert slope(res.p_clutch) < 0.7 * slope(nominal.p_clutch)
     assert abs(res.p_clutch[900] - nominal.p_clutch[900]) < 0.01 * BAR
     assert np.array_equal(res.p_clutch_true, nominal.p_clutch)   # the plant itself is untouched
+
+
+def test_sensor_lag_is_a_lag_after_a_pure_delay(cfg, step_inputs, nominal):
+    t = step_inputs.t
+    late = _run(cfg, step_inputs, "sensor_lag", {"latency_sensor_s": 0.004, "lag_share": 0.0})
+    # a pure measurement delay: the same trace, 4 ms later (sub-sample exact on this 1 ms grid)
+    np.testing.assert_allclose(late.p_clutch[4:], nominal.p_clutch[:-4], rtol=0, atol=1e-6)
+    both = _run(cfg, step_inputs, "sensor_lag", {"latency_sensor_s": 0.00525, "lag_share": 0.2})  # 1.05 ms lag, 4.2 ms delay
+    late = _run(cfg, step_inputs, "sensor_lag", {"latency_sensor_s": 0.0042, "lag_share": 0.0})
+    np.testing.assert_allclose(both.p_clutch, first_order_lag(t, late.p_clutch, 0.00105), rtol=0, atol=1e-6)
+    assert _crossing(t, both.p_clutch, 3 * BAR) - _crossing(t, late.p_clutch, 3 * BAR) > 0.001
 
 
 def test_entrained_air_slows_the_pressure_build_up(cfg, step_inputs, nominal):
@@ -211,3 +222,15 @@ def test_delay_interpolates_sub_sample_shifts_exactly():
     d = delay(t, u, 0.0034)
     assert np.allclose(d[10:], 2.0 * (t[10:] - 0.0034) + 1.0, atol=1e-12)
     assert d[0] == u[0]
+
+
+def test_dead_time_response_is_smooth_in_the_delay(cfg, step_inputs):
+    # the fill end is faster than the sampling; a sub-sample delay of the command alone would move it
+    # across a sample instant in one jump. Whole samples on the command + the rest interpolated on the
+    # pressure keep every sample a continuous function of the delay (the fit's cost has no staircase).
+    a, half, full = (_run(cfg, step_inputs, "dead_time", {"delay_s": d}).p_clutch for d in (0.00945, 0.0095, 0.00955))
+    step_full, step_half = np.max(np.abs(full - a)), np.max(np.abs(half - a))
+    assert step_full < 0.05 * float(np.ptp(a))
+    assert step_half == pytest.approx(step_full / 2, rel=0.1)   # first order in the delay, no jump
+    whole = _run(cfg, step_inputs, "dead_time", {"delay_s": 0.009})
+    np.testing.assert_allclose(whole.p_clutch[9:], Plant(cfg).simulate(step_inputs).p_clutch[:-9], rtol=0, atol=1e-6)

@@ -14,6 +14,9 @@ Implementer contract:
 3. The three methods are pure functions of their arguments; the defaults do nothing.
 4. With every parameter at its "off" value the effect must leave the nominal plant unchanged.
 5. The module docstring states the physics, the seed it comes from and what it looks like in a log.
+6. `nests` names simpler catalogue effects this one reproduces with some of its parameters fixed (a sensor
+   lag with no lag share is a pure delay, i.e. a dead time): the diagnosis then prefers the simpler one
+   unless the extra freedom is very strongly evidenced.
 """
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ class Effect:
     title: ClassVar[str] = ""
     seed: ClassVar[str] = ""
     params: ClassVar[tuple[EffectParam, ...]] = ()
+    nests: ClassVar[dict[str, dict[str, float]]] = {}   # simpler effect id -> the parameter values that reduce to it
 
     def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:  # noqa: B027 - optional hook
         """Write kernel augmentation hooks (in place)."""
@@ -64,6 +68,10 @@ class Effect:
             if p.name == name:
                 return p
         raise KeyError(name)
+
+    def reduce_to(self, simpler: str, values: Mapping[str, float]) -> dict[str, float]:
+        """The `nests` effect `simpler`'s values equivalent to these values with the nesting ones fixed."""
+        raise KeyError(simpler)
 
     def describe(self, values: Mapping[str, float]) -> str:
         return ", ".join(f"{p.name} = {values.get(p.name, p.default):.4g} {p.unit}" for p in self.params)

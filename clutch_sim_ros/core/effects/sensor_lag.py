@@ -1,9 +1,17 @@
 """sensor_lag — the clutch-pressure sensor (and its anti-alias filter) is not instantaneous.
 
-Physics: a pressure transducer with its signal conditioning reports a low-passed pressure,
-tau_s dp_meas/dt = p_clutch - p_meas, applied to the simulated pressure after the plant (output side,
-first-order hold exact discretisation); seed 003's measurements go through such a chain. Off value:
-tau_s = 0 (identity).
+Physics: a pressure transducer with its signal conditioning reports a low-passed, late pressure. The
+measurement chain is modelled first-order-plus-dead-time, the classic reduced form of a higher-order
+chain (diaphragm + anti-alias filter + ADC/digital-filter latency), by its total latency T_s (the chain's
+low-frequency group delay, the figure a sensor data sheet calls response delay) and the share s of it
+that is first-order lag:
+
+    tau = s T_s,   T_d = (1 - s) T_s,   tau dp_meas/dt = p_clutch(t - T_d) - p_meas
+
+applied to the simulated pressure after the plant (output side; exact first-order-hold lag, sub-sample
+delay by interpolation); seed 003's measurements go through such a chain. The transport part matters: a
+well-damped second-order sensor (zeta ~ 0.7) has an almost linear phase, i.e. it is mostly delay and only
+a little lag, which a pure first-order lag (s = 1) cannot reproduce. Off value: T_s = 0 (identity, whatever s).
 How it shows in a log: every fast pressure edge is rounded and late (fill jump, step rise, release),
 with no change of the static levels and — unlike dead_time/coil_dynamics — the lag also rounds the
 plant's own fast features (the stroke knee, the overshoot peak is lower).
@@ -14,7 +22,7 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from ._discrete import first_order_lag
+from ._discrete import delay, first_order_lag
 from .base import Effect, EffectParam
 
 
@@ -22,8 +30,28 @@ class SensorLag(Effect):
     id = "sensor_lag"
     title = "pressure-sensor lag"
     seed = "seed 003 (measurement chain)"
-    params = (EffectParam("tau_sensor_s", 0.0, 0.0, 0.05, "s", "sensor first-order time constant"),)
-    typical: ClassVar[dict[str, float]] = {"tau_sensor_s": 0.005}
+    params = (EffectParam("latency_sensor_s", 0.0, 0.0, 0.05, "s", "total measurement-chain latency (lag + delay)"),
+              EffectParam("lag_share", 1.0, 0.0, 1.0, "1", "share of the latency that is first-order lag"))
+    typical: ClassVar[dict[str, float]] = {"latency_sensor_s": 0.005, "lag_share": 0.5}
+    # no lag share: a pure delay, which from the pressure alone is the command dead time (time-invariant plant)
+    nests: ClassVar[dict[str, dict[str, float]]] = {"dead_time": {"lag_share": 0.0}}
+
+    @staticmethod
+    def split(values: Mapping[str, float]) -> tuple[float, float]:
+        """(tau, transport delay) in seconds."""
+        total = max(float(values["latency_sensor_s"]), 0.0)
+        share = min(max(float(values.get("lag_share", 1.0)), 0.0), 1.0)
+        return share * total, (1.0 - share) * total
 
     def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
-        return first_order_lag(t, pressure, float(values["tau_sensor_s"]))
+        tau, late = self.split(values)
+        return first_order_lag(t, delay(t, pressure, late), tau)
+
+    def reduce_to(self, simpler: str, values: Mapping[str, float]) -> dict[str, float]:
+        if simpler != "dead_time":
+            raise KeyError(simpler)
+        return {"delay_s": float(values["latency_sensor_s"])}
+
+    def describe(self, values: Mapping[str, float]) -> str:
+        tau, late = self.split(values)
+        return f"{super().describe(values)} (lag {tau * 1e3:.3g} ms after a {late * 1e3:.3g} ms delay)"
