@@ -11,8 +11,10 @@
 4. Ranking by out-of-sample evidence: each fitted candidate is simulated on the held-out log(s) it never
    saw. score = NRMSE_validation * exp(dBIC_fit / (2 N_eff)), dBIC against the calibrated base on the fit
    logs with N_eff the number of independent residual samples (residual correlation length accounted for):
-   held-out error, times the penalised in-sample gain. The answer is `none` unless the best candidate removes
-   a clear part of the base model's error *above the noise floor* on the held-out data.
+   held-out error, times the penalised in-sample gain. Among nested candidates (Effect.nests: a sensor lag
+   with no lag share is a dead time) the simpler leads unless the richer one's BIC is lower by > 10. The
+   answer is `none` unless the best candidate removes a clear part of the base model's error *above the
+   noise floor* on the held-out data (less of it when the in-sample evidence is very strong).
 5. Uncertain parameters that the base calibration drives to a bound are flagged (seed 002's lesson: a fit
    that needs C_d at its limit is compensating for physics the model lacks).
 """
@@ -644,4 +646,11 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
          f"{100 * d.nrmse_calibrated:.2f} % (calibrated base; nominal {100 * d.nrmse_before:.2f} %) to "
          f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
          f"{100 * held.nrmse_validation:.2f} %.")
+    # a richer candidate that reduces to this one and fitted about as well (the nested rule chose this one)
+    richer = next((o for o in d.ranking[1:] if o.effect != "none" and math.isfinite(o.bic)
+                   and d.effect in get_effect(o.effect).nests and abs(o.bic - held.bic) < -STRONG_DBIC), None)
+    if richer is not None:
+        fixed = ", ".join(f"{k} = {v:g}" for k, v in get_effect(richer.effect).nests[d.effect].items())
+        s += (f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "
+              f"and fits as well; pressure logs alone cannot tell the two apart, and the simpler one is named.")
     return s

@@ -197,8 +197,9 @@ def test_candidates_beyond_polish_top_are_listed_as_screened(tmp_path):
     cfg = load_config()
     truth = perturbed(cfg, OFF_CENTRE).with_effects({"dead_time": {"delay_s": 0.012}})
     logs = load_logs(make_logs(truth, str(tmp_path), noise_Pa=1500.0, seed=11), cfg.params.p_s_nominal)
-    d = diagnose(cfg, logs, DiagnoseOptions(candidates=CANDIDATES.split(","), jobs=2, progress=False, polish_top=1,
-                                            refine_top=1))
+    # (no nested pair among them: a nested simpler candidate is also fitted from the richer one's fit)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=["dead_time", "leakage", "entrained_air"], jobs=2,
+                                            progress=False, polish_top=1, refine_top=1))
     assert [c.effect for c in d.ranking if not c.screened_only] == ["dead_time"]
     screened = [c for c in d.ranking if c.screened_only]
     assert len(screened) == 2 and all(np.isfinite(c.nrmse_fit) and c.params for c in screened)
