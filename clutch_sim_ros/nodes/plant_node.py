@@ -39,6 +39,7 @@ from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, 
 __all__ = ["ValvePlantNode", "main"]
 
 SAFE_CURRENT_A = 0.0
+SUBSCRIBER_SETTLE_S = 1.0  # wall time to let matched readers also match the writer before the first step
 
 
 class _Stats:
@@ -115,8 +116,8 @@ class ValvePlantNode(Node):
                                     "([-1] = no pinning)", read_only=True)
         self.frame_id = declare(self, "frame_id", "clutch", "header.frame_id of the pressure messages")
         self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "before the first step, wait (up to "
-                                            f"60 s) until this many subscribers of {topics.PRESSURE} match",
-                                            lo=0, hi=100, read_only=True)
+                                            f"60 s) until this many subscribers of {topics.PRESSURE} match, "
+                                            "then 1 s for them to match back", lo=0, hi=100, read_only=True)
         check_overrides(self)
         if self.executor_kind not in ("events", "single"):
             raise ConfigError(f"node {self.get_name()}: parameter 'executor' must be 'events' or 'single', "
@@ -279,6 +280,12 @@ class ValvePlantNode(Node):
                     self.get_logger().warning("wait_for_subscribers: timed out after 60 s, starting anyway")
                     break
                 ex.spin_once(timeout_sec=0.05)
+            if self.wait_for_subscribers > 0:
+                # the writer sees a reader before that reader has matched the writer; best-effort samples sent
+                # in between are dropped by the reader (fresh-clone CI: a monitor missed the first 200 ms)
+                settle = time.monotonic() + SUBSCRIBER_SETTLE_S
+                while time.monotonic() < settle and not self._done():
+                    ex.spin_once(timeout_sec=0.05)
             if self.sim_time:
                 self._run_sim(ex)
             else:
