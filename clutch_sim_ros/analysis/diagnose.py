@@ -194,15 +194,22 @@ SCAN_COARSE = np.linspace(-0.10, 0.10, 21)   # strength scan: +-10 % in 1 % step
 SCAN_FINE = np.linspace(-0.01, 0.01, 21)     # ... +-1 % in 0.1 % steps around the best
 
 
+def _effect_values(res: FitResult, effect_id: str) -> dict[str, float]:
+    """The effect's complete values in a fit: its fitted parameters over the fixed (typical) rest."""
+    fitted = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect == effect_id}
+    return {**res.model.effects[effect_id], **fitted}
+
+
 def _strength_scan(sim: BatchSimulator, res: FitResult, effect_id: str, strength: FitParam, unc: list[FitParam],
-                   fit_idx: list[int], logs: Sequence[LogData], on_iter: Callable[[], None] | None = None) -> FitResult:
+                   fit_idx: list[int], on_iter: Callable[[], None] | None = None) -> FitResult:
     """A 1-D scan of the effect's strength around its fitted value (everything else held), then the uncertain
     values refitted there; the better of that and `res`.
 
-    A timing parameter of an effect that keeps the plant's sharp edges (a dead time) has a cost that is
-    smooth only between sample crossings of those edges: near the optimum its valley is ~0.1 ms wide, less
-    than one finite-difference step (seed 22 case_024: 0.68 % NRMSE after the polish, 0.26 % at the best
-    delay 0.1 ms away). Gauss-Newton cannot see such a valley; a scan finds it for a few dozen simulations.
+    A strength whose cost valley is narrower than one finite-difference step is invisible to Gauss-Newton; a
+    scan finds it for a few dozen simulations. Found with the earlier dead time, which delayed the command
+    by sub-sample amounts: the plant's sharp edges crossing sample instants made its cost a staircase with a
+    ~0.1 ms valley (seed 22 case_024: 0.68 % NRMSE after the polish, 0.26 % at the best delay). The dead
+    time is smooth now (core/effects/dead_time.py); the scan stays as the guard for any such parameter.
     """
     k = next(i for i, p in enumerate(res.params) if p.effect == effect_id and p.name == strength.name)
     prob = FitProblem(sim, res.params, res.model, fit_idx)
@@ -431,7 +438,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                               z0=np.concatenate([res.z[:n_eff_par], base_fit.z]), max_nfev=opt.refine_nfev,
                               on_iter=lambda c=c: bar.note(f"refine {c}"))
             fitted[c] = min((cont, fresh, res), key=lambda r: r.cost)
-            fitted[c] = _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx, logs,
+            fitted[c] = _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx,
                                        on_iter=lambda c=c: bar.note(f"scan {c}"))
         # nested candidates (Effect.nests) start afresh from the richer candidate's fit reduced to them (a
         # sensor lag fitted with no lag share IS a dead time of its latency): the simpler one's own polish
@@ -442,8 +449,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
                 if simpler not in fps_of:
                     continue
                 res = fitted[c]
-                vals = eff.reduce_to(simpler, {**res.model.effects[c], **{p.name: p.value(z) for p, z in
-                                                                           zip(res.params, res.z) if p.effect == c}})
+                vals = eff.reduce_to(simpler, _effect_values(res, c))
                 fps = fps_of[simpler]
                 eff_y = dict(base_effects)
                 eff_y[simpler] = {**_typical(simpler), **vals}
@@ -523,8 +529,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             db = b - bic_base
             v = float(np.mean(vals))
             score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0))
-            eff_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect == c}
-            eff_vals = {**res.model.effects[c], **eff_vals}
+            eff_vals = _effect_values(res, c)
             unc_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect is None}
             ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par))
         for c in cands:  # screened but not polished (or not simulable): listed for completeness
@@ -561,7 +566,8 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             # A weak effect can be strongly evidenced in the fit logs yet show only a little on the
             # held-out log (a supply droop shows in the fast fill of a step and a staircase much more than
             # in a shift's ramp: seed 21 case_006, dBIC -34 with 20 % held-out gain; seed 22 case_009,
-            # dBIC -134 with 18 %); no effect-free case of seeds 21/22 reached a negative dBIC at all.
+            # dBIC -134 with 18 %). The held-out log must still confirm it: seed 24 case_029, effect-free,
+            # reached dBIC -83 with a held-out gain of 0.
             if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
                     and evidenced(gain, best.dbic)):
                 chosen = best
@@ -572,8 +578,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             final = res if not val_idx else calibrate(sim, res.params, res.model, list(range(n)), z0=res.z,
                                                       max_nfev=opt.final_nfev, on_iter=lambda: bar.note("final fit"))
             final_model = final.model
-            final_params = {p.name: p.value(z) for p, z in zip(final.params, final.z) if p.effect == c}
-            final_params = {**final.model.effects[c], **final_params}
+            final_params = _effect_values(final, c)
             flags_fit = final
         else:
             final_model = base_all.model
