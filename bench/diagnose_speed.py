@@ -28,7 +28,7 @@ def make_logs(out_dir: str, effect: str, seed: int = 0) -> list[str]:
     from clutch_sim_ros.core.effects import get_effect
     from clutch_sim_ros.core.params import load_config
     from clutch_sim_ros.core.plant import Inputs, Plant
-    from clutch_sim_ros.core.profiles import shift_profile, staircase_profile, step_profile
+    from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, staircase_profile, step_profile
     from clutch_sim_ros.io.benchlog import write_csv
 
     cfg = load_config()

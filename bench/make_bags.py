@@ -26,7 +26,7 @@ sys.path.insert(0, REPO)
 
 from clutch_sim_ros.core.params import load_config  # noqa: E402
 from clutch_sim_ros.core.plant import Inputs, Plant  # noqa: E402
-from clutch_sim_ros.core.profiles import shift_profile, staircase_profile, step_profile  # noqa: E402
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, staircase_profile, step_profile  # noqa: E402
 from clutch_sim_ros.io.benchlog import read_bench_csv, write_csv  # noqa: E402
 from clutch_sim_ros.io.mcap_log import write_bench_mcap  # noqa: E402
 

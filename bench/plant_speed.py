@@ -29,9 +29,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from clutch_sim_ros.core.batch import simulate_batch  # noqa: E402
-from clutch_sim_ros.core.params import PARAM_INDEX, load_config  # noqa: E402
+from clutch_sim_ros.core.params import load_config
+from clutch_sim_ros.plants.valve_clutch import PARAM_INDEX  # noqa: E402
 from clutch_sim_ros.core.plant import Inputs, Plant  # noqa: E402
-from clutch_sim_ros.core.profiles import shift_profile, staircase_profile  # noqa: E402
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, staircase_profile  # noqa: E402
 from clutch_sim_ros.core.reference import reference_simulate  # noqa: E402
 
 SUPPLY = 1.0e6

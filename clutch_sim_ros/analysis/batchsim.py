@@ -1,9 +1,9 @@
-"""Many simulations at once: (parameter set, log) jobs through the compiled batch kernel, in parallel.
+"""Many simulations at once: (candidate model, log) jobs through the compiled batch kernel, in parallel.
 
 Fitting needs hundreds of simulations; one Python-level `Plant.simulate` per job would spend its time in
-set-up, so every batch of candidate models x logs goes through `kernel.simulate_batch_kernel` (numba prange
-over jobs). Effects act exactly as in `Plant`: in-loop hooks into the job's `aug` row, input transforms on
-the job's current array, sensor transforms on the simulated pressure afterwards.
+set-up, so every batch of candidate models x logs goes through the one batch path of the core
+(`core.batch.run_jobs`: numba prange over jobs). Effects act exactly as in `Plant`: in-loop hooks into the
+job's hook row, input transforms on the job's inputs, sensor transforms on the simulated outputs afterwards.
 """
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..core import kernel as K
-from ..core.effects import get_effect
-from ..core.params import PARAM_INDEX, ModelConfig
+from ..core.batch import run_jobs
+from ..core.params import ModelConfig
+from ..core.plant import Plant
 from .dataset import LogData
 
 __all__ = ["Model", "BatchSimulator", "set_jobs"]
@@ -38,74 +38,42 @@ def set_jobs(jobs: int | None) -> int:
 
 
 class BatchSimulator:
-    """Simulates models on a fixed set of logs; failed jobs come back as None (the caller penalises them)."""
+    """Simulates models on a fixed set of logs; failed jobs come back as None (the caller penalises them).
+
+    What comes back per (model, log) is the plant's first measured output (the wet clutch's clutch pressure),
+    as the sensor reports it.
+    """
 
     def __init__(self, config: ModelConfig, logs: Sequence[LogData]):
         self.config = config
         self.logs = list(logs)
-        self.base = config.params.to_array()
-        s = config.solver
-        self._solver = (int(s.substeps), int(s.max_halvings), float(s.newton_tol), int(s.newton_max_iter))
+        self._inputs = [lg.inputs() for lg in self.logs]
+        self.output = config.plant.measured_outputs()[0].name
         self.n_sims = 0  # (model, log) simulations run so far
 
-    def _prepare(self, model: Model, log: LogData):
-        P = self.base.copy()
-        for name, val in model.params.items():
-            P[PARAM_INDEX[name]] = float(val)
-        aug = np.zeros(K.NAUG)
-        u = log.current
-        post = []
-        for eid, vals in model.effects.items():
-            eff = get_effect(eid)
-            full = eff.defaults()
-            full.update({k: float(v) for k, v in vals.items()})
-            eff.apply_hooks(full, aug)
-            u = eff.transform_input(full, log.t, u)
-            post.append((eff, full))
-        return P, aug, np.ascontiguousarray(u, dtype=np.float64), post
+    def plant(self, model: Model) -> Plant:
+        cfg = self.config.with_params(**{k: float(v) for k, v in model.params.items()})
+        return Plant(cfg.with_effects(model.effects))
 
     def run(self, models: Sequence[Model], log_indices: Sequence[int] | None = None) -> list[list[np.ndarray | None]]:
-        """Simulated (sensed) clutch pressure for every model on every selected log: out[model][k]."""
+        """Simulated (sensed) output for every model on every selected log: out[model][k]."""
         idx = list(range(len(self.logs))) if log_indices is None else list(log_indices)
-        jobs = [(m, li) for m in models for li in idx]
+        jobs = [(a, li) for a in range(len(models)) for li in idx]
         if not jobs:
             return [[] for _ in models]
-        nj = len(jobs)
-        Pb = np.empty((nj, K.NPARAM))
-        augb = np.zeros((nj, K.NAUG))
-        t_parts, u_parts, ps_parts, posts = [], [], [], []
-        offsets = np.zeros(nj + 1, dtype=np.int64)
-        for j, (m, li) in enumerate(jobs):
-            log = self.logs[li]
-            P, aug, u, post = self._prepare(m, log)
-            Pb[j] = P
-            augb[j] = aug
-            t_parts.append(log.t)
-            u_parts.append(u)
-            ps_parts.append(np.full(log.n, log.supply))
-            posts.append(post)
-            offsets[j + 1] = offsets[j] + log.n
-        nmax = max(self.logs[li].n for li in idx)
-        out_p = np.zeros((nj, 2, nmax))
-        status = np.zeros((nj, 2), dtype=np.int64)
-        nsub, mh, tol, maxit = self._solver
-        K.simulate_batch_kernel(Pb, augb, np.concatenate(t_parts), np.concatenate(u_parts), np.concatenate(ps_parts),
-                                offsets, np.arange(nj, dtype=np.int64), nsub, mh, tol, maxit, out_p, status)
-        self.n_sims += nj
+        plants = [self.plant(m) for m in models]
+        P_rows = np.array([p.P for p in plants])
+        aug_rows = np.array([p.aug for p in plants])
+        rows, _, _ = run_jobs(self.config.plant, plants, P_rows, aug_rows, self._inputs, jobs, self.config.solver,
+                              [self.output], self.config.params)
+        self.n_sims += len(jobs)
         res: list[list[np.ndarray | None]] = []
         j = 0
         for _m in models:
-            row = []
-            for li in idx:
-                log = self.logs[li]
-                if status[j, 0] != K.OK:
-                    row.append(None)
-                else:
-                    p = out_p[j, 0, :log.n].copy()
-                    for eff, full in posts[j]:
-                        p = eff.transform_output(full, log.t, p)
-                    p = np.asarray(p, dtype=np.float64)
-                    row.append(p if np.all(np.isfinite(p)) else None)
+            row: list[np.ndarray | None] = []
+            for _li in idx:
+                y = rows[j].get(self.output)
+                row.append(y if y is not None and np.all(np.isfinite(y)) else None)
                 j += 1
             res.append(row)
         return res

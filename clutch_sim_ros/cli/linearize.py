@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..core.linearize import format_report, linearize
+    from ..plants.valve_clutch.linearize import format_report, linearize
     from ..core.params import load_config
 
     cfg = load_config(args.config)

@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..core.params import load_config
     from ..core.plant import Inputs, Plant
-    from ..core.profiles import make_profile
+    from ..plants.valve_clutch.profiles import make_profile
     from ..errors import ConfigError
     from ..io.benchlog import read_log, write_csv
 

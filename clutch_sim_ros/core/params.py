@@ -1,8 +1,9 @@
-"""Typed plant configuration: nominal parameters, uncertain ranges, solver settings, effects.
+"""Typed model configuration: which plant, its parameter values, uncertain ranges, solver settings, effects.
 
-`load_config(path)` reads `config/valve_clutch.yaml`; unknown or missing keys raise `ConfigError`
-naming the file and key. `PlantParams.to_array()` packs the parameters into the float64 vector the
-compiled kernel takes (parameters are passed as arguments, never frozen as globals).
+`load_config(path)` reads a model YAML (`plant: <id>`, default `valve_clutch`; the bundled
+`config/valve_clutch.yaml` when no path is given); unknown or missing keys raise `ConfigError` naming the
+file and key. A YAML may omit `parameters` and `uncertain` entirely: the plant's declared nominal values and
+uncertain ranges are used; when it gives `parameters`, it must give every one (no silent defaults).
 """
 from __future__ import annotations
 
@@ -10,85 +11,84 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from .protocol import PlantModel
+from .registry import DEFAULT_PLANT, get_plant
 
 __all__ = [
+    "ParamValues",
     "PlantParams",
     "ParamRange",
     "SolverSettings",
     "ModelConfig",
     "load_config",
+    "nominal_config",
+    "config_from_dict",
     "default_config_path",
-    "PARAM_NAMES",
-    "PARAM_INDEX",
 ]
 
 
-@dataclass(frozen=True)
-class PlantParams:
-    """Nominal plant of shared/plant-reference.md §4 (SI units, gauge pressures)."""
+class ParamValues(Mapping[str, float]):
+    """The values of one plant's parameters (immutable; attribute and item access, SI units).
 
-    rho: float
-    beta: float
-    dp_tr: float
-    tau_f: float
-    k_a: float
-    k_b: float
-    M_v: float
-    K_e: float
-    F_0: float
-    c_v: float
-    x_max: float
-    K_stop: float
-    D_stop: float
-    A_C: float
-    A_D: float
-    V_C: float
-    V_D: float
-    G_C: float
-    G_D: float
-    w: float
-    C_d: float
-    A_leak: float
-    A_p: float
-    V_dead: float
-    p_fill: float
-    V0: float
-    k_s: float
-    F_r0: float
-    k_r: float
-    x_c: float
-    k_pack: float
-    w_s: float
-    p_t: float
-    p_s_nominal: float
+    `to_array()` packs them in the plant's declared order: the float64 vector its compiled kernel takes
+    (parameters are passed as arguments, never frozen as globals). Derived quantities a plant declares
+    (`PlantModel.derived`, e.g. the wet clutch's prestress pressure `p_pre`) read as attributes too.
+    """
+
+    __slots__ = ("plant", "_values")
+
+    def __init__(self, plant: type[PlantModel] | PlantModel, values: Mapping[str, float]):
+        object.__setattr__(self, "plant", plant)
+        object.__setattr__(self, "_values", {n: float(values[n]) for n in plant.param_names()})
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __getattr__(self, name: str) -> float:
+        values = object.__getattribute__(self, "_values")
+        if name in values:
+            return values[name]
+        derived = getattr(object.__getattribute__(self, "plant"), "derived", {})
+        if name in derived:
+            return float(derived[name](values))
+        raise AttributeError(f"plant parameters have no '{name}'")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("ParamValues is immutable; use replace(**changes)")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ParamValues) and self.plant.id == other.plant.id and self._values == other._values
+
+    def __hash__(self) -> int:
+        return hash((self.plant.id, tuple(self._values.items())))
+
+    def __repr__(self) -> str:
+        return f"ParamValues({self.plant.id}: {self._values})"
 
     def to_array(self) -> np.ndarray:
-        return np.array([getattr(self, n) for n in PARAM_NAMES], dtype=np.float64)
+        return np.fromiter(self._values.values(), dtype=np.float64, count=len(self._values))
 
-    def replace(self, **changes: float) -> "PlantParams":
-        bad = set(changes) - set(PARAM_NAMES)
+    def replace(self, **changes: float) -> "ParamValues":
+        bad = set(changes) - set(self._values)
         if bad:
-            raise ConfigError(f"unknown plant parameter(s) {sorted(bad)}")
-        return dataclasses.replace(self, **changes)
-
-    # Derived quantities of the reference (eq. N12), used by the controller feed-forward and reports.
-    @property
-    def p_pre(self) -> float:
-        return self.F_r0 / self.A_p
-
-    @property
-    def p_con(self) -> float:
-        return (self.F_r0 + self.k_r * self.x_c) / self.A_p
+            raise ConfigError(f"unknown {self.plant.id} parameter(s) {sorted(bad)}")
+        return ParamValues(self.plant, {**self._values, **{k: float(v) for k, v in changes.items()}})
 
 
-PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(PlantParams))
-PARAM_INDEX: dict[str, int] = {n: k for k, n in enumerate(PARAM_NAMES)}
+#: the name the wet-clutch code has always used for its parameter set
+PlantParams = ParamValues
 
 
 @dataclass(frozen=True)
@@ -124,13 +124,21 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Everything that defines a model: base plant, uncertain ranges, solver, added effects."""
+    """Everything that defines a model: the plant, its parameter values, uncertain ranges, solver, effects."""
 
-    params: PlantParams
+    params: ParamValues
     uncertain: Mapping[str, ParamRange]
     solver: SolverSettings = field(default_factory=SolverSettings)
     effects: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     source: str = "<memory>"
+
+    @property
+    def plant_id(self) -> str:
+        return self.params.plant.id
+
+    @property
+    def plant(self) -> PlantModel:
+        return get_plant(self.plant_id)
 
     def with_params(self, **changes: float) -> "ModelConfig":
         return dataclasses.replace(self, params=self.params.replace(**changes))
@@ -140,7 +148,8 @@ class ModelConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "parameters": {n: float(getattr(self.params, n)) for n in PARAM_NAMES},
+            "plant": self.plant_id,
+            "parameters": {n: float(v) for n, v in self.params.items()},
             "uncertain": {n: {"min": r.min, "max": r.max} for n, r in self.uncertain.items()},
             "solver": dataclasses.asdict(self.solver),
             "effects": {k: {pk: float(pv) for pk, pv in v.items()} for k, v in self.effects.items()},
@@ -153,23 +162,35 @@ class ModelConfig:
             yaml.safe_dump(self.to_dict(), fh, sort_keys=False)
 
 
-def default_config_path() -> str:
-    """The bundled config: the installed share directory, else the source tree's config/."""
+def default_config_path(plant_id: str | None = None) -> str:
+    """A plant's bundled model YAML: the installed share directory, else the source tree's config/."""
+    plant = get_plant(plant_id)
+    name = plant.config_file
+    if not name:
+        raise ConfigError(f"plant '{plant.id}' has no bundled config file (its declared nominal values are used)")
     here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, "..", "..", "config", "valve_clutch.yaml")]
+    candidates = [os.path.join(here, "..", "..", "config", name)]
     try:  # installed as a ROS package (colcon or pip data_files)
         from ament_index_python.packages import get_package_share_directory
 
-        candidates.append(os.path.join(get_package_share_directory("clutch_sim_ros"), "config", "valve_clutch.yaml"))
+        candidates.append(os.path.join(get_package_share_directory("clutch_sim_ros"), "config", name))
     except Exception:  # noqa: BLE001 - no ament index: fall back to the source tree
         pass
     import sys
 
-    candidates.append(os.path.join(sys.prefix, "share", "clutch_sim_ros", "config", "valve_clutch.yaml"))
+    candidates.append(os.path.join(sys.prefix, "share", "clutch_sim_ros", "config", name))
     for c in candidates:
         if os.path.isfile(c):
             return os.path.normpath(c)
-    raise ConfigError("bundled config/valve_clutch.yaml not found (is clutch_sim_ros installed?)")
+    raise ConfigError(f"bundled config/{name} not found (is clutch_sim_ros installed?)")
+
+
+def nominal_config(plant_id: str | None = None) -> ModelConfig:
+    """A plant's nominal model: its bundled YAML when it has one, else its declared specs."""
+    plant = get_plant(plant_id)
+    if plant.config_file:
+        return load_config(default_config_path(plant.id))
+    return config_from_dict({"plant": plant.id}, src=f"<plant {plant.id}>")
 
 
 def _number(src: str, key: str, value: Any) -> float:
@@ -198,27 +219,35 @@ def _check_keys(src: str, where: str, got: Mapping[str, Any], allowed: set[str],
 def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelConfig:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{src}: top level must be a mapping")
-    _check_keys(src, "", data, {"parameters", "uncertain", "solver", "effects"}, {"parameters", "uncertain"})
-    praw = data["parameters"]
-    if not isinstance(praw, Mapping):
-        raise ConfigError(f"{src}: parameters: must be a mapping")
-    _check_keys(src, "parameters.", praw, set(PARAM_NAMES), set(PARAM_NAMES))
-    values = {n: _number(src, f"parameters.{n}", praw[n]) for n in PARAM_NAMES}
-    positive = set(PARAM_NAMES) - {"p_t"}
-    for n in positive:
-        if values[n] <= 0:
-            raise ConfigError(f"{src}: parameters.{n}: must be > 0, got {values[n]}")
-    if values["A_C"] <= values["A_D"]:
-        raise ConfigError(f"{src}: parameters.A_C must exceed A_D (net feedback area), got {values['A_C']} <= {values['A_D']}")
-    params = PlantParams(**values)
+    _check_keys(src, "", data, {"plant", "parameters", "uncertain", "solver", "effects"}, set())
+    try:
+        plant = get_plant(str(data.get("plant") or DEFAULT_PLANT))
+    except ConfigError as exc:
+        raise ConfigError(f"{src}: plant: {exc}") from None
+    names = plant.param_names()
+    praw = data.get("parameters")
+    if praw is None:
+        values = plant.nominal_values()
+    else:
+        if not isinstance(praw, Mapping):
+            raise ConfigError(f"{src}: parameters: must be a mapping")
+        _check_keys(src, "parameters.", praw, set(names), set(names))
+        values = {n: _number(src, f"parameters.{n}", praw[n]) for n in names}
+    for spec in plant.params:
+        spec.check(values[spec.name], src)
+    _check_plant_rules(plant, values, src)
+    params = ParamValues(plant, values)
 
-    uraw = data["uncertain"] or {}
-    if not isinstance(uraw, Mapping):
-        raise ConfigError(f"{src}: uncertain: must be a mapping")
+    if "uncertain" in data:
+        uraw = data["uncertain"] or {}
+        if not isinstance(uraw, Mapping):
+            raise ConfigError(f"{src}: uncertain: must be a mapping")
+    else:
+        uraw = {p.name: {"min": p.range[0], "max": p.range[1]} for p in plant.params if p.range is not None}
     uncertain: dict[str, ParamRange] = {}
     for name, rng in uraw.items():
-        if name not in PARAM_INDEX:
-            raise ConfigError(f"{src}: unknown key 'uncertain.{name}' (not a plant parameter)")
+        if name not in values:
+            raise ConfigError(f"{src}: unknown key 'uncertain.{name}' (not a {plant.id} parameter)")
         if not isinstance(rng, Mapping):
             raise ConfigError(f"{src}: uncertain.{name}: expected {{min: .., max: ..}}")
         _check_keys(src, f"uncertain.{name}.", rng, {"min", "max"}, {"min", "max"})
@@ -247,16 +276,24 @@ def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelCon
             raise ConfigError(f"{src}: effects.{eid}: must be a mapping of parameter to value")
         effects[str(eid)] = {str(k): _number(src, f"effects.{eid}.{k}", v) for k, v in eparams.items()}
     cfg = ModelConfig(params=params, uncertain=uncertain, solver=solver, effects=effects, source=src)
-    if effects:  # validated against the effect registry (names, parameter keys, bounds)
+    if effects:  # validated against the effect registry (names, parameter keys, bounds, the plant)
         from .effects import validate_effects
 
-        validate_effects(effects, src)
+        validate_effects(effects, src, plant)
     return cfg
 
 
-def load_config(path: str | None = None) -> ModelConfig:
-    """Load a model YAML; `None` loads the bundled nominal plant."""
-    path = path or default_config_path()
+def _check_plant_rules(plant: PlantModel, values: Mapping[str, float], src: str) -> None:
+    """Relations between parameters a plant declares (`PlantModel.validate`)."""
+    problem = plant.validate(values)
+    if problem:
+        raise ConfigError(f"{src}: parameters: {problem}")
+
+
+def load_config(path: str | None = None, plant: str | None = None) -> ModelConfig:
+    """Load a model YAML; `None` loads the nominal model of `plant` (default: the wet clutch)."""
+    if path is None:
+        return nominal_config(plant)
     try:
         with open(path, encoding="utf-8") as fh:
             data = yaml.safe_load(fh)
@@ -266,4 +303,7 @@ def load_config(path: str | None = None) -> ModelConfig:
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
         raise ConfigError(f"{path}{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    return config_from_dict(data, src=path)
+    cfg = config_from_dict(data, src=path)
+    if plant is not None and get_plant(plant).id != cfg.plant_id:
+        raise ConfigError(f"{path}: plant: the file models '{cfg.plant_id}', but '{plant}' was asked for")
+    return cfg

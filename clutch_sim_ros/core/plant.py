@@ -1,12 +1,15 @@
 """The plant front: one `Plant` built from a `ModelConfig`, used offline (`simulate`) and in real time (`Stepper`).
 
-    plant = Plant(load_config())
-    res = plant.simulate(Inputs(t, current_A, supply_Pa))     # whole log, SimResult
-    stp = plant.stepper(current0=0.0, supply=1e6)             # real-time node use
-    stp.step(0.63, 1e6, 1e-3); stp.p_clutch
+    plant = Plant(load_config())                                  # the wet clutch (or `plant: <id>` in the YAML)
+    res = plant.simulate(Inputs.of(t, current_cmd=i, p_supply=1e6))
+    res.p_clutch, res["x_piston"], res.columns()                  # outputs by name; SIM.csv columns
+    stp = plant.stepper({"current_cmd": 0.0})                     # real-time node use
+    stp.step([0.63, 1e6], 1e-3); stp.value("p_clutch")
 
-Both paths run the same compiled kernel (core/kernel.py). Effects in `config.effects` augment it:
-in-loop hooks go into the kernel's `aug` vector, input/output transforms wrap the arrays.
+Any plant of the protocol (core/protocol.py) runs through the same compiled integrator (core/integrator.py).
+Effects in `config.effects` augment it the same way offline and in real time: in-loop hooks go into the
+plant's hook vector by name, input-side transforms act on its command inputs, sensor-side transforms on its
+measured outputs (streamed sample by sample in the stepper, core/effects/stream.py).
 """
 from __future__ import annotations
 
@@ -16,176 +19,315 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
-from . import kernel as K
+from . import integrator as I
 from .effects import get_effect
 from .params import ModelConfig
+from .protocol import Hooks, PlantModel, Signal
 
-__all__ = ["Inputs", "SimResult", "Plant", "Stepper", "simulate", "STATE_NAMES", "OUTPUT_COLUMNS"]
-
-STATE_NAMES = ("i_f", "x", "v", "p_c", "p_d", "V_cl", "p_v", "q_l", "p_sup", "s_h")
-OUTPUT_COLUMNS = ("time_s", "p_clutch_Pa", "p_reduced_Pa", "x_spool_m", "x_piston_m", "q_valve_m3s", "current_A")
-_STATUS_TEXT = {
-    K.ERR_NEWTON: "Newton iteration failed after the maximum number of step halvings (step-size collapse)",
-    K.ERR_NONFINITE: "state became NaN/inf",
-    K.ERR_DIVERGED: "state diverged out of the physical envelope",
-}
+__all__ = ["Inputs", "SimResult", "Plant", "Stepper", "simulate"]
 
 
 @dataclass(frozen=True)
 class Inputs:
-    """Plant inputs at the log's time stamps (SI): time [s], current command [A], supply pressure [Pa]."""
+    """Plant inputs at the log's time stamps (SI): time [s] and one array per input signal (by name).
+
+    Inputs a log does not carry take the plant's default (a condition's parameter, e.g. the wet clutch's
+    nominal supply pressure). `Inputs.make(t, current, supply)` is the wet clutch's short form.
+    """
 
     t: np.ndarray
-    current: np.ndarray
-    supply: np.ndarray
+    values: Mapping[str, np.ndarray]
+
+    @classmethod
+    def of(cls, t: Sequence[float], **signals: float | Sequence[float]) -> "Inputs":
+        tt = np.ascontiguousarray(t, dtype=np.float64)
+        if tt.ndim != 1:
+            raise ValueError("`t` must be a 1-D array")
+        if tt.size < 2:
+            raise ValueError("`t` needs at least two samples")
+        vals: dict[str, np.ndarray] = {}
+        for name, v in signals.items():
+            arr = np.full_like(tt, float(v)) if np.ndim(v) == 0 else np.ascontiguousarray(v, dtype=np.float64)
+            if arr.shape != tt.shape:
+                raise ValueError(f"input '{name}' has {arr.size} samples, `t` has {tt.size}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"input '{name}' must be finite")
+            vals[name] = arr
+        if not np.all(np.isfinite(tt)):
+            raise ValueError("inputs must be finite")
+        if np.any(np.diff(tt) <= 0):
+            k = int(np.argmax(np.diff(tt) <= 0)) + 1
+            raise ValueError(f"`t` must increase strictly (sample {k}: {tt[k]} after {tt[k - 1]})")
+        return cls(tt, vals)
 
     @classmethod
     def make(cls, t: Sequence[float], current: Sequence[float], supply: float | Sequence[float]) -> "Inputs":
-        t = np.ascontiguousarray(t, dtype=np.float64)
-        cur = np.ascontiguousarray(current, dtype=np.float64)
-        sup = np.full_like(t, float(supply)) if np.ndim(supply) == 0 else np.ascontiguousarray(supply, dtype=np.float64)
-        if t.ndim != 1 or cur.shape != t.shape or sup.shape != t.shape:
-            raise ValueError("`t`, `current` and `supply` must be 1-D arrays of the same length")
-        if t.size < 2:
-            raise ValueError("`t` needs at least two samples")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(cur)) and np.all(np.isfinite(sup))):
-            raise ValueError("inputs must be finite")
-        if np.any(np.diff(t) <= 0):
-            k = int(np.argmax(np.diff(t) <= 0)) + 1
-            raise ValueError(f"`t` must increase strictly (sample {k}: {t[k]} after {t[k - 1]})")
-        return cls(t, cur, sup)
+        """The wet clutch's inputs: current command [A] and supply pressure [Pa]."""
+        return cls.of(t, current_cmd=current, p_supply=supply)
+
+    @property
+    def current(self) -> np.ndarray:
+        return self.values["current_cmd"]
+
+    @property
+    def supply(self) -> np.ndarray:
+        return self.values["p_supply"]
+
+    def matrix(self, plant: PlantModel, params: Mapping[str, float]) -> np.ndarray:
+        """(n, n_inputs) C-contiguous input matrix in the plant's input order (defaults filled in)."""
+        unknown = sorted(set(self.values) - set(plant.input_index()))
+        if unknown:
+            raise ConfigError(f"plant {plant.id} has no input '{unknown[0]}' "
+                              f"(inputs: {', '.join(s.name for s in plant.inputs)})")
+        U = np.empty((self.t.size, len(plant.inputs)))
+        for j, sig in enumerate(plant.inputs):
+            U[:, j] = self.values[sig.name] if sig.name in self.values else plant.default_input(sig, params)
+        return U
 
 
 @dataclass
 class SimResult:
-    t: np.ndarray
-    p_clutch: np.ndarray
-    p_reduced: np.ndarray
-    x_spool: np.ndarray
-    x_piston: np.ndarray
-    q_valve: np.ndarray
-    current: np.ndarray
-    v_spool: np.ndarray
-    p_c: np.ndarray
-    p_d: np.ndarray
-    p_supply: np.ndarray
-    p_clutch_true: np.ndarray = field(repr=False, default=None)  # before any sensor-side effect
+    """Outputs at the input time stamps, by output name (attribute or item access: `res.p_clutch`).
 
-    def columns(self) -> dict[str, np.ndarray]:
-        return {
-            "time_s": self.t,
-            "p_clutch_Pa": self.p_clutch,
-            "p_reduced_Pa": self.p_reduced,
-            "x_spool_m": self.x_spool,
-            "x_piston_m": self.x_piston,
-            "q_valve_m3s": self.q_valve,
-            "current_A": self.current,
-        }
+    Measured outputs are as the sensor reports them (after sensor-side effects); `true` holds them before.
+    """
+
+    t: np.ndarray
+    outputs: dict[str, np.ndarray]
+    plant: PlantModel = field(repr=False)
+    true: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        outputs = self.__dict__.get("outputs", {})
+        if name in outputs:
+            return outputs[name]
+        if name.endswith("_true") and name[:-5] in self.__dict__.get("true", {}):
+            return self.__dict__["true"][name[:-5]]
+        raise AttributeError(name)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.outputs[name]
+
+    def columns(self, names: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+        """Log columns `time_s` + `<output>_<unit>` (the plant's `sim_columns` unless names are given)."""
+        idx = self.plant.output_index()
+        chosen = list(names if names is not None else (self.plant.sim_columns or idx))
+        out = {"time_s": self.t}
+        for n in chosen:
+            out[self.plant.outputs[idx[n]].column] = self.outputs[n]
+        return out
 
 
 class Plant:
-    """A compiled plant for one `ModelConfig` (base parameters + effects)."""
+    """A compiled plant for one `ModelConfig` (its plant, base parameters and effects)."""
 
     def __init__(self, config: ModelConfig, effects: Mapping[str, Mapping[str, float]] | None = None):
         self.config = config
+        self.model: PlantModel = config.plant
+        self.kernel = self.model.kernel
         self.P = config.params.to_array()
         self.effects = {k: dict(v) for k, v in (config.effects if effects is None else effects).items()}
-        self.aug = np.zeros(K.NAUG)
+        hooks = Hooks(self.model)
         self._effect_objs = []
         for eid, vals in self.effects.items():
             eff = get_effect(eid)
+            why = eff.not_applicable(self.model)
+            if why:
+                raise ConfigError(f"effect '{eid}' does not apply to plant {self.model.id}: {why}")
             full = eff.defaults()
             full.update(vals)
-            eff.apply_hooks(full, self.aug)
+            eff.apply_hooks(full, hooks)
             self._effect_objs.append((eff, full))
+        self.aug = hooks.values
         s = config.solver
         self.nsub, self.max_halvings, self.tol, self.maxit = s.substeps, s.max_halvings, s.newton_tol, s.newton_max_iter
+        k = self.kernel
+        self.fns = (k.derive, k.rhs, k.outputs, k.scales, k.active, k.rest, k.check)
+        self._cmd = [(j, s) for j, s in enumerate(self.model.inputs) if s.role == "command"]
+        self._meas = [(j, s) for j, s in enumerate(self.model.outputs) if s.measured]
+
+    # ---- effects on the arrays around the kernel ------------------------------------------------
+    def effective_inputs(self, t: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The inputs the plant sees: input-side effects applied to the command inputs they target."""
+        for eff, vals in self._effect_objs:
+            for j, sig in self._cmd:
+                if eff.acts_on_input(sig):
+                    U = U.copy() if not U.flags.writeable else U
+                    U[:, j] = eff.transform_input(vals, t, np.ascontiguousarray(U[:, j]))
+        return np.ascontiguousarray(U, dtype=np.float64)
+
+    def sense(self, signal: Signal, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """A measured output as its sensor reports it (the sensor-side effects that act on it)."""
+        for eff, vals in self._effect_objs:
+            if eff.acts_on_output(signal):
+                y = eff.transform_output(vals, t, y)
+        return np.asarray(y, dtype=np.float64)
+
+    def sensed(self, t: np.ndarray, out: np.ndarray) -> dict[str, np.ndarray]:
+        """Measured outputs as the sensors report them (sensor-side effects), by name."""
+        return {sig.name: self.sense(sig, t, out[j]) for j, sig in self._meas}
+
+    # legacy wet-clutch names
+    def effective_current(self, t: np.ndarray, current: np.ndarray) -> np.ndarray:
+        U = np.zeros((np.asarray(t).size, len(self.model.inputs)))
+        U[:, self.model.input_index()["current_cmd"]] = current
+        return self.effective_inputs(np.asarray(t, dtype=np.float64), U)[:, self.model.input_index()["current_cmd"]]
 
     # ---- offline ----------------------------------------------------------------------------
-    def effective_current(self, t: np.ndarray, current: np.ndarray) -> np.ndarray:
-        for eff, vals in self._effect_objs:
-            current = eff.transform_input(vals, t, current)
-        return np.ascontiguousarray(current, dtype=np.float64)
-
-    def sensed_pressure(self, t: np.ndarray, p: np.ndarray) -> np.ndarray:
-        for eff, vals in self._effect_objs:
-            p = eff.transform_output(vals, t, p)
-        return p
+    def input_matrix(self, inputs: Inputs) -> np.ndarray:
+        return inputs.matrix(self.model, self.config.params)
 
     def simulate(self, inputs: Inputs) -> SimResult:
         t = inputs.t
-        u = self.effective_current(t, inputs.current)
-        out = np.zeros((K.NOUT, t.size))
-        yf = np.zeros(K.NX)
-        st, idx = K.simulate_kernel(self.P, self.aug, t, u, inputs.supply, self.nsub, self.max_halvings,
-                                    self.tol, self.maxit, out, yf)
-        if st != K.OK:
-            raise SimulationError(self._failure_text(st, float(t[max(idx, 0)]), yf))
-        p_true = out[K.OUT_P_CLUTCH].copy()
-        return SimResult(
-            t=t, p_clutch=self.sensed_pressure(t, p_true), p_reduced=out[K.OUT_P_REDUCED], x_spool=out[K.OUT_X],
-            x_piston=out[K.OUT_XP], q_valve=out[K.OUT_Q], current=out[K.OUT_I], v_spool=out[K.OUT_V],
-            p_c=out[K.OUT_PC], p_d=out[K.OUT_PD], p_supply=out[K.OUT_PSUP], p_clutch_true=p_true,
-        )
+        U = self.effective_inputs(t, inputs.matrix(self.model, self.config.params))
+        k = self.kernel
+        out = np.zeros((k.nout, t.size))
+        yf = np.zeros(k.nx)
+        st, idx = I.simulate_kernel(*self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
+                                    self.maxit, out, yf, np.zeros(max(k.nd, 1)), np.zeros(max(k.nws, 1)))
+        if st != I.OK:
+            raise SimulationError(self.failure_text(st, float(t[max(idx, 0)]), yf))
+        names = [s.name for s in self.model.outputs]
+        outputs = {n: out[j] for j, n in enumerate(names)}
+        sensed = self.sensed(t, out)
+        true = {n: outputs[n].copy() for n in sensed}
+        outputs.update(sensed)
+        return SimResult(t, outputs, self.model, true)
 
-    @staticmethod
-    def _failure_text(status: int, t: float, y: np.ndarray) -> str:
-        state = ", ".join(f"{n}={v:.6g}" for n, v in zip(STATE_NAMES, y))
-        return f"simulation failed at t = {t:.4f} s: {_STATUS_TEXT.get(status, status)}; state {state}"
+    def failure_text(self, status: int, t: float, y: np.ndarray) -> str:
+        state = ", ".join(f"{s.name}={v:.6g}" for s, v in zip(self.model.states, y))
+        return f"simulation failed at t = {t:.4f} s: {I.STATUS_TEXT.get(status, status)}; state {state}"
+
+    def steady_state(self, u: Mapping[str, float] | Sequence[float]) -> np.ndarray:
+        """The state at rest for constant inputs u (by name, or in the plant's input order)."""
+        u_vec = self._input_vector(u)
+        k = self.kernel
+        buf = I.Buffers(k.nx, u_vec.size, self.P.size, self.aug.size, k.nd, k.nws)
+        y = np.zeros(k.nx)
+        mat, vec, key, D, ws, act, piv = buf.astuple()
+        st = I.equilibrate_kernel(*self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
+        if st != I.OK:
+            raise SimulationError(self.failure_text(st, 0.0, y))
+        return y
 
     # ---- real time ---------------------------------------------------------------------------
-    def stepper(self, current0: float = 0.0, supply: float | None = None) -> "Stepper":
-        return Stepper(self, current0, self.P[K.P_S_NOM] if supply is None else supply)
+    def stepper(self, inputs0: Mapping[str, float] | Sequence[float] | float | None = None,
+                supply: float | None = None) -> "Stepper":
+        """A real-time stepper at rest in the steady state of `inputs0` (by name or in input order).
+
+        The wet clutch's short form `stepper(current0, supply)` is kept.
+        """
+        return Stepper(self, self._input_vector(inputs0, supply))
+
+    def _input_vector(self, inputs0, supply=None) -> np.ndarray:
+        model = self.model
+        u = np.array([model.default_input(s, self.config.params) for s in model.inputs], dtype=np.float64)
+        idx = model.input_index()
+        if isinstance(inputs0, Mapping):
+            for name, v in inputs0.items():
+                if name not in idx:
+                    raise ConfigError(f"plant {model.id} has no input '{name}'")
+                u[idx[name]] = float(v)
+        elif inputs0 is not None and np.ndim(inputs0) == 0:
+            u[0] = float(inputs0)       # wet-clutch form: current first
+            if supply is not None:
+                u[idx["p_supply"]] = float(supply)
+        elif inputs0 is not None:
+            u[:] = np.asarray(inputs0, dtype=np.float64)
+        return u
 
 
 class Stepper:
     """Fixed-step real-time integration: state in place, outputs in place, no allocation per step.
 
-    Input-side effects with memory (dead time, lags) are not applied here; the nodes run the plant with
-    its in-loop hooks (see docs/effects.md).
+    Input- and sensor-side effects are streamed sample by sample with the same discretisation as offline
+    (core/effects/stream.py), so a fitted model behaves in the nodes as in `Plant.simulate`.
     """
 
-    def __init__(self, plant: Plant, current0: float, supply: float):
+    def __init__(self, plant: Plant, u0: np.ndarray):
+        k = plant.kernel
         self.plant = plant
-        self.y = np.zeros(K.NX)
-        self.pr = np.zeros(1)
-        self._work = np.zeros((6, K.WS, K.WS))
-        self._act = np.zeros(K.NX, dtype=np.int64)
-        self._piv = np.zeros(K.NX, dtype=np.int64)
-        self.out = np.zeros((K.NOUT, 1))
+        self.model = plant.model
+        self.y = np.zeros(k.nx)
+        self._buf = I.Buffers(k.nx, len(self.model.inputs), plant.P.size, plant.aug.size, k.nd, k.nws)
+        self.out = np.zeros((k.nout, 1))
         self.t = 0.0
-        self._u = float(current0)
-        self._ps = float(supply)
-        st = K.equilibrate(plant.P, plant.aug, self.y, self.pr, self._u, self._ps, self._work, self._act, self._piv)
-        if st != K.OK:
-            raise SimulationError(Plant._failure_text(st, 0.0, self.y))
-        K.write_outputs(plant.P, plant.aug, self.y, self.pr[0], self._u, self._ps, self.out, 0, self._work)
+        self._streams = _Streams(plant)
+        self._u = self._streams.inputs(np.array(u0, dtype=np.float64), reset=True)
+        self._u_new = self._u.copy()
+        mat, vec, key, D, ws, act, piv = self._buf.astuple()
+        st = I.equilibrate_kernel(*plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
+        if st != I.OK:
+            raise SimulationError(plant.failure_text(st, 0.0, self.y))
+        I.outputs_eval(*plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
+        self.sensed = self.out[:, 0].copy()
+        self._streams.outputs(self.sensed, reset=True)
+        self._index = self.model.output_index()
+        self._pc = self._index.get("p_clutch", 0)
 
-    def step(self, current: float, supply: float, dt: float) -> None:
-        """Advance by dt [s] with the current ramped linearly from the previous command to `current`."""
+    def step(self, u: Sequence[float] | float, supply: float | None = None, dt: float | None = None) -> None:
+        """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
+
+        `u` is the input vector in the plant's input order; the wet clutch's `step(current, supply, dt)` is kept.
+        """
+        if dt is None:  # step(u_vector, dt)
+            dt = float(supply)  # type: ignore[arg-type]
+            self._u_new[:] = u
+        else:
+            self._u_new[0] = u
+            self._u_new[1] = supply
         p = self.plant
-        st = K.step_kernel(p.P, p.aug, self.y, self.pr, self.t, dt, self._u, current, self._ps, supply,
-                           p.nsub, p.max_halvings, p.tol, p.maxit, self._work, self._act, self._piv, self.out)
-        if st != K.OK:
-            raise SimulationError(Plant._failure_text(st, self.t, self.y))
+        u1 = self._streams.inputs(self._u_new, dt=dt)
+        mat, vec, key, D, ws, act, piv = self._buf.astuple()
+        st = I.step_kernel(*p.fns, p.P, p.aug, self.y, self.t, dt, self._u, u1, p.nsub, p.max_halvings, p.tol,
+                           p.maxit, mat, vec, key, D, ws, act, piv, self.out)
+        if st != I.OK:
+            raise SimulationError(p.failure_text(st, self.t, self.y))
         self.t += dt
-        self._u = current
-        self._ps = supply
+        self._u[:] = u1
+        self.sensed[:] = self.out[:, 0]
+        self._streams.outputs(self.sensed, dt=dt)
 
     @property
     def p_clutch(self) -> float:
-        return float(self.out[K.OUT_P_CLUTCH, 0])
+        return float(self.sensed[self._pc])
 
-    def output(self, name: int) -> float:
-        return float(self.out[name, 0])
+    def value(self, name: str) -> float:
+        """An output by name (measured outputs as the sensor reports them)."""
+        return float(self.sensed[self._index[name]])
+
+    def output(self, index: int) -> float:
+        """An output by its index in the plant's output order (the wet clutch's kernel.OUT_*)."""
+        return float(self.sensed[index])
+
+
+class _Streams:
+    """The plant's input- and sensor-side effects as sample-by-sample filters (real-time stepper)."""
+
+    def __init__(self, plant: Plant):
+        self.inp = []
+        self.outp = []
+        for eff, vals in plant._effect_objs:  # noqa: SLF001 - the plant's own effect list
+            for j, sig in plant._cmd:  # noqa: SLF001
+                if eff.acts_on_input(sig):
+                    self.inp.append((j, eff.input_stream(vals)))
+            for j, sig in plant._meas:  # noqa: SLF001
+                if eff.acts_on_output(sig):
+                    self.outp.append((j, eff.output_stream(vals)))
+
+    def inputs(self, u: np.ndarray, dt: float = 0.0, reset: bool = False) -> np.ndarray:
+        if not self.inp:
+            return u.copy() if reset else u
+        u = u.copy()
+        for j, s in self.inp:
+            u[j] = s.reset(u[j]) if reset else s.step(u[j], dt)
+        return u
+
+    def outputs(self, y: np.ndarray, dt: float = 0.0, reset: bool = False) -> None:
+        for j, s in self.outp:
+            y[j] = s.reset(y[j]) if reset else s.step(y[j], dt)
 
 
 def simulate(config: ModelConfig, inputs: Inputs) -> SimResult:
     """Simulate a whole log with the config's plant (and its effects)."""
     return Plant(config).simulate(inputs)
-
-
-def check_finite_config(config: ModelConfig) -> None:
-    arr = config.params.to_array()
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{config.source}: non-finite parameter")

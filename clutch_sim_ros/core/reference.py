@@ -1,9 +1,11 @@
-"""Reference solution: scipy's Radau on the plant reference's six equations, exactly as written (§3).
+"""Reference solutions: scipy's stiff solvers on a plant's own compiled right-hand side and Jacobian.
 
-The sixth state is p_r itself (dp_r/dt = Q_in / C_cl(p_r)); the right-hand side and its Jacobian come
-from the same compiled kernel as the fast path (`kernel.rhs_pressure_form`), so the two differ only in
-the integration scheme. Integration restarts at the command's break points (§3, "Integration"), and the
-initial state is the 30 s constant-input integration from the rest state of §3.
+The same equations as the fast path (the plant's `kernel.rhs`), a different integration scheme: `solve_ivp`
+(Radau by default) at a tight tolerance, restarted at the inputs' break points (where the piecewise-linear
+inputs change slope), from the steady state of the first input. A plant may supply its own reference form
+(`PlantModel.reference_simulate`, e.g. the wet clutch integrates the plant reference's pressure form).
+
+    ref = reference_simulate(Plant(config), inputs, rtol=1e-9)     # {'t', <output>: array, ..., 'nfev'}
 """
 from __future__ import annotations
 
@@ -11,72 +13,70 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import SimulationError
-from . import kernel as K
+from . import integrator as I
 from .plant import Inputs, Plant
 
-__all__ = ["reference_simulate", "reference_initial_state"]
-
-
-def _fun_jac(plant: Plant, inputs: Inputs):
-    P, aug = plant.P, plant.aug
-    t_s, u_s, ps_s = inputs.t, inputs.current, inputs.supply
-    f6 = np.zeros(6)
-    J6 = np.zeros((6, 6))
-
-    def u_at(t: float) -> tuple[float, float]:
-        return float(np.interp(t, t_s, u_s)), float(np.interp(t, t_s, ps_s))
-
-    def fun(t, z):
-        u, ps = u_at(t)
-        K.rhs_pressure_form(P, aug, z, u, ps, f6, J6)
-        return f6.copy()
-
-    def jac(t, z):
-        u, ps = u_at(t)
-        K.rhs_pressure_form(P, aug, z, u, ps, f6, J6)
-        return J6.copy()
-
-    return fun, jac
-
-
-def _atol(n: int = 6) -> np.ndarray:
-    return np.array([1e-6, 1e-9, 1e-6, 1.0, 1.0, 1.0])[:n]
-
-
-def reference_initial_state(plant: Plant, current: float, supply: float, rtol: float = 1e-9) -> np.ndarray:
-    """§3 initial condition: 30 s at constant input from i_f = 0, x = -x_max - F_0/K_stop, v = 0, p = 0."""
-    P = plant.P
-    z0 = np.array([0.0, -P[K.X_MAX] - P[K.F_0] / P[K.K_STOP], 0.0, 0.0, 0.0, 0.0])
-    inp = Inputs.make([0.0, 30.0], [current, current], [supply, supply])
-    fun, jac = _fun_jac(plant, inp)
-    sol = solve_ivp(fun, (0.0, 30.0), z0, method="Radau", jac=jac, rtol=rtol, atol=_atol())
-    if not sol.success:
-        raise SimulationError(f"reference equilibrium failed: {sol.message}")
-    return sol.y[:, -1]
+__all__ = ["reference_simulate", "generic_reference"]
 
 
 def reference_simulate(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau") -> dict[str, np.ndarray]:
-    """Tight-tolerance solution at the inputs' time stamps; returns {'p_clutch', 'x_spool', 'nfev', ...}."""
-    if plant.aug[[K.AUG_I_LINE, K.AUG_R_SUP, K.AUG_F_SEAL]].any():
-        raise ValueError("the reference solver covers the six-state plant only (no line/supply/seal hooks)")
+    """Tight-tolerance solution at the inputs' time stamps; outputs by name plus 'nfev'."""
+    own = getattr(plant.model, "reference_simulate", None)
+    if own is not None:
+        return own(plant, inputs, rtol=rtol, method=method)
+    return generic_reference(plant, inputs, rtol=rtol, method=method)
+
+
+def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau",
+                      atol_scale: float = 1.0) -> dict[str, np.ndarray]:
+    """solve_ivp on the plant's kernel (active states only; absolute tolerances from the state specs)."""
+    k = plant.kernel
     t = inputs.t
-    z = reference_initial_state(plant, float(inputs.current[0]), float(inputs.supply[0]), rtol)
-    fun, jac = _fun_jac(plant, inputs)
-    # break points: where the piecewise-linear command (or supply) changes slope
-    d2 = np.abs(np.diff(inputs.current, 2)) + np.abs(np.diff(inputs.supply, 2)) / 1e6
-    brk = np.concatenate(([0], np.nonzero(d2 > 1e-12)[0] + 1, [t.size - 1]))
-    brk = np.unique(brk)
-    p = np.empty(t.size)
-    x = np.empty(t.size)
-    p[0], x[0] = z[5], z[1]
+    U = plant.effective_inputs(t, inputs.matrix(plant.model, plant.config.params))
+    D = np.zeros(max(k.nd, 1))
+    ws = np.zeros(max(k.nws, 1))
+    act = np.zeros(k.nx, dtype=np.int64)
+    na = I.derive_eval(*plant.fns, plant.P, plant.aug, D, ws, act)
+    act = act[:na]
+    y_full = plant.steady_state(U[0])
+    f = np.zeros(max(k.nx, I.MIN_STACK))
+    J = np.zeros((max(k.nx, I.MIN_STACK),) * 2)
+    atol = np.array([plant.model.states[i].atol for i in act]) * atol_scale
+    nin = U.shape[1]
+    u_buf = np.zeros(nin)
+
+    def u_at(tt: float) -> np.ndarray:
+        for j in range(nin):
+            u_buf[j] = np.interp(tt, t, U[:, j])
+        return u_buf
+
+    def full(z: np.ndarray) -> np.ndarray:
+        y_full[act] = z
+        return y_full
+
+    def fun(tt, z):
+        I.rhs_eval(*plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        return f[act].copy()
+
+    def jac(tt, z):
+        I.rhs_eval(*plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        return J[np.ix_(act, act)].copy()
+
+    out = np.zeros((k.nout, t.size))
+    z = y_full[act].copy()
+    I.outputs_eval(*plant.fns, plant.P, plant.aug, t[0], full(z), U[0], out, 0, D, ws)
+    d2 = np.sum(np.abs(np.diff(U, 2, axis=0)) / (np.max(np.abs(U), axis=0) + 1e-300), axis=1)
+    brk = np.unique(np.concatenate(([0], np.nonzero(d2 > 1e-12)[0] + 1, [t.size - 1])))
     nfev = 0
     for a, b in zip(brk[:-1], brk[1:]):
-        sol = solve_ivp(fun, (t[a], t[b]), z, method=method, jac=jac, rtol=rtol, atol=_atol(),
-                        t_eval=t[a:b + 1], dense_output=False)
+        sol = solve_ivp(fun, (t[a], t[b]), z, method=method, jac=jac, rtol=rtol, atol=atol, t_eval=t[a:b + 1])
         if not sol.success:
             raise SimulationError(f"reference solver failed between t = {t[a]:.4f} and {t[b]:.4f} s: {sol.message}")
-        p[a:b + 1] = sol.y[5]
-        x[a:b + 1] = sol.y[1]
+        for c, kk in enumerate(range(a, b + 1)):
+            I.outputs_eval(*plant.fns, plant.P, plant.aug, t[kk], full(sol.y[:, c]), U[kk], out, kk, D, ws)
         z = sol.y[:, -1]
         nfev += sol.nfev
-    return {"t": t, "p_clutch": p, "x_spool": x, "nfev": np.array(nfev)}
+    res: dict[str, np.ndarray] = {"t": t, "nfev": np.array(nfev)}
+    for j, sig in enumerate(plant.model.outputs):
+        res[sig.name] = plant.sense(sig, t, out[j]) if sig.measured else out[j]
+    return res

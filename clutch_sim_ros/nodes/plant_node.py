@@ -29,7 +29,7 @@ from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .. import topics
-from ..core import kernel as K
+from ..plants.valve_clutch import kernel as K
 from ..core.params import load_config
 from ..core.plant import Plant
 from ..errors import ConfigError

@@ -24,8 +24,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core import kernel as K
-from ..core.params import PARAM_INDEX, load_config
+from ..plants.valve_clutch import kernel as K
+from ..core.params import load_config
+from ..plants.valve_clutch import PARAM_INDEX
 from ..errors import ConfigError
 from ..io.benchlog import write_csv
 from .effects import CODES, DEAD, DEADBAND, TRUTH_EFFECTS

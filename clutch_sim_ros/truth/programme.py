@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..core.profiles import shift_profile, staircase_profile, step_profile
+from ..plants.valve_clutch.profiles import shift_profile, staircase_profile, step_profile
 
 __all__ = ["TestSpec", "standard_programme"]
 

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from ..core import kernel as K
+from ..plants.valve_clutch import kernel as K
 from ..errors import SimulationError
 from .effects import AIR, COIL, LEAK, LINE, N_EXTRA, P_ATM, SEAL, SENSOR, SPOOL, SUPPLY
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from clutch_sim_ros.core.params import ModelConfig
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import shift_profile, staircase_profile, step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, staircase_profile, step_profile
 from clutch_sim_ros.io.benchlog import write_csv
 
 LSB = 25.0e5 / 4095

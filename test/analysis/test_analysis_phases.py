@@ -3,7 +3,7 @@ import numpy as np
 from clutch_sim_ros.analysis.phases import PHASES, label_phases, segments
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import step_profile
 
 
 def test_phases_of_a_simulated_630mA_step_follow_the_clutch_stages():

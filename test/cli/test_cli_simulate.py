@@ -11,7 +11,7 @@ import pytest
 from clutch_sim_ros.cli import main
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import make_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import make_profile
 from clutch_sim_ros.io.benchlog import read_bench_csv, write_csv
 
 COLUMNS = "time_s,p_clutch_Pa,p_reduced_Pa,x_spool_m,x_piston_m,q_valve_m3s,current_A"

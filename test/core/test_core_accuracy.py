@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from clutch_sim_ros.core import kernel as K
-from clutch_sim_ros.core.linearize import operating_point
+from clutch_sim_ros.plants.valve_clutch import kernel as K
+from clutch_sim_ros.plants.valve_clutch.linearize import operating_point
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import shift_profile, staircase_profile, step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, staircase_profile, step_profile
 from clutch_sim_ros.core.reference import reference_simulate
 
 SUPPLY = 1.0e6
@@ -129,7 +129,7 @@ def test_static_curve_threshold_and_slope(plant):
 
 def test_fastest_time_constant_is_about_0p12_ms(plant):
     """§5 f: the stiffness that the fixed 1 ms step has to cope with (max |lambda| ~ 1/0.12 ms)."""
-    from clutch_sim_ros.core.linearize import linearize
+    from clutch_sim_ros.plants.valve_clutch.linearize import linearize
 
     lam = np.abs(linearize(plant, 0.63, SUPPLY).eigenvalues("charging")).max()
     assert 0.08e-3 <= 1.0 / lam <= 0.2e-3

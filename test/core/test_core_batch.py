@@ -4,11 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from clutch_sim_ros.core import kernel as K
+from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.core.batch import simulate_batch
-from clutch_sim_ros.core.params import PARAM_INDEX, load_config
+from clutch_sim_ros.core.params import load_config
+from clutch_sim_ros.plants.valve_clutch import PARAM_INDEX
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import shift_profile, step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile, step_profile
 from clutch_sim_ros.errors import SimulationError
 
 

@@ -6,7 +6,8 @@ import re
 import pytest
 import yaml
 
-from clutch_sim_ros.core.params import PARAM_NAMES, default_config_path, load_config
+from clutch_sim_ros.core.params import default_config_path, load_config
+from clutch_sim_ros.plants.valve_clutch import PARAM_NAMES
 from clutch_sim_ros.errors import ConfigError
 
 
@@ -24,7 +25,7 @@ def _write(tmp_path, data) -> str:
 
 def test_bundled_config_loads_every_parameter():
     cfg = load_config()
-    assert set(PARAM_NAMES) == {f for f in cfg.params.__dataclass_fields__}
+    assert set(PARAM_NAMES) == set(cfg.params)
     assert cfg.params.A_C > cfg.params.A_D
     assert set(cfg.uncertain) == {"k_a", "F_0", "C_d", "c_v", "V_dead", "k_pack"}
     for name, rng in cfg.uncertain.items():

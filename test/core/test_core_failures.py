@@ -7,10 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from clutch_sim_ros.core import kernel as K
+from clutch_sim_ros.core import integrator
+from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import step_profile
 from clutch_sim_ros.errors import SimulationError
 
 
@@ -54,15 +55,15 @@ def test_absurd_parameters_raise_simulation_error(changes):
 
 def test_status_codes_from_kernel_are_never_ok_with_nan():
     """Kernel level: a NaN in the inputs comes back as a status code, not as NaN samples."""
-    P = load_config().params.to_array()
-    aug = np.zeros(K.NAUG)
+    plant = Plant(load_config())
     t = np.arange(200) / 1000.0
-    u = np.full(t.size, 0.63)
-    u[100] = np.nan
+    U = np.column_stack([np.full(t.size, 0.63), np.full(t.size, 1e6)])
+    U[100, 0] = np.nan
     out = np.zeros((K.NOUT, t.size))
     yf = np.zeros(K.NX)
-    st, idx = K.simulate_kernel(P, aug, t, u, np.full(t.size, 1e6), 1, 8, 1e-3, 10, out, yf)
-    assert st != K.OK
+    st, idx = integrator.simulate_kernel(*plant.fns, plant.P, plant.aug, t, U, 1, 8, 1e-3, 10, out, yf,
+                                         np.zeros(K.ND), np.zeros(K.NWS))
+    assert st != integrator.OK
     assert idx == 99
     assert np.all(np.isfinite(out[:, :idx + 1]))
 

@@ -7,7 +7,8 @@ import sys
 CODE = """
 import sys
 import clutch_sim_ros.core
-from clutch_sim_ros.core import kernel, plant, params, profiles, reference, linearize, batch
+from clutch_sim_ros.core import integrator, plant, params, reference, batch, protocol, registry
+from clutch_sim_ros.plants.valve_clutch import kernel, profiles, linearize
 from clutch_sim_ros.core.params import load_config
 p = plant.Plant(load_config())
 p.stepper(0.0, 1e6).step(0.1, 1e6, 1e-3)

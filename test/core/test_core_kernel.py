@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from clutch_sim_ros.core import kernel as K
+from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.core.params import load_config
 
 P = load_config().params.to_array()

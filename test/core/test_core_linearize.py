@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from clutch_sim_ros.core import kernel as K
-from clutch_sim_ros.core.linearize import PHASES, STATE_NAMES, linearize
+from clutch_sim_ros.plants.valve_clutch import kernel as K
+from clutch_sim_ros.plants.valve_clutch.linearize import PHASES, STATE_NAMES, linearize
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
 

@@ -10,7 +10,7 @@ import pytest
 
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import step_profile
 
 
 @pytest.fixture(scope="module")

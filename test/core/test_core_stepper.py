@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from clutch_sim_ros.core import kernel as K
+from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import shift_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile
 
 
 def test_stepper_matches_simulate_on_shift_profile():
@@ -32,7 +32,7 @@ def test_stepper_picks_up_changed_parameters():
     b = Plant(cfg.with_params(F_0=cfg.params.F_0 * 1.05))
     sa, sb = a.stepper(0.63, 1e6), b.stepper(0.63, 1e6)
     # share one work array between the two parameter sets: results must still follow each set
-    sb._work = sa._work
+    sb._buf = sa._buf
     for _ in range(50):
         sa.step(0.63, 1e6, 1e-3)
         sb.step(0.63, 1e6, 1e-3)

@@ -9,7 +9,7 @@ from clutch_sim_ros.core.effects import get_effect
 from clutch_sim_ros.core.effects.current_deadband import play_deadband
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import staircase_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import staircase_profile
 
 BAR = 1e5
 EFF = get_effect("current_deadband")

@@ -13,7 +13,7 @@ from clutch_sim_ros.core.effects import EFFECTS, get_effect
 from clutch_sim_ros.core.effects._discrete import delay, first_order_lag
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
-from clutch_sim_ros.core.profiles import staircase_profile, step_profile
+from clutch_sim_ros.plants.valve_clutch.profiles import staircase_profile, step_profile
 from clutch_sim_ros.errors import ConfigError
 
 REQUIRED = ("dead_time", "coil_dynamics", "spool_friction", "leakage", "supply_sag", "line_dynamics",

@@ -6,12 +6,15 @@ BACKENDS pattern); third-party effects register through the `clutch_sim_ros.effe
 from __future__ import annotations
 
 import importlib
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from ...errors import ConfigError
 from .base import Effect, EffectParam
 
-__all__ = ["Effect", "EffectParam", "EFFECTS", "get_effect", "effect_ids", "validate_effects"]
+if TYPE_CHECKING:
+    from ..protocol import PlantModel
+
+__all__ = ["Effect", "EffectParam", "EFFECTS", "get_effect", "effect_ids", "effects_for", "validate_effects"]
 
 # id -> (module, class). Filled in by the effect catalogue (core/effects/catalogue.py).
 EFFECTS: dict[str, tuple[str, str]] = {}
@@ -57,12 +60,21 @@ def get_effect(effect_id: str) -> Effect:
     return obj
 
 
-def validate_effects(effects: Mapping[str, Mapping[str, float]], src: str = "<memory>") -> None:
+def effects_for(plant: "PlantModel") -> list[str]:
+    """The catalogue effects that can act on `plant` (its hooks and signals)."""
+    return [e for e in effect_ids() if not get_effect(e).not_applicable(plant)]
+
+
+def validate_effects(effects: Mapping[str, Mapping[str, float]], src: str = "<memory>",
+                     plant: "PlantModel | None" = None) -> None:
     for eid, values in effects.items():
         try:
             eff = get_effect(eid)
         except ConfigError as exc:
             raise ConfigError(f"{src}: effects.{eid}: {exc}") from None
+        why = eff.not_applicable(plant) if plant is not None else ""
+        if why:
+            raise ConfigError(f"{src}: effects.{eid}: does not apply to plant {plant.id}: {why}")
         names = {p.name for p in eff.params}
         for k, v in values.items():
             if k not in names:

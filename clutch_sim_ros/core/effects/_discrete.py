@@ -3,15 +3,20 @@
 Inputs are taken piecewise linear between the log's samples (the plant reference's convention), so a
 first-order lag is discretised with the ramp-invariant (first-order-hold) formula, which is exact for such
 inputs at any, also non-uniform, sample spacing.
+
+Each array form has a `Stream` twin that computes the same values one sample at a time (the real-time
+stepper): `reset(x0)` starts it in steady state at x0 and returns the output there, `step(x, dt)` takes the next
+sample dt after the previous one and returns the output.
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from numba import njit
 
-__all__ = ["first_order_lag", "delay"]
+__all__ = ["first_order_lag", "delay", "Stream", "IDENTITY", "LagStream", "DelayStream", "Chain"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -41,3 +46,84 @@ def delay(t: np.ndarray, u: np.ndarray, d: float) -> np.ndarray:
     if d <= 0.0:
         return u
     return np.interp(np.asarray(t, dtype=np.float64) - d, t, u, left=float(u[0]))
+
+
+class Stream:
+    """A causal transform sample by sample; the identity."""
+
+    def reset(self, x0: float) -> float:
+        return x0
+
+    def step(self, x: float, dt: float) -> float:
+        return x
+
+
+IDENTITY = Stream()
+
+
+class LagStream(Stream):
+    """`first_order_lag` one sample at a time (the same first-order-hold recursion)."""
+
+    def __init__(self, tau: float):
+        self.tau = float(tau)
+        self.y = self.u = 0.0
+
+    def reset(self, x0: float) -> float:
+        self.y = self.u = float(x0)
+        return self.y
+
+    def step(self, x: float, dt: float) -> float:
+        if self.tau <= 0.0:
+            self.y = self.u = x
+            return x
+        a = math.exp(-dt / self.tau)
+        b = 1.0 - self.tau / dt * (1.0 - a) if dt > 0.0 else 0.0
+        self.y = a * self.y + (1.0 - a) * self.u + b * (x - self.u)
+        self.u = x
+        return self.y
+
+
+class DelayStream(Stream):
+    """`delay` one sample at a time: x(t - d) by linear interpolation; before the first sample, the first value."""
+
+    def __init__(self, d: float):
+        self.d = max(float(d), 0.0)
+        self.hist: deque[tuple[float, float]] = deque()
+        self.t = 0.0
+
+    def reset(self, x0: float) -> float:
+        self.t = 0.0
+        self.hist = deque([(0.0, float(x0))])
+        return float(x0)
+
+    def step(self, x: float, dt: float) -> float:
+        if self.d <= 0.0:
+            return x
+        self.t += dt
+        self.hist.append((self.t, float(x)))
+        tq = self.t - self.d
+        h = self.hist
+        while len(h) >= 2 and h[1][0] <= tq:  # drop what no later query can need
+            h.popleft()
+        t0, x0 = h[0]
+        if tq <= t0:
+            return x0
+        t1, x1 = h[1]
+        return x0 + (x1 - x0) * (tq - t0) / (t1 - t0)
+
+
+class Chain(Stream):
+    """Streams in series."""
+
+    def __init__(self, *parts: Stream):
+        self.parts = parts
+
+    def reset(self, x0: float) -> float:
+        for p in self.parts:
+            x0 = p.reset(x0)
+        return x0
+
+    def step(self, x: float, dt: float) -> float:
+        for p in self.parts:
+            x = p.step(x, dt)
+        return x

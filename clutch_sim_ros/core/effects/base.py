@@ -1,11 +1,19 @@
 """The missing-physics effect interface.
 
-An effect augments the one physics core; it never copies it. It may act in three places:
+An effect augments a plant's one physics core; it never copies it. It may act in three places:
 
-1. `apply_hooks(values, aug)`: set in-loop augmentation hooks of the compiled kernel (core/kernel.py
-   `AUG_*`: spool friction, leakage, supply line, valve-to-clutch line, entrained air, seal friction);
-2. `transform_input(values, t, current)`: change the current the valve sees (dead time, deadband, lag);
-3. `transform_output(values, t, pressure)`: change what the pressure sensor reports (sensor lag).
+1. `apply_hooks(values, hooks)`: set in-loop hooks of the plant's compiled kernel by name
+   (`hooks["G_leak"] = ...`; the plant declares its hooks, e.g. the wet clutch's spool friction, leakage,
+   supply line, valve-to-clutch line, entrained air, seal friction);
+2. `transform_input(values, t, u)`: change a command input the plant sees (dead time, deadband, lag) — every
+   command input whose unit is `input_unit` ("*": any unit);
+3. `transform_output(values, t, y)`: change what a sensor reports (sensor lag) — every measured output whose
+   unit is `output_unit` ("*": any unit).
+
+Which plants an effect applies to follows from what it needs: the hooks it writes (`hooks`), the signals it
+transforms (`input_unit` / `output_unit`), and optionally an explicit list `plants`. The real-time stepper
+streams the transforms sample by sample (`input_stream` / `output_stream`, with the same discretisation as the
+array forms; a test checks that they agree).
 
 Implementer contract:
 
@@ -21,9 +29,14 @@ Implementer contract:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Mapping
+from typing import TYPE_CHECKING, ClassVar, Mapping
 
 import numpy as np
+
+from ._discrete import IDENTITY, Stream
+
+if TYPE_CHECKING:
+    from ..protocol import Hooks, PlantModel, Signal
 
 __all__ = ["EffectParam", "Effect"]
 
@@ -47,15 +60,47 @@ class Effect:
     seed: ClassVar[str] = ""
     params: ClassVar[tuple[EffectParam, ...]] = ()
     nests: ClassVar[dict[str, dict[str, float]]] = {}   # simpler effect id -> the parameter values that reduce to it
+    plants: ClassVar[tuple[str, ...]] = ()               # plant ids it is meant for (empty: any that has what it needs)
+    hooks: ClassVar[tuple[str, ...]] = ()                # plant hooks it writes
+    input_unit: ClassVar[str | None] = None              # it transforms the command inputs with this unit ("*": any)
+    output_unit: ClassVar[str | None] = None             # it transforms the measured outputs with this unit ("*": any)
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:  # noqa: B027 - optional hook
-        """Write kernel augmentation hooks (in place)."""
+    def apply_hooks(self, values: Mapping[str, float], hooks: "Hooks") -> None:  # noqa: B027 - optional hook
+        """Write the plant's in-loop hooks by name (in place)."""
 
-    def transform_input(self, values: Mapping[str, float], t: np.ndarray, current: np.ndarray) -> np.ndarray:
-        return current
+    def transform_input(self, values: Mapping[str, float], t: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return u
 
-    def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
-        return pressure
+    def transform_output(self, values: Mapping[str, float], t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return y
+
+    def input_stream(self, values: Mapping[str, float]) -> Stream:
+        """`transform_input` sample by sample (real-time stepper)."""
+        return IDENTITY
+
+    def output_stream(self, values: Mapping[str, float]) -> Stream:
+        """`transform_output` sample by sample (real-time stepper)."""
+        return IDENTITY
+
+    # which plants and signals -----------------------------------------------------------------
+    def acts_on_input(self, signal: "Signal") -> bool:
+        return signal.role == "command" and self.input_unit is not None and self.input_unit in ("*", signal.unit)
+
+    def acts_on_output(self, signal: "Signal") -> bool:
+        return signal.measured and self.output_unit is not None and self.output_unit in ("*", signal.unit)
+
+    def not_applicable(self, plant: "PlantModel") -> str:
+        """Why this effect cannot act on `plant` ("" when it can)."""
+        if self.plants and plant.id not in self.plants:
+            return f"meant for {', '.join(self.plants)}"
+        missing = [h for h in self.hooks if h not in plant.hook_index()]
+        if missing:
+            return f"the plant has no hook {', '.join(missing)}"
+        if self.input_unit is not None and not any(self.acts_on_input(s) for s in plant.inputs):
+            return f"the plant has no command input in {self.input_unit}"
+        if self.output_unit is not None and not any(self.acts_on_output(s) for s in plant.outputs):
+            return f"the plant has no measured output in {self.output_unit}"
+        return ""
 
     # helpers --------------------------------------------------------------------------------
     @classmethod

@@ -15,7 +15,7 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from ._discrete import first_order_lag
+from ._discrete import LagStream, Stream, first_order_lag
 from .base import Effect, EffectParam
 
 
@@ -25,6 +25,10 @@ class CoilDynamics(Effect):
     seed = "seeds 001 (L di/dt + R i = u), 002 (PWM solenoid), 003 (current filter)"
     params = (EffectParam("tau_coil_s", 0.0, 0.0, 0.05, "s", "coil current time constant beyond the 3 ms filter"),)
     typical: ClassVar[dict[str, float]] = {"tau_coil_s": 0.008}
+    input_unit: ClassVar[str | None] = "A"
 
     def transform_input(self, values: Mapping[str, float], t: np.ndarray, current: np.ndarray) -> np.ndarray:
         return first_order_lag(t, current, float(values["tau_coil_s"]))
+
+    def input_stream(self, values: Mapping[str, float]) -> Stream:
+        return LagStream(float(values["tau_coil_s"]))

@@ -24,6 +24,7 @@ from typing import ClassVar, Mapping
 import numpy as np
 from numba import njit
 
+from ._discrete import Stream
 from .base import Effect, EffectParam
 
 
@@ -67,6 +68,36 @@ class CurrentDeadband(Effect):
                     "(capped at deadband_A)"),
     )
     typical: ClassVar[dict[str, float]] = {"deadband_A": 0.035, "hysteresis_half_A": 0.006}
+    input_unit: ClassVar[str | None] = "A"
 
     def transform_input(self, values: Mapping[str, float], t: np.ndarray, current: np.ndarray) -> np.ndarray:
         return play_deadband(current, float(values["deadband_A"]), float(values["hysteresis_half_A"]))
+
+    def input_stream(self, values: Mapping[str, float]) -> Stream:
+        return PlayDeadbandStream(float(values["deadband_A"]), float(values["hysteresis_half_A"]))
+
+
+class PlayDeadbandStream(Stream):
+    """`play_deadband` one sample at a time (the same play and deadband)."""
+
+    def __init__(self, deadband: float, half_play: float):
+        self.db = deadband
+        self.r = min(max(half_play, 0.0), deadband)
+        self.z = 0.0
+
+    def reset(self, x0: float) -> float:
+        self.z = x0
+        return self.step(x0, 0.0)
+
+    def step(self, x: float, dt: float) -> float:
+        if self.db <= 0.0:
+            return x
+        if x > self.z + self.r:
+            self.z = x - self.r
+        elif x < self.z - self.r:
+            self.z = x + self.r
+        if self.z > self.db:
+            return self.z - self.db
+        if self.z < -self.db:
+            return self.z + self.db
+        return 0.0

@@ -22,7 +22,7 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from ._discrete import delay
+from ._discrete import DelayStream, Stream, delay
 from .base import Effect, EffectParam
 
 
@@ -32,6 +32,8 @@ class DeadTime(Effect):
     seed = "seed 002 (30 ms command lag)"
     params = (EffectParam("delay_s", 0.0, 0.0, 0.05, "s", "transport delay command -> driver"),)
     typical: ClassVar[dict[str, float]] = {"delay_s": 0.008}
+    input_unit: ClassVar[str | None] = "*"
+    output_unit: ClassVar[str | None] = "*"
 
     def transform_input(self, values: Mapping[str, float], t: np.ndarray, current: np.ndarray) -> np.ndarray:
         whole, _ = _split(t, float(values["delay_s"]))
@@ -40,6 +42,35 @@ class DeadTime(Effect):
     def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
         _, rest = _split(t, float(values["delay_s"]))
         return delay(t, pressure, rest)
+
+
+    # streams: the node steps on a uniform grid, so the split is the offline one at the step size
+    def input_stream(self, values: Mapping[str, float]) -> Stream:
+        return _SplitDelay(float(values["delay_s"]), whole=True)
+
+    def output_stream(self, values: Mapping[str, float]) -> Stream:
+        return _SplitDelay(float(values["delay_s"]), whole=False)
+
+
+class _SplitDelay(Stream):
+    """The whole-sample (input) or sub-sample (output) part of the delay, split at the first step's dt."""
+
+    def __init__(self, d: float, whole: bool):
+        self.d, self.whole = d, whole
+        self.inner: DelayStream | None = None
+        self.x0 = 0.0
+
+    def reset(self, x0: float) -> float:
+        self.x0, self.inner = x0, None
+        return x0
+
+    def step(self, x: float, dt: float) -> float:
+        if self.inner is None:
+            n = math.floor(self.d / dt + 1e-9) if dt > 0.0 else 0
+            part = n * dt if self.whole else self.d - n * dt
+            self.inner = DelayStream(part)
+            self.inner.reset(self.x0)
+        return self.inner.step(x, dt)
 
 
 def _split(t: np.ndarray, d: float) -> tuple[float, float]:

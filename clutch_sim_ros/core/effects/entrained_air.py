@@ -12,9 +12,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -24,9 +22,10 @@ class EntrainedAir(Effect):
     seed = "seed 000 (effective bulk modulus k_s of the clutch circuit)"
     params = (EffectParam("V_air", 0.0, 0.0, 5.0e-6, "m^3", "free air volume at atmospheric pressure"),)
     typical: ClassVar[dict[str, float]] = {"V_air": 1.0e-6}
+    hooks: ClassVar[tuple[str, ...]] = ("V_air", "p_atm")
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
         va = float(values["V_air"])
         if va > 0.0:
-            aug[K.AUG_V_AIR] = va
-            aug[K.AUG_P_ATM] = 1.01325e5
+            hooks["V_air"] = va
+            hooks["p_atm"] = 1.01325e5

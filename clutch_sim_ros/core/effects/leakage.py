@@ -11,9 +11,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -23,6 +21,7 @@ class Leakage(Effect):
     seed = "seed 000 (leakage left out explains the flow mismatch)"
     params = (EffectParam("G_leak", 0.0, 0.0, 2.0e-10, "m^3/(s Pa)", "laminar leakage conductance clutch -> tank"),)
     typical: ClassVar[dict[str, float]] = {"G_leak": 1.0e-11}
+    hooks: ClassVar[tuple[str, ...]] = ("G_leak",)
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
-        aug[K.AUG_G_LEAK] = float(values["G_leak"])
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
+        hooks["G_leak"] = float(values["G_leak"])

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -29,10 +27,11 @@ class LineDynamics(Effect):
         EffectParam("C_valve", 5.0e-15, 1.0e-16, 1.0e-12, "m^3/Pa", "valve-chamber compliance", log_scale=True),
     )
     typical: ClassVar[dict[str, float]] = {"I_line": 4.0e7, "R_line": 1.0e9, "C_valve": 5.0e-15}
+    hooks: ClassVar[tuple[str, ...]] = ("I_line", "R_line", "C_valve")
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
         inert = float(values["I_line"])
         if inert > 0.0:
-            aug[K.AUG_I_LINE] = inert
-            aug[K.AUG_R_LINE] = float(values["R_line"])
-            aug[K.AUG_C_VALVE] = float(values["C_valve"])
+            hooks["I_line"] = inert
+            hooks["R_line"] = float(values["R_line"])
+            hooks["C_valve"] = float(values["C_valve"])

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -25,10 +23,11 @@ class SealFriction(Effect):
     seed = "seed 000 (piston force balance, eqs. 16-23)"
     params = (EffectParam("F_seal_N", 0.0, 0.0, 150.0, "N", "piston seal friction force"),)
     typical: ClassVar[dict[str, float]] = {"F_seal_N": 25.0}
+    hooks: ClassVar[tuple[str, ...]] = ("F_seal", "q_eps", "tau_seal")
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
         fs = float(values["F_seal_N"])
         if fs > 0.0:
-            aug[K.AUG_F_SEAL] = fs
-            aug[K.AUG_Q_EPS] = 1e-6
-            aug[K.AUG_TAU_SEAL] = 2e-3
+            hooks["F_seal"] = fs
+            hooks["q_eps"] = 1e-6
+            hooks["tau_seal"] = 2e-3

@@ -22,7 +22,7 @@ from typing import ClassVar, Mapping
 
 import numpy as np
 
-from ._discrete import delay, first_order_lag
+from ._discrete import Chain, DelayStream, LagStream, Stream, delay, first_order_lag
 from .base import Effect, EffectParam
 
 
@@ -35,6 +35,7 @@ class SensorLag(Effect):
     typical: ClassVar[dict[str, float]] = {"latency_sensor_s": 0.005, "lag_share": 0.5}
     # no lag share: a pure delay, which from the pressure alone is the command dead time (time-invariant plant)
     nests: ClassVar[dict[str, dict[str, float]]] = {"dead_time": {"lag_share": 0.0}}
+    output_unit: ClassVar[str | None] = "*"
 
     @staticmethod
     def split(values: Mapping[str, float]) -> tuple[float, float]:
@@ -46,6 +47,10 @@ class SensorLag(Effect):
     def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
         tau, late = self.split(values)
         return first_order_lag(t, delay(t, pressure, late), tau)
+
+    def output_stream(self, values: Mapping[str, float]) -> Stream:
+        tau, late = self.split(values)
+        return Chain(DelayStream(late), LagStream(tau))
 
     def reduce_to(self, simpler: str, values: Mapping[str, float]) -> dict[str, float]:
         if simpler != "dead_time":

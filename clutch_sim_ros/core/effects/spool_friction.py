@@ -13,9 +13,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -29,9 +27,10 @@ class SpoolFriction(Effect):
                     "(below it the spool sticks)", log_scale=True),
     )
     typical: ClassVar[dict[str, float]] = {"F_coulomb_N": 0.15, "v_eps_mps": 1.0e-4}
+    hooks: ClassVar[tuple[str, ...]] = ("F_coulomb", "v_eps")
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
         fc = float(values["F_coulomb_N"])
         if fc > 0.0:
-            aug[K.AUG_F_COULOMB] = fc
-            aug[K.AUG_V_EPS] = float(values["v_eps_mps"])
+            hooks["F_coulomb"] = fc
+            hooks["v_eps"] = float(values["v_eps_mps"])

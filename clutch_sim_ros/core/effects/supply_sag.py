@@ -12,9 +12,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-import numpy as np
-
-from .. import kernel as K
+from ..protocol import Hooks
 from .base import Effect, EffectParam
 
 
@@ -27,9 +25,10 @@ class SupplySag(Effect):
         EffectParam("tau_sup_s", 0.02, 1.0e-3, 0.5, "s", "supply-node time constant R_sup C_sup", log_scale=True),
     )
     typical: ClassVar[dict[str, float]] = {"R_sup": 3.0e9, "tau_sup_s": 0.05}
+    hooks: ClassVar[tuple[str, ...]] = ("R_sup", "tau_sup")
 
-    def apply_hooks(self, values: Mapping[str, float], aug: np.ndarray) -> None:
+    def apply_hooks(self, values: Mapping[str, float], hooks: Hooks) -> None:
         r = float(values["R_sup"])
         if r > 0.0:
-            aug[K.AUG_R_SUP] = r
-            aug[K.AUG_TAU_SUP] = float(values["tau_sup_s"])
+            hooks["R_sup"] = r
+            hooks["tau_sup"] = float(values["tau_sup_s"])

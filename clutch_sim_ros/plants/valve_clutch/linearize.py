@@ -23,10 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SimulationError
+from ...core.params import ModelConfig
+from ...core.plant import Plant
 from . import kernel as K
-from .params import ModelConfig
-from .plant import Plant
 
 __all__ = ["LinearModel", "linearize", "operating_point", "STATE_NAMES", "INPUT_NAMES", "OUTPUT_NAMES", "PHASES"]
 
@@ -116,17 +115,12 @@ def _plant(config: ModelConfig | Plant) -> Plant:
 
 
 def operating_point(config: ModelConfig | Plant, current: float, supply: float | None = None) -> np.ndarray:
-    """Steady state z0 = (i_f, x, v, p_c, p_d, p_r) for constant current [A] and supply [Pa]."""
+    """Steady state (the reference's six states, p_r last) at constant current and supply."""
     plant = _plant(config)
     ps = float(plant.P[K.P_S_NOM] if supply is None else supply)
-    y = np.zeros(K.NX)
-    pr = np.zeros(1)
-    work = np.zeros((6, K.WS, K.WS))
-    st = K.equilibrate(plant.P, plant.aug, y, pr, float(current), ps, work, np.zeros(K.NX, dtype=np.int64),
-                       np.zeros(K.NX, dtype=np.int64))
-    if st != K.OK:
-        raise SimulationError(f"no steady state found for current {current} A, supply {ps} Pa (status {st})")
-    return np.array([y[K.IX_I], y[K.IX_X], y[K.IX_V], y[K.IX_PC], y[K.IX_PD], pr[0]])
+    y = plant.steady_state([float(current), ps])
+    pr = K.clutch_pressure(plant.P, plant.aug, y[K.IX_VOL], 0.0, 0.0)
+    return np.array([y[K.IX_I], y[K.IX_X], y[K.IX_V], y[K.IX_PC], y[K.IX_PD], pr])
 
 
 def linearize(config: ModelConfig | Plant, current: float, supply: float | None = None) -> LinearModel:

@@ -1,7 +1,8 @@
-"""Compiled physics kernel: right-hand side, analytic Jacobian and an L-stable fixed-step integrator.
+"""The wet clutch's compiled physics (shared/plant-reference.md §3): right-hand side, analytic Jacobian,
+outputs and the protocol functions the one integrator (core/integrator.py) calls.
 
-This is the only implementation of the plant equations (shared/plant-reference.md §3). Everything that
-simulates — the CLI, the ROS plant node, the diagnosis, the reference solver — calls these functions.
+This is the only implementation of the valve + clutch equations. Everything that simulates the wet clutch —
+the CLI, the ROS plant node, the diagnosis, the reference solver — runs these functions.
 
 State vector (NX = 10; the first six are the reference's states, with the clutch node integrated as oil
 *volume* so the fixed-step scheme conserves oil through the stage knees):
@@ -12,33 +13,22 @@ State vector (NX = 10; the first six are the reference's states, with the clutch
     3 p_c   sensing chamber C pressure [Pa]     8 p_sup supply-node pressure [Pa]     (supply effect only)
     4 p_d   sensing chamber D pressure [Pa]     9 s_h   piston-motion direction [-]   (seal effect only)
 
-Augmentation vector `aug` (NAUG entries, all zero = the nominal plant): the in-loop hooks that
-missing-physics effect plug-ins (core/effects) set. Input/output-side effects (dead time, deadband,
-coil lag, sensor lag) act on the arrays around the kernel and need no hook.
+Inputs u = [current command [A], supply pressure [Pa]]. Hook vector `aug` (NAUG entries, all zero = the
+nominal plant): the in-loop hooks that missing-physics effects set by name (plants/valve_clutch HOOKS).
 
-Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Simplified Newton: one
-analytic Jacobian and one LU per step (shared by both stages, never reused across steps); the first
-stage-1 iteration reuses f(y_n) from the Jacobian call; iterations stop when the scaled increment is
-below the tolerance (a Hairer-Wanner theta/(1-theta) stopping rule saved 12 % of the rhs calls but made
-the result noisier in the parameters, which spoiled finite-difference calibration). A stalling stage
-restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried as two halves
-(step-halving fallback). NaN/divergence checks return a status code instead of writing NaN.
-
-Speed notes (docs/core.md): the hot internal functions are compiled with `_nrt=False` (no reference
-counting of the array arguments — they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic
-on this machine); every division by a parameter is precomputed once per parameter set into a
-derived-constant vector `D` (cached in the caller's `work` array, keyed by the parameter and hook
-vectors, so a changed parameter is always picked up); the clutch-pressure inversion V(p) = V_cl starts
-from the linear predictor p_k + (V - V_k)/C_k of its previous solution, so it usually needs one V(p)
-evaluation; the steady state of the first input is found by a short pseudo-transient with growing steps
-followed by Newton on f(y) = 0 (the original fixed 30 s schedule is the fallback).
+Speed notes (docs/core.md): every division by a parameter is precomputed once per parameter set into the
+derived-constant vector D; the clutch-pressure inversion V(p) = V_cl starts from the linear predictor
+p_k + (V - V_k)/C_k of its previous solution (cached in the plant scratch `ws`), so it usually needs one V(p)
+evaluation, and none when the volume has not changed since the last inversion.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ...core.integrator import ERR_DIVERGED, ERR_NONFINITE, OK, SIGS
 
 # ---- parameter vector layout (must match params.PARAM_NAMES order) ----
 RHO, BETA, DP_TR, TAU_F, K_A, K_B, M_V, K_E, F_0, C_V, X_MAX, K_STOP, D_STOP, A_C, A_D, V_C, V_D, \
@@ -62,20 +52,11 @@ AUG_TAU_SEAL = 12   # s        direction-state time constant
 NAUG = 13
 
 NX = 10
-WS = 64  # scratch-array edge: matrices use the [:NX, :NX] block, the step-halving stack up to WS entries
 IX_I, IX_X, IX_V, IX_PC, IX_PD, IX_VOL, IX_PV, IX_QL, IX_PSUP, IX_S = range(NX)
 
 # outputs per sample written by simulate kernels
 OUT_P_CLUTCH, OUT_P_REDUCED, OUT_X, OUT_XP, OUT_Q, OUT_I, OUT_V, OUT_PC, OUT_PD, OUT_PSUP = range(10)
 NOUT = 10
-
-# status codes
-OK = 0
-ERR_NEWTON = 1      # Newton failed even after the maximum number of step halvings
-ERR_NONFINITE = 2   # NaN / inf in the state
-ERR_DIVERGED = 3    # state left the physical envelope (|x| >> x_max, |p| >> 1e8 Pa)
-
-GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 # ---- derived constants (computed once per parameter set by _derive) ----
 D_KOR, D_DPTR2, D_INV_TAU, D_HKA, D_INV_MV, D_C1, D_C2, D_C3, D_C4, D_PPRE, D_PCON, D_INV_WS, D_VOFF, \
@@ -83,14 +64,11 @@ D_KOR, D_DPTR2, D_INV_TAU, D_HKA, D_INV_MV, D_C1, D_C2, D_C3, D_C4, D_PPRE, D_PC
     D_INV_IL, D_INV_RS, D_INV_CSUP, D_INV_QE, D_INV_TSEAL, D_INV_VEPS = range(30)
 ND = 30
 
-# ---- layout of the `work` scratch array (6, WS, WS) ----
-# work[0, 0] f       work[1] J       work[2] M (LU)
-# work[3, 0..6] Y1, Y2, base, K1, r, inverse state scales, f(y_n)
-# work[4, 0..3] step-halving stack (start, length, depth) and the saved state
-# work[5, 0] f for outputs   work[5, 1] counters [rhs, jac, failed steps, steps]
-# work[5, 2] cached P        work[5, 3] cached aug (+ valid flag at [63])   work[5, 4] D
-# work[5, 5] inversion cache [V_k, p_k, C_k, valid]
-_KEY_FLAG = 63
+# ---- plant scratch `ws` (integrator-owned, zeroed on a parameter change) ----
+WS_IC = 0        # [0:4] inversion cache [V_k, p_k, C_k, valid]
+WS_CCL = 4       # C_cl at the last Jacobian evaluation (the volume state's error scale)
+WS_PR = 5        # the last solved clutch pressure (the inversion's fallback guess)
+NWS = 6
 
 
 # ------------------------------------------------------------------------------------------------
@@ -174,34 +152,6 @@ def _derive(P, aug, D):
     D[D_INV_QE] = 1.0 / (aug[AUG_Q_EPS] if aug[AUG_Q_EPS] > 0.0 else 1e-6)
     D[D_INV_TSEAL] = 1.0 / aug[AUG_TAU_SEAL] if aug[AUG_F_SEAL] > 0.0 else 0.0
     D[D_INV_VEPS] = 1.0 / (aug[AUG_V_EPS] if aug[AUG_V_EPS] > 0.0 else 1e-3)
-
-
-@njit(cache=True, error_model="numpy")
-def _derived(P, aug, work):
-    """D for (P, aug), recomputed only when either differs from the copy cached in `work`."""
-    kp = work[5, 2]
-    ka = work[5, 3]
-    D = work[5, 4]
-    ok = ka[_KEY_FLAG] == 1.0
-    if ok:
-        for k in range(NPARAM):
-            if kp[k] != P[k]:
-                ok = False
-                break
-    if ok:
-        for k in range(NAUG):
-            if ka[k] != aug[k]:
-                ok = False
-                break
-    if not ok:
-        for k in range(NPARAM):
-            kp[k] = P[k]
-        for k in range(NAUG):
-            ka[k] = aug[k]
-        _derive(P, aug, D)
-        ka[_KEY_FLAG] = 1.0
-        work[5, 5, 3] = 0.0  # inversion cache belongs to the old parameters
-    return D
 
 
 @njit(cache=True, error_model="numpy")
@@ -354,6 +304,8 @@ def _invert(D, P, aug, vol, s, p_guess, ic):
     seeds the iteration (the result does not depend on it beyond the 1e-7 relative tolerance).
     """
     if ic[3] > 0.0:
+        if vol == ic[0]:  # unchanged volume (the Jacobian call at the start of a step): the cached solution
+            return ic[1]
         p = ic[1] + (vol - ic[0]) / ic[2]
         if not math.isfinite(p):
             p = p_guess
@@ -600,59 +552,6 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
     return qv, c_cl
 
 
-# ------------------------------------------------------------------------------------------------
-# linear algebra on the active sub-block
-# ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _lu_factor(A, n, piv):
-    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv); the diagonal is stored
-    inverted. False if singular."""
-    for k in range(n):
-        m = k
-        amax = abs(A[k, k])
-        for r in range(k + 1, n):
-            if abs(A[r, k]) > amax:
-                amax = abs(A[r, k])
-                m = r
-        if amax == 0.0 or not math.isfinite(amax):
-            return False
-        piv[k] = m
-        if m != k:
-            for c in range(n):
-                tmp = A[k, c]
-                A[k, c] = A[m, c]
-                A[m, c] = tmp
-        inv = 1.0 / A[k, k]
-        A[k, k] = inv
-        for r in range(k + 1, n):
-            fct = A[r, k] * inv
-            A[r, k] = fct
-            if fct != 0.0:
-                for c in range(k + 1, n):
-                    A[r, c] -= fct * A[k, c]
-    return True
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _lu_solve(A, b, n, piv):
-    # P A = L U with the swaps applied to whole rows: permute b first, then substitute
-    for k in range(n):
-        m = piv[k]
-        if m != k:
-            tmp = b[k]
-            b[k] = b[m]
-            b[m] = tmp
-    for k in range(n):
-        bk = b[k]
-        if bk != 0.0:
-            for r in range(k + 1, n):
-                b[r] -= A[r, k] * bk
-    for k in range(n - 1, -1, -1):
-        acc = b[k]
-        for c in range(k + 1, n):
-            acc -= A[k, c] * b[c]
-        b[k] = acc * A[k, k]
-
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def active_states(aug, act):
@@ -693,167 +592,6 @@ def _inv_scale(y, c_cl, k):
     return 1.0 / (1.0 + 1e-7 * abs(y[k]))
 
 
-@njit(cache=True, error_model="numpy")
-def _scale(P, y, c_cl, k):
-    return 1.0 / _inv_scale(y, c_cl, k)
-
-
-# ------------------------------------------------------------------------------------------------
-# one SDIRK step
-# ------------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _factor(D, P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
-    """J(Y) (and f(Y) into f), then M = I - hg J on the active block, LU-factored in place.
-    Returns (ok, C_cl(pr))."""
-    _, c_cl = _rhs(D, P, aug, Y, pr, u, ps, f, J, True, 0)
-    cnt[1] += 1.0
-    for a in range(na):
-        ia = act[a]
-        for b in range(na):
-            M[a, b] = -hg * J[ia, act[b]]
-        M[a, a] += 1.0
-    return _lu_factor(M, na, piv), c_cl
-
-
-@njit(cache=True, error_model="numpy")
-def _factor_iteration_matrix(P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt):
-    """M = I - hg J(Y) on the active block, LU-factored in place (public form, derives D itself)."""
-    return _factor(_new_derived(P, aug), P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt)[0]
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _newton(D, P, aug, Y, base, hg, u, ps, pr_guess, act, na, f, J, M, r, piv, isc, tol2, maxit, fresh,
-            first_f, ic, cnt, pr_out):
-    """Solve Y = base + hg f(Y) by Newton; Y holds the initial guess (on return the solution).
-
-    M holds the LU of I - hg J (simplified Newton). With `first_f` the first residual is hg * f[.]
-    already in `f` (Y == base == y_n, f = f(y_n) from the Jacobian call): no rhs call. `fresh` = full
-    Newton (Jacobian at every iterate after the first). Stalling (contraction > 0.5) in simplified
-    mode fails fast so the caller can restart as full Newton. pr_out[0] = last solved pressure.
-    """
-    seal = aug[AUG_F_SEAL] > 0.0
-    err_prev = 1e300
-    pr = pr_guess
-    lim = tol2 * na
-    for it in range(maxit):
-        if it == 0 and first_f:
-            for a in range(na):
-                r[a] = hg * f[act[a]]
-        else:
-            s = Y[IX_S] if seal else 0.0
-            pr = _invert(D, P, aug, Y[IX_VOL], s, pr, ic)
-            if not math.isfinite(pr):
-                return False
-            if fresh and it > 0:
-                ok, _ = _factor(D, P, aug, Y, pr, hg, u, ps, act, na, f, J, M, piv, cnt)
-                if not ok:
-                    return False
-            else:
-                _rhs(D, P, aug, Y, pr, u, ps, f, J, False, 0)
-                cnt[0] += 1.0
-            for a in range(na):
-                ia = act[a]
-                r[a] = hg * f[ia] - (Y[ia] - base[ia])
-        _lu_solve(M, r, na, piv)
-        err = 0.0
-        for a in range(na):
-            ia = act[a]
-            dv = r[a]
-            Y[ia] += dv
-            e = dv * isc[ia]
-            err += e * e
-        if not math.isfinite(err):
-            return False
-        pr_out[0] = pr
-        if err < lim:
-            return True
-        if it >= 2 and err > 0.25 * err_prev and not fresh:
-            return False
-        err_prev = err
-    return False
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _sdirk(D, P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
-    """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h."""
-    f = work[0, 0]
-    J = work[1]
-    M = work[2]
-    Y1 = work[3, 0]
-    Y2 = work[3, 1]
-    base = work[3, 2]
-    K1 = work[3, 3]
-    r = work[3, 4]
-    isc = work[3, 5]
-    prb = work[3, 7]
-    cnt = work[5, 1]
-    ic = work[5, 5]
-    hg = h * GAMMA
-    tol2 = tol * tol
-    seal = aug[AUG_F_SEAL] > 0.0
-    pr0 = pr_box[0]
-    # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it
-    ok, c_cl = _factor(D, P, aug, y, pr0, hg, u1, ps1, act, na, f, J, M, piv, cnt)
-    if not ok:
-        return False
-    for k in range(NX):
-        isc[k] = _inv_scale(y, c_cl, k)
-        Y1[k] = y[k]
-        base[k] = y[k]
-    # stage 1: Y1 = y + hg f(Y1)
-    if not _newton(D, P, aug, Y1, base, hg, u1, ps1, pr0, act, na, f, J, M, r, piv, isc, tol2, maxit, False,
-                   True, ic, cnt, prb):
-        # restart as full Newton from y (M still holds the LU at y; f is recomputed at y)
-        ic[3] = 0.0
-        for k in range(NX):
-            Y1[k] = y[k]
-        _rhs(D, P, aug, y, pr0, u1, ps1, f, J, False, 0)
-        if not _newton(D, P, aug, Y1, base, hg, u1, ps1, pr0, act, na, f, J, M, r, piv, isc, tol2, maxit, True,
-                       True, ic, cnt, prb):
-            return False
-        # M now holds a Jacobian at an iterate of stage 1: refresh it for stage 2 below
-        pr1 = _invert(D, P, aug, Y1[IX_VOL], Y1[IX_S] if seal else 0.0, prb[0], ic)
-        ok, _ = _factor(D, P, aug, Y1, pr1, hg, u2, ps2, act, na, f, J, M, piv, cnt)
-        if not ok:
-            return False
-    pr1 = prb[0]
-    # stage 2: Y2 = y + h (1 - gamma) K1 + hg f(Y2), K1 = (Y1 - y) / hg exactly (no rhs call)
-    ihg = 1.0 / hg
-    for k in range(NX):
-        K1[k] = (Y1[k] - y[k]) * ihg
-        base[k] = y[k] + h * (1.0 - GAMMA) * K1[k]
-        Y2[k] = y[k] + h * K1[k]  # explicit-Euler guess
-    if not _newton(D, P, aug, Y2, base, hg, u2, ps2, pr1, act, na, f, J, M, r, piv, isc, tol2, maxit, False,
-                   False, ic, cnt, prb):
-        ic[3] = 0.0
-        pr1 = _invert(D, P, aug, Y1[IX_VOL], Y1[IX_S] if seal else 0.0, pr1, ic)
-        ok, _ = _factor(D, P, aug, Y1, pr1, hg, u2, ps2, act, na, f, J, M, piv, cnt)
-        if not ok:
-            return False
-        for k in range(NX):
-            Y2[k] = y[k] + h * K1[k]
-        if not _newton(D, P, aug, Y2, base, hg, u2, ps2, pr1, act, na, f, J, M, r, piv, isc, tol2, maxit, True,
-                       False, ic, cnt, prb):
-            return False
-    for k in range(NX):
-        y[k] = Y2[k]
-    pr = _invert(D, P, aug, y[IX_VOL], y[IX_S] if seal else 0.0, prb[0], ic)
-    if not math.isfinite(pr):
-        return False
-    pr_box[0] = pr
-    return True
-
-
-@njit(cache=True, error_model="numpy")
-def sdirk_step(P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit):
-    """One SDIRK2 step of size h: y is advanced in place on success. u1/ps1 at t+gamma h, u2/ps2 at t+h.
-
-    `work` is a (6, WS, WS) scratch array (layout at the top of this module). Both stages share one
-    iteration matrix (same diagonal gamma), factored once per step at y_n.
-    """
-    return _sdirk(_derived(P, aug, work), P, aug, y, h, u1, u2, ps1, ps2, pr_box, work, act, na, piv, tol, maxit)
-
-
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _state_ok(P, y):
     for k in range(NX):
@@ -861,203 +599,6 @@ def _state_ok(P, y):
             return ERR_NONFINITE
     if abs(y[IX_X]) > 20.0 * P[X_MAX] or abs(y[IX_PC]) > 1e9 or abs(y[IX_PD]) > 1e9 or abs(y[IX_PV]) > 1e9:
         return ERR_DIVERGED
-    return OK
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
-    """advance() with the derived constants given."""
-    cnt = work[5, 1]
-    if nsub == 1:  # fast path: one step, halving only on failure
-        ysave = work[4, 3]
-        for k in range(NX):
-            ysave[k] = y[k]
-        pr_save = pr_box[0]
-        cnt[3] += 1.0
-        if _sdirk(D, P, aug, y, dt, u0 + (u1 - u0) * GAMMA, u1, ps0 + (ps1 - ps0) * GAMMA, ps1, pr_box, work,
-                  act, na, piv, tol, maxit):
-            return _state_ok(P, y)
-        cnt[2] += 1.0
-        for k in range(NX):
-            y[k] = ysave[k]
-        pr_box[0] = pr_save
-        work[5, 5, 3] = 0.0
-        if max_halvings <= 0:
-            return ERR_NEWTON
-        return _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, 2, 0.5, 1.0, max_halvings, work, act,
-                              na, piv, tol, maxit)
-    return _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, 1.0 / nsub, 0.0, max_halvings, work,
-                          act, na, piv, tol, maxit)
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _advance_stack(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nparts, ln0, d0, max_halvings, work, act, na, piv,
-                   tol, maxit):
-    """nparts equal sub-steps of length ln0 (fraction of dt) at depth d0; a failing sub-step is retried as two
-    halves, recursively up to max_halvings (an explicit stack, no recursion)."""
-    stack_a = work[4, 0]
-    stack_l = work[4, 1]
-    stack_d = work[4, 2]
-    ysave = work[4, 3]
-    cnt = work[5, 1]
-    top = 0
-    for k in range(nparts - 1, -1, -1):
-        stack_a[top] = k * ln0
-        stack_l[top] = ln0
-        stack_d[top] = d0
-        top += 1
-    while top > 0:
-        top -= 1
-        a = stack_a[top]
-        ln = stack_l[top]
-        d = stack_d[top]
-        h = ln * dt
-        fa = a + GAMMA * ln
-        fb = a + ln
-        ua = u0 + (u1 - u0) * fa
-        ub = u0 + (u1 - u0) * fb
-        pa = ps0 + (ps1 - ps0) * fa
-        pb = ps0 + (ps1 - ps0) * fb
-        for k in range(NX):
-            ysave[k] = y[k]
-        pr_save = pr_box[0]
-        ok = _sdirk(D, P, aug, y, h, ua, ub, pa, pb, pr_box, work, act, na, piv, tol, maxit)
-        cnt[3] += 1.0
-        if ok:
-            st = _state_ok(P, y)
-            if st != OK:
-                return st
-        else:
-            cnt[2] += 1.0
-            for k in range(NX):
-                y[k] = ysave[k]
-            pr_box[0] = pr_save
-            work[5, 5, 3] = 0.0
-            if d >= max_halvings or top + 2 > WS:
-                return ERR_NEWTON
-            # push second half first so the first half runs next
-            stack_a[top] = a + 0.5 * ln
-            stack_l[top] = 0.5 * ln
-            stack_d[top] = d + 1.0
-            top += 1
-            stack_a[top] = a
-            stack_l[top] = 0.5 * ln
-            stack_d[top] = d + 1.0
-            top += 1
-    return OK
-
-
-@njit(cache=True, error_model="numpy")
-def advance(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit):
-    """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
-
-    nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings
-    (an explicit stack, no recursion). Returns a status code; y and pr_box are updated in place.
-    """
-    D = _derived(P, aug, work)
-    return _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit)
-
-
-@njit(cache=True, error_model="numpy")
-def rest_state(P, aug, y, ps):
-    """The reference's start point: i_f = 0, spool on the discharging stop, v = 0, pressures 0."""
-    for k in range(NX):
-        y[k] = 0.0
-    y[IX_X] = -P[X_MAX] - P[F_0] / P[K_STOP]
-    y[IX_VOL] = clutch_volume(P, aug, 0.0, 0.0)
-    if aug[AUG_R_SUP] > 0.0:
-        y[IX_PSUP] = ps
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _newton_steady(D, P, aug, y, pr_box, u, ps, work, act, na, piv, maxit):
-    """Newton on f(y) = 0 from y (full Jacobian each iteration). True when the increment fell below 1e-6 of
-    the state scales and the result is finite; y, pr_box updated in place only on success."""
-    f = work[0, 0]
-    J = work[1]
-    M = work[2]
-    r = work[3, 4]
-    isc = work[3, 5]
-    yt = work[3, 6]
-    ic = work[5, 5]
-    seal = aug[AUG_F_SEAL] > 0.0
-    for k in range(NX):
-        yt[k] = y[k]
-    pr = pr_box[0]
-    for it in range(maxit):
-        if it > 0:
-            pr = _invert(D, P, aug, yt[IX_VOL], yt[IX_S] if seal else 0.0, pr, ic)
-        if not math.isfinite(pr):
-            return False
-        _, c_cl = _rhs(D, P, aug, yt, pr, u, ps, f, J, True, 0)
-        for a in range(na):
-            ia = act[a]
-            for b in range(na):
-                M[a, b] = -J[ia, act[b]]
-            r[a] = f[ia]
-        if not _lu_factor(M, na, piv):
-            return False
-        _lu_solve(M, r, na, piv)
-        err = 0.0
-        for a in range(na):
-            ia = act[a]
-            isc[ia] = _inv_scale(yt, c_cl, ia)
-            yt[ia] += r[a]
-            e = r[a] * isc[ia]
-            err += e * e
-        if not math.isfinite(err):
-            return False
-        if err < 1e-12 * na:
-            pr = _invert(D, P, aug, yt[IX_VOL], yt[IX_S] if seal else 0.0, pr, ic)
-            if not math.isfinite(pr) or _state_ok(P, yt) != OK:
-                return False
-            for k in range(NX):
-                y[k] = yt[k]
-            pr_box[0] = pr
-            return True
-    return False
-
-
-@njit(cache=True, error_model="numpy")
-def equilibrate(P, aug, y, pr_box, u, ps, work, act, piv):
-    """Steady state for constant input (the reference integrates 30 s from the rest state).
-
-    Fast path: a pseudo-transient from the rest state with steps growing 1.5x from 1 ms (L-stable, so
-    it heads to the attracting equilibrium), then Newton on f(y) = 0. Fallback (Newton did not
-    converge): the fixed schedule 1 ms for 0.2 s, 20 ms to 2 s, 0.5 s to 30 s (a fixed point of the
-    implicit step is an equilibrium). Returns a status code.
-    """
-    D = _derived(P, aug, work)
-    na = active_states(aug, act)
-    rest_state(P, aug, y, ps)
-    pr_box[0] = 0.0
-    work[5, 5, 3] = 0.0
-    t = 0.0
-    h = 1.0e-3
-    ok = True
-    while t < 30.0 - 1e-12:
-        st = _advance(D, P, aug, y, pr_box, h, u, u, ps, ps, 1, 10, work, act, na, piv, 1e-3, 12)
-        if st != OK:
-            ok = False
-            break
-        t += h
-        h = min(1.5 * h, 5.0)
-    if ok and _newton_steady(D, P, aug, y, pr_box, u, ps, work, act, na, piv, 30):
-        return OK
-    # fallback: the original fixed schedule from the rest state
-    rest_state(P, aug, y, ps)
-    pr_box[0] = 0.0
-    work[5, 5, 3] = 0.0
-    t = 0.0
-    sched_h = (1.0e-3, 2.0e-2, 5.0e-1)
-    sched_t = (0.2, 2.0, 30.0)
-    for j in range(3):
-        h = sched_h[j]
-        while t < sched_t[j] - 1e-12:
-            st = _advance(D, P, aug, y, pr_box, h, u, u, ps, ps, 1, 10, work, act, na, piv, 1e-3, 12)
-            if st != OK:
-                return st
-            t += h
     return OK
 
 
@@ -1080,73 +621,6 @@ def _write_outputs(D, P, aug, y, pr, ps, out, k):
     out[OUT_PC, k] = y[IX_PC]
     out[OUT_PD, k] = y[IX_PD]
     out[OUT_PSUP, k] = pss
-
-
-@njit(cache=True, error_model="numpy")
-def write_outputs(P, aug, y, pr, u, ps, out, k, work):
-    _write_outputs(_derived(P, aug, work), P, aug, y, pr, ps, out, k)
-
-
-@njit(cache=True, error_model="numpy")
-def simulate_kernel(P, aug, t, u, ps, nsub, max_halvings, tol, maxit, out, y_final):
-    """Offline simulation over a whole log: out[:, k] at every time stamp t[k].
-
-    Starts in steady state for (u[0], ps[0]). Returns (status, sample index of a failure or -1).
-    """
-    n = t.shape[0]
-    work = np.zeros((6, WS, WS))
-    act = np.zeros(NX, dtype=np.int64)
-    piv = np.zeros(NX, dtype=np.int64)
-    pr_box = np.zeros(1)
-    y = y_final
-    st = equilibrate(P, aug, y, pr_box, u[0], ps[0], work, act, piv)
-    if st != OK:
-        return st, 0
-    D = _derived(P, aug, work)
-    na = active_states(aug, act)
-    _write_outputs(D, P, aug, y, pr_box[0], ps[0], out, 0)
-    for k in range(n - 1):
-        dt = t[k + 1] - t[k]
-        st = _advance(D, P, aug, y, pr_box, dt, u[k], u[k + 1], ps[k], ps[k + 1], nsub, max_halvings,
-                      work, act, na, piv, tol, maxit)
-        if st != OK:
-            return st, k
-        _write_outputs(D, P, aug, y, pr_box[0], ps[k + 1], out, k + 1)
-    return OK, -1
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def simulate_batch_kernel(Pb, augb, t_all, u_all, ps_all, offsets, job_log, nsub, max_halvings, tol, maxit,
-                          out_p, status):
-    """Many (parameter set, log) jobs in parallel: job j uses Pb[j], augb[j] and log job_log[j], whose samples
-    are t_all[offsets[l]:offsets[l+1]]; clutch pressure goes to out_p[j, 0, :len], spool position to
-    out_p[j, 1, :len]. status[j] = (code, failing sample index or -1)."""
-    nj = Pb.shape[0]
-    for j in prange(nj):
-        lg = job_log[j]
-        a = offsets[lg]
-        b = offsets[lg + 1]
-        n = b - a
-        out = np.zeros((NOUT, n))
-        yf = np.zeros(NX)
-        st, idx = simulate_kernel(Pb[j], augb[j], t_all[a:b], u_all[a:b], ps_all[a:b], nsub, max_halvings,
-                                  tol, maxit, out, yf)
-        status[j, 0] = st
-        status[j, 1] = idx
-        for k in range(n):
-            out_p[j, 0, k] = out[OUT_P_CLUTCH, k]
-            out_p[j, 1, k] = out[OUT_X, k]
-
-
-@njit(cache=True, error_model="numpy")
-def step_kernel(P, aug, y, pr_box, t0, dt, u0, u1, ps0, ps1, nsub, max_halvings, tol, maxit, work, act, piv, out):
-    """Real-time step for the nodes: advance one interval in place, write the outputs into out[:, 0]."""
-    D = _derived(P, aug, work)
-    na = active_states(aug, act)
-    st = _advance(D, P, aug, y, pr_box, dt, u0, u1, ps0, ps1, nsub, max_halvings, work, act, na, piv, tol, maxit)
-    if st == OK:
-        _write_outputs(D, P, aug, y, pr_box[0], ps1, out, 0)
-    return st
 
 
 @njit(cache=True, error_model="numpy")
@@ -1185,3 +659,64 @@ def rhs_pressure_form_side(P, aug, z, u, ps, f6, J6, side):
         J6[5, b] = J[IX_VOL, b] / c_cl
     dq_dpr = J[IX_VOL, IX_VOL] * c_cl
     J6[5, 5] = dq_dpr / c_cl - q * dc / (c_cl * c_cl)
+
+
+
+# ------------------------------------------------------------------------------------------------
+# the plant-protocol functions (signatures: core/integrator.py SIGS)
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True, inline="always", error_model="numpy")
+def _pressure(D, P, aug, y, ws):
+    """p_r = P(V_cl) with the cached predictor; remembers the solution as the next fallback guess."""
+    s = y[IX_S] if aug[AUG_F_SEAL] > 0.0 else 0.0
+    pr = _invert(D, P, aug, y[IX_VOL], s, ws[WS_PR], ws[WS_IC:WS_IC + 4])
+    ws[WS_PR] = pr
+    return pr
+
+
+@njit(SIGS["derive"], cache=True, error_model="numpy", _nrt=False)
+def derive(P, aug, D):
+    _derive(P, aug, D)
+
+
+@njit(SIGS["rhs"], cache=True, error_model="numpy", _nrt=False)
+def rhs(P, D, aug, t, y, u, f, J, want_jac, ws):
+    pr = _pressure(D, P, aug, y, ws)
+    _, c_cl = _rhs(D, P, aug, y, pr, u[0], u[1], f, J, want_jac, 0)
+    if want_jac:
+        ws[WS_CCL] = c_cl
+
+
+@njit(SIGS["outputs"], cache=True, error_model="numpy", _nrt=False)
+def outputs(P, D, aug, t, y, u, out, k, ws):
+    _write_outputs(D, P, aug, y, _pressure(D, P, aug, y, ws), u[1], out, k)
+
+
+@njit(SIGS["scales"], cache=True, error_model="numpy", _nrt=False)
+def scales(P, D, aug, y, isc, ws):
+    c_cl = ws[WS_CCL]
+    for k in range(NX):
+        isc[k] = _inv_scale(y, c_cl, k)
+
+
+@njit(SIGS["active"], cache=True, error_model="numpy", _nrt=False)
+def active(P, aug, act):
+    return active_states(aug, act)
+
+
+@njit(SIGS["rest"], cache=True, error_model="numpy", _nrt=False)
+def rest(P, D, aug, u, y, ws):
+    # the reference's start point: i_f = 0, spool on the discharging stop, v = 0, pressures 0
+    for k in range(NX):
+        y[k] = 0.0
+    y[IX_X] = -P[X_MAX] - P[F_0] / P[K_STOP]
+    y[IX_VOL] = _volume_compliance(D, P, aug, 0.0, 0.0)[0]
+    if aug[AUG_R_SUP] > 0.0:
+        y[IX_PSUP] = u[1]
+    ws[WS_IC + 3] = 0.0
+    ws[WS_PR] = 0.0
+
+
+@njit(SIGS["check"], cache=True, error_model="numpy", _nrt=False)
+def check(P, D, aug, y):
+    return _state_ok(P, y)

@@ -1,12 +1,13 @@
-"""Built-in input profiles (the plant reference's standard test programme, §6), sampled at 1 kHz.
+"""The wet clutch's built-in input profiles (the plant reference's standard test programme, §6), at 1 kHz.
 
-Each returns (t [s], current [A]) with the current quantised to 1 mA like a bench log.
+Each returns (t [s], current [A]) with the current quantised to 1 mA like a bench log; `INPUT_PROFILES` gives
+them in the plant-protocol form (t, {input signal: values}) that `clutch-sim simulate --profile` uses.
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PROFILES", "make_profile", "step_profile", "staircase_profile", "shift_profile"]
+__all__ = ["PROFILES", "INPUT_PROFILES", "make_profile", "step_profile", "staircase_profile", "shift_profile"]
 
 
 def _grid(duration: float, rate: float) -> np.ndarray:
@@ -63,3 +64,16 @@ def make_profile(name: str, duration: float | None = None, rate: float = 1000.0)
     if duration is not None:
         kw["duration"] = duration
     return PROFILES[name](**kw)
+
+
+def _as_inputs(fn):
+    def profile(duration: float | None = None, rate: float = 1000.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        kw = {"rate": rate} if duration is None else {"rate": rate, "duration": duration}
+        t, i = fn(**kw)
+        return t, {"current_cmd": i}
+
+    profile.__doc__ = fn.__doc__
+    return profile
+
+
+INPUT_PROFILES = {name: _as_inputs(fn) for name, fn in PROFILES.items()}

@@ -1,0 +1,594 @@
+"""The one compiled integrator of every plant: L-stable SDIRK2 with Newton, step halving and status codes.
+
+A plant supplies its physics as compiled functions with the fixed signatures below (a `PlantKernel`, see
+core/protocol.py); they are passed to the integrator as numba first-class function values, so this module is
+compiled once for all plants and cached (numba keys the cache on the function *type*, i.e. the signature,
+not on the plant). Calls through a function value are indirect (no inlining): the plant's right-hand side is
+large next to the call, so that costs nothing measurable (bench/plant_speed.py).
+
+Plant functions (all arrays float64 and C-contiguous unless noted; none allocates):
+
+    derive(P, aug, D)                                   derived constants of a parameter/hook set into D
+    rhs(P, D, aug, t, y, u, f, J, want_jac, ws)         f = dy/dt, and J = df/dy (J[:nx, :nx]) when want_jac
+    outputs(P, D, aug, t, y, u, out, k, ws)             out[:, k] = the plant's outputs at (t, y, u)
+    scales(P, D, aug, y, isc, ws)                       isc[i] = 1 / (absolute tolerance of state i) at y
+    active(P, aug, act) -> int64                        indices of the states in use (hooks may add states)
+    rest(P, D, aug, u, y, ws)                           the rest state the steady-state search starts from
+    check(P, D, aug, y) -> int64                        OK, ERR_NONFINITE or ERR_DIVERGED (physical envelope)
+
+`P` are the plant parameters, `aug` the effect hooks (all zero = the nominal plant), `u` the input vector at
+time `t` (inputs are linear between samples), `ws` a plant scratch vector for caches that only seed
+iterations (e.g. the wet clutch's pressure inversion). `rhs` with want_jac may leave values in `ws` that
+`scales` reads (the scales are evaluated right after the Jacobian call).
+
+Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Simplified Newton: one Jacobian
+and one LU per step (shared by both stages, never reused across steps); the first stage-1 iteration reuses
+f(y_n) from the Jacobian call; iterations stop when the scaled increment is below the tolerance. A stalling
+stage restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried as two halves
+(an explicit stack, up to `max_halvings` deep). NaN/divergence checks return a status code instead of
+writing NaN. Hot internal functions are compiled with `_nrt=False` (no reference counting of the array
+arguments: they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic on this machine).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange, types
+
+__all__ = ["OK", "ERR_NEWTON", "ERR_NONFINITE", "ERR_DIVERGED", "STATUS_TEXT", "GAMMA", "SIGS", "Buffers",
+           "simulate_kernel", "simulate_batch_kernel", "step_kernel", "equilibrate_kernel", "rhs_eval",
+           "outputs_eval", "derive_eval"]
+
+# ---- status codes ----
+OK = 0
+ERR_NEWTON = 1      # Newton failed even after the maximum number of step halvings
+ERR_NONFINITE = 2   # NaN / inf in the state
+ERR_DIVERGED = 3    # state left the physical envelope
+STATUS_TEXT = {
+    ERR_NEWTON: "Newton iteration failed after the maximum number of step halvings (step-size collapse)",
+    ERR_NONFINITE: "state became NaN/inf",
+    ERR_DIVERGED: "state diverged out of the physical envelope",
+}
+
+GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
+# ---- the plant-function signatures (first-class function types) ----
+_V = types.float64[::1]
+_M = types.float64[:, ::1]
+_I = types.int64[::1]
+SIGS = {
+    "derive": types.void(_V, _V, _V),
+    "rhs": types.void(_V, _V, _V, types.float64, _V, _V, _V, _M, types.boolean, _V),
+    "outputs": types.void(_V, _V, _V, types.float64, _V, _V, _M, types.int64, _V),
+    "scales": types.void(_V, _V, _V, _V, _V, _V),
+    "active": types.int64(_V, _V, _I),
+    "rest": types.void(_V, _V, _V, _V, _V, _V),
+    "check": types.int64(_V, _V, _V, _V),
+}
+_FT = {k: types.FunctionType(s) for k, s in SIGS.items()}
+_FNS = (_FT["derive"], _FT["rhs"], _FT["outputs"], _FT["scales"], _FT["active"], _FT["rest"], _FT["check"])
+
+# ---- layout of the scratch buffers (allocated once per simulation / stepper) ----
+# mat[0] J   mat[1] M (LU)
+# vec rows: 0 f, 1 Y1, 2 Y2, 3 base, 4 K1, 5 r, 6 isc, 7 yt (steady Newton), 8 ysave, 9 ua, 10 ub,
+#           11 stack start, 12 stack length, 13 stack depth, 14 counters [rhs, jac, failed steps, steps]
+# key: [0:np] cached P, [np:np+naug] cached aug, [-1] valid flag
+NVEC = 15
+R_F, R_Y1, R_Y2, R_BASE, R_K1, R_R, R_ISC, R_YT, R_YSAVE, R_UA, R_UB, R_SA, R_SL, R_SD, R_CNT = range(NVEC)
+MIN_STACK = 64
+
+
+class Buffers:
+    """Scratch arrays of one integration (a simulation or a real-time stepper), sized for one plant."""
+
+    def __init__(self, nx: int, nin: int, npar: int, naug: int, nd: int, nws: int):
+        w = max(nx, MIN_STACK, nin, 4)
+        self.mat = np.zeros((2, w, w))
+        self.vec = np.zeros((NVEC, w))
+        self.key = np.zeros(npar + naug + 1)
+        self.D = np.zeros(max(nd, 1))
+        self.ws = np.zeros(max(nws, 1))
+        self.act = np.zeros(max(nx, 1), dtype=np.int64)
+        self.piv = np.zeros(max(nx, 1), dtype=np.int64)
+
+    def astuple(self):
+        return self.mat, self.vec, self.key, self.D, self.ws, self.act, self.piv
+
+
+# ------------------------------------------------------------------------------------------------
+# derived constants, cached by (P, aug)
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _derived(derive, P, aug, key, D, ws):
+    """D for (P, aug), recomputed only when either differs from the copy cached in `key`."""
+    n_p = P.shape[0]
+    n_a = aug.shape[0]
+    ok = key[n_p + n_a] == 1.0
+    if ok:
+        for k in range(n_p):
+            if key[k] != P[k]:
+                ok = False
+                break
+    if ok:
+        for k in range(n_a):
+            if key[n_p + k] != aug[k]:
+                ok = False
+                break
+    if not ok:
+        for k in range(n_p):
+            key[k] = P[k]
+        for k in range(n_a):
+            key[n_p + k] = aug[k]
+        derive(P, aug, D)
+        key[n_p + n_a] = 1.0
+        for k in range(ws.shape[0]):  # plant caches belong to the old parameters
+            ws[k] = 0.0
+
+
+# ------------------------------------------------------------------------------------------------
+# linear algebra on the active sub-block
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _lu_factor(A, n, piv):
+    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv); the diagonal is stored
+    inverted. False if singular. Zero multipliers skip their row update (block-sparse Jacobians)."""
+    for k in range(n):
+        m = k
+        amax = abs(A[k, k])
+        for r in range(k + 1, n):
+            if abs(A[r, k]) > amax:
+                amax = abs(A[r, k])
+                m = r
+        if amax == 0.0 or not math.isfinite(amax):
+            return False
+        piv[k] = m
+        if m != k:
+            for c in range(n):
+                tmp = A[k, c]
+                A[k, c] = A[m, c]
+                A[m, c] = tmp
+        inv = 1.0 / A[k, k]
+        A[k, k] = inv
+        for r in range(k + 1, n):
+            fct = A[r, k] * inv
+            A[r, k] = fct
+            if fct != 0.0:
+                for c in range(k + 1, n):
+                    A[r, c] -= fct * A[k, c]
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _lu_solve(A, b, n, piv):
+    # P A = L U with the swaps applied to whole rows: permute b first, then substitute
+    for k in range(n):
+        m = piv[k]
+        if m != k:
+            tmp = b[k]
+            b[k] = b[m]
+            b[m] = tmp
+    for k in range(n):
+        bk = b[k]
+        if bk != 0.0:
+            for r in range(k + 1, n):
+                b[r] -= A[r, k] * bk
+    for k in range(n - 1, -1, -1):
+        acc = b[k]
+        for c in range(k + 1, n):
+            acc -= A[k, c] * b[c]
+        b[k] = acc * A[k, k]
+
+
+# ------------------------------------------------------------------------------------------------
+# one SDIRK step
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _factor(rhs, P, D, aug, t, Y, u, hg, act, na, mat, vec, piv, ws):
+    """J(Y) (and f(Y) into vec[R_F]), then M = I - hg J on the active block, LU-factored in place."""
+    f = vec[R_F]
+    J = mat[0]
+    M = mat[1]
+    rhs(P, D, aug, t, Y, u, f, J, True, ws)
+    vec[R_CNT, 1] += 1.0
+    for a in range(na):
+        ia = act[a]
+        for b in range(na):
+            M[a, b] = -hg * J[ia, act[b]]
+        M[a, a] += 1.0
+    return _lu_factor(M, na, piv)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _newton(rhs, P, D, aug, t, Y, base, hg, u, act, na, mat, vec, piv, ws, tol2, maxit, fresh, first_f):
+    """Solve Y = base + hg f(t, Y) by Newton; Y holds the initial guess (on return the solution).
+
+    mat[1] holds the LU of I - hg J (simplified Newton). With `first_f` the first residual is hg * f
+    already in vec[R_F] (Y == base == y_n, f = f(y_n) from the Jacobian call): no rhs call. `fresh` = full
+    Newton (Jacobian at every iterate after the first). Stalling (contraction > 0.5) in simplified mode
+    fails fast so the caller can restart as full Newton.
+    """
+    f = vec[R_F]
+    r = vec[R_R]
+    isc = vec[R_ISC]
+    J = mat[0]
+    M = mat[1]
+    err_prev = 1e300
+    lim = tol2 * na
+    for it in range(maxit):
+        if it == 0 and first_f:
+            for a in range(na):
+                r[a] = hg * f[act[a]]
+        else:
+            if fresh and it > 0:
+                if not _factor(rhs, P, D, aug, t, Y, u, hg, act, na, mat, vec, piv, ws):
+                    return False
+            else:
+                rhs(P, D, aug, t, Y, u, f, J, False, ws)
+                vec[R_CNT, 0] += 1.0
+            for a in range(na):
+                ia = act[a]
+                r[a] = hg * f[ia] - (Y[ia] - base[ia])
+        _lu_solve(M, r, na, piv)
+        err = 0.0
+        for a in range(na):
+            ia = act[a]
+            dv = r[a]
+            Y[ia] += dv
+            e = dv * isc[ia]
+            err += e * e
+        if not math.isfinite(err):
+            return False
+        if err < lim:
+            return True
+        if it >= 2 and err > 0.25 * err_prev and not fresh:
+            return False
+        err_prev = err
+    return False
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, tol, maxit):
+    """One SDIRK2 step of size h from time t: y is advanced in place on success. u1 at t+gamma h, u2 at t+h."""
+    nx = y.shape[0]
+    Y1 = vec[R_Y1]
+    Y2 = vec[R_Y2]
+    base = vec[R_BASE]
+    K1 = vec[R_K1]
+    hg = h * GAMMA
+    tol2 = tol * tol
+    t1 = t + hg
+    t2 = t + h
+    # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it
+    if not _factor(rhs, P, D, aug, t1, y, u1, hg, act, na, mat, vec, piv, ws):
+        return False
+    scales(P, D, aug, y, vec[R_ISC], ws)
+    for k in range(nx):
+        Y1[k] = y[k]
+        base[k] = y[k]
+    # stage 1: Y1 = y + hg f(Y1)
+    if not _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, False, True):
+        # restart as full Newton from y (the LU at y is still there; f is recomputed at y)
+        for k in range(nx):
+            Y1[k] = y[k]
+        rhs(P, D, aug, t1, y, u1, vec[R_F], mat[0], False, ws)
+        if not _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, True, True):
+            return False
+        # the LU now holds a Jacobian at an iterate of stage 1: refresh it for stage 2 below
+        if not _factor(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
+            return False
+    # stage 2: Y2 = y + h (1 - gamma) K1 + hg f(Y2), K1 = (Y1 - y) / hg exactly (no rhs call)
+    ihg = 1.0 / hg
+    for k in range(nx):
+        K1[k] = (Y1[k] - y[k]) * ihg
+        base[k] = y[k] + h * (1.0 - GAMMA) * K1[k]
+        Y2[k] = y[k] + h * K1[k]  # explicit-Euler guess
+    if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, False, False):
+        if not _factor(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
+            return False
+        for k in range(nx):
+            Y2[k] = y[k] + h * K1[k]
+        if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, True,
+                       False):
+            return False
+    for k in range(nx):
+        y[k] = Y2[k]
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _interp_inputs(u0, u1, frac, out):
+    for k in range(u0.shape[0]):
+        out[k] = u0[k] + (u1[k] - u0[k]) * frac
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws,
+             tol, maxit):
+    """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
+
+    nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings (an
+    explicit stack, no recursion). Returns a status code; y is updated in place.
+    """
+    nx = y.shape[0]
+    cnt = vec[R_CNT]
+    ua = vec[R_UA]
+    ub = vec[R_UB]
+    ysave = vec[R_YSAVE]
+    if nsub == 1:  # fast path: one step, halving only on failure
+        for k in range(nx):
+            ysave[k] = y[k]
+        cnt[3] += 1.0
+        _interp_inputs(u0, u1, GAMMA, ua)
+        if _sdirk(rhs, scales, P, D, aug, t0, y, dt, ua, u1, mat, vec, act, na, piv, ws, tol, maxit):
+            return check(P, D, aug, y)
+        cnt[2] += 1.0
+        for k in range(nx):
+            y[k] = ysave[k]
+        if max_halvings <= 0:
+            return ERR_NEWTON
+        return _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, 2, 0.5, 1.0, max_halvings, mat,
+                              vec, act, na, piv, ws, tol, maxit)
+    return _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, 1.0 / nsub, 0.0, max_halvings,
+                          mat, vec, act, na, piv, ws, tol, maxit)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nparts, ln0, d0, max_halvings, mat, vec, act,
+                   na, piv, ws, tol, maxit):
+    """nparts equal sub-steps of length ln0 (fraction of dt) at depth d0; a failing sub-step is retried as two
+    halves, recursively up to max_halvings (an explicit stack)."""
+    nx = y.shape[0]
+    stack_a = vec[R_SA]
+    stack_l = vec[R_SL]
+    stack_d = vec[R_SD]
+    ysave = vec[R_YSAVE]
+    ua = vec[R_UA]
+    ub = vec[R_UB]
+    cnt = vec[R_CNT]
+    cap = stack_a.shape[0]
+    top = 0
+    for k in range(nparts - 1, -1, -1):
+        stack_a[top] = k * ln0
+        stack_l[top] = ln0
+        stack_d[top] = d0
+        top += 1
+    while top > 0:
+        top -= 1
+        a = stack_a[top]
+        ln = stack_l[top]
+        d = stack_d[top]
+        h = ln * dt
+        _interp_inputs(u0, u1, a + GAMMA * ln, ua)
+        _interp_inputs(u0, u1, a + ln, ub)
+        for k in range(nx):
+            ysave[k] = y[k]
+        ok = _sdirk(rhs, scales, P, D, aug, t0 + a * dt, y, h, ua, ub, mat, vec, act, na, piv, ws, tol, maxit)
+        cnt[3] += 1.0
+        if ok:
+            st = check(P, D, aug, y)
+            if st != OK:
+                return st
+        else:
+            cnt[2] += 1.0
+            for k in range(nx):
+                y[k] = ysave[k]
+            if d >= max_halvings or top + 2 > cap:
+                return ERR_NEWTON
+            # push second half first so the first half runs next
+            stack_a[top] = a + 0.5 * ln
+            stack_l[top] = 0.5 * ln
+            stack_d[top] = d + 1.0
+            top += 1
+            stack_a[top] = a
+            stack_l[top] = 0.5 * ln
+            stack_d[top] = d + 1.0
+            top += 1
+    return OK
+
+
+# ------------------------------------------------------------------------------------------------
+# steady state of a constant input
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _newton_steady(rhs, scales, check, P, D, aug, y, u, mat, vec, act, na, piv, ws, maxit):
+    """Newton on f(y) = 0 from y (full Jacobian each iteration). True when the scaled increment fell below
+    1e-6 and the result is finite and in the envelope; y updated in place only on success."""
+    nx = y.shape[0]
+    f = vec[R_F]
+    r = vec[R_R]
+    isc = vec[R_ISC]
+    yt = vec[R_YT]
+    J = mat[0]
+    M = mat[1]
+    for k in range(nx):
+        yt[k] = y[k]
+    for it in range(maxit):
+        rhs(P, D, aug, 0.0, yt, u, f, J, True, ws)
+        scales(P, D, aug, yt, isc, ws)
+        for a in range(na):
+            ia = act[a]
+            for b in range(na):
+                M[a, b] = -J[ia, act[b]]
+            r[a] = f[ia]
+        if not _lu_factor(M, na, piv):
+            return False
+        _lu_solve(M, r, na, piv)
+        err = 0.0
+        for a in range(na):
+            ia = act[a]
+            yt[ia] += r[a]
+            e = r[a] * isc[ia]
+            err += e * e
+        if not math.isfinite(err):
+            return False
+        if err < 1e-12 * na:
+            if check(P, D, aug, yt) != OK:
+                return False
+            for k in range(nx):
+                y[k] = yt[k]
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, u, mat, vec, act, piv, ws):
+    """Steady state for constant input u (the plant reference integrates 30 s from the rest state).
+
+    Fast path: a pseudo-transient from the rest state with steps growing 1.5x from 1 ms (L-stable, so it
+    heads to the attracting equilibrium), then Newton on f(y) = 0. Fallback (Newton did not converge): the
+    fixed schedule 1 ms for 0.2 s, 20 ms to 2 s, 0.5 s to 30 s (a fixed point of the implicit step is an
+    equilibrium). Returns a status code.
+    """
+    na = active(P, aug, act)
+    rest(P, D, aug, u, y, ws)
+    t = 0.0
+    h = 1.0e-3
+    ok = True
+    while t < 30.0 - 1e-12:
+        st = _advance(rhs, scales, check, P, D, aug, y, 0.0, h, u, u, 1, 10, mat, vec, act, na, piv, ws, 1e-3, 12)
+        if st != OK:
+            ok = False
+            break
+        t += h
+        h = min(1.5 * h, 5.0)
+    if ok and _newton_steady(rhs, scales, check, P, D, aug, y, u, mat, vec, act, na, piv, ws, 30):
+        return OK
+    # fallback: the fixed schedule from the rest state
+    rest(P, D, aug, u, y, ws)
+    t = 0.0
+    sched_h = (1.0e-3, 2.0e-2, 5.0e-1)
+    sched_t = (0.2, 2.0, 30.0)
+    for j in range(3):
+        h = sched_h[j]
+        while t < sched_t[j] - 1e-12:
+            st = _advance(rhs, scales, check, P, D, aug, y, 0.0, h, u, u, 1, 10, mat, vec, act, na, piv, ws, 1e-3,
+                          12)
+            if st != OK:
+                return st
+            t += h
+    return OK
+
+
+@njit(cache=True, error_model="numpy")
+def _scratch(nx, nin, npar, naug):
+    w = max(nx, MIN_STACK, nin, 4)
+    mat = np.zeros((2, w, w))
+    vec = np.zeros((NVEC, w))
+    key = np.zeros(npar + naug + 1)
+    act = np.zeros(max(nx, 1), dtype=np.int64)
+    piv = np.zeros(max(nx, 1), dtype=np.int64)
+    return mat, vec, key, act, piv
+
+
+@njit(cache=True, error_model="numpy")
+def _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol, maxit, out,
+              y, mat, vec, key, D, ws, act, piv):
+    n = t.shape[0]
+    _derived(derive, P, aug, key, D, ws)
+    st = _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, U[0], mat, vec, act, piv, ws)
+    if st != OK:
+        return st, 0
+    na = active(P, aug, act)
+    outputs(P, D, aug, t[0], y, U[0], out, 0, ws)
+    for k in range(n - 1):
+        dt = t[k + 1] - t[k]
+        st = _advance(rhs, scales, check, P, D, aug, y, t[k], dt, U[k], U[k + 1], nsub, max_halvings, mat, vec,
+                      act, na, piv, ws, tol, maxit)
+        if st != OK:
+            return st, k
+        outputs(P, D, aug, t[k + 1], y, U[k + 1], out, k + 1, ws)
+    return OK, -1
+
+
+# ------------------------------------------------------------------------------------------------
+# entry points (explicit signatures: compiled and cached once for every plant)
+# ------------------------------------------------------------------------------------------------
+_B = types.boolean
+_F = types.float64
+_I8 = types.int64
+_T3 = types.float64[:, :, ::1]
+
+
+@njit(types.int64(*_FNS, _V, _V, _V, _V, _T3, _M, _V, _V, _V, _I, _I), cache=True, error_model="numpy")
+def equilibrate_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, y, u, mat, vec, key, D, ws, act,
+                       piv):
+    """Steady state of constant input u into y; returns a status code."""
+    _derived(derive, P, aug, key, D, ws)
+    return _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, u, mat, vec, act, piv, ws)
+
+
+@njit(types.UniTuple(types.int64, 2)(*_FNS, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V), cache=True,
+      error_model="numpy")
+def simulate_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol,
+                    maxit, out, y_final, D, ws):
+    """Offline simulation over a whole log: out[:, k] at every time stamp t[k], inputs U[k, :].
+
+    Starts in steady state for U[0]. Returns (status, sample index of a failure or -1); y_final holds the
+    last state (the failing one on failure). D and ws are the plant's derived-constant and scratch vectors.
+    """
+    mat, vec, key, act, piv = _scratch(y_final.shape[0], U.shape[1], P.shape[0], aug.shape[0])
+    return _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol,
+                     maxit, out, y_final, mat, vec, key, D, ws, act, piv)
+
+
+@njit(types.void(*_FNS, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
+      cache=True, parallel=True, error_model="numpy")
+def simulate_batch_kernel(derive, rhs, outputs, scales, active, rest, check, Pb, augb, t_all, U_all, offsets,
+                          job_log, nx, nout, nd, nws, nsub, max_halvings, tol, maxit, sel, out_sel, status):
+    """Many (parameter set, log) jobs in parallel: job j uses Pb[j], augb[j] and log job_log[j], whose samples
+    are t_all[offsets[l]:offsets[l+1]] (inputs U_all rows alike); the outputs `sel` go to out_sel[j, :, :len].
+    status[2 j] = code, status[2 j + 1] = failing sample index or -1."""
+    nj = Pb.shape[0]
+    for j in prange(nj):
+        lg = job_log[j]
+        a = offsets[lg]
+        b = offsets[lg + 1]
+        n = b - a
+        out = np.zeros((nout, n))
+        yf = np.zeros(nx)
+        D = np.zeros(max(nd, 1))
+        ws = np.zeros(max(nws, 1))
+        mat, vec, key, act, piv = _scratch(nx, U_all.shape[1], Pb.shape[1], augb.shape[1])
+        st, idx = _simulate(derive, rhs, outputs, scales, active, rest, check, Pb[j], augb[j], t_all[a:b],
+                            U_all[a:b], nsub, max_halvings, tol, maxit, out, yf, mat, vec, key, D, ws, act, piv)
+        status[2 * j] = st
+        status[2 * j + 1] = idx
+        for s in range(sel.shape[0]):
+            for k in range(n):
+                out_sel[j, s, k] = out[sel[s], k]
+
+
+@njit(types.int64(*_FNS, _V, _V, _V, _F, _F, _V, _V, _I8, _I8, _F, _I8, _T3, _M, _V, _V, _V, _I, _I, _M),
+      cache=True, error_model="numpy")
+def step_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, y, t0, dt, u0, u1, nsub, max_halvings,
+                tol, maxit, mat, vec, key, D, ws, act, piv, out):
+    """Real-time step for the nodes: advance one interval in place, write the outputs into out[:, 0]."""
+    _derived(derive, P, aug, key, D, ws)
+    na = active(P, aug, act)
+    st = _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws,
+                  tol, maxit)
+    if st == OK:
+        outputs(P, D, aug, t0 + dt, y, u1, out, 0, ws)
+    return st
+
+
+# ---- single evaluations (linearisation, reference solver, tests) ----
+@njit(types.void(*_FNS, _V, _V, _F, _V, _V, _V, _M, _V, _V), cache=True, error_model="numpy")
+def rhs_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, t, y, u, f, J, D, ws):
+    """f and J at (t, y, u) (derives D itself)."""
+    derive(P, aug, D)
+    rhs(P, D, aug, t, y, u, f, J, True, ws)
+
+
+@njit(types.void(*_FNS, _V, _V, _F, _V, _V, _M, _I8, _V, _V), cache=True, error_model="numpy")
+def outputs_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, t, y, u, out, k, D, ws):
+    derive(P, aug, D)
+    outputs(P, D, aug, t, y, u, out, k, ws)
+
+
+@njit(types.int64(*_FNS, _V, _V, _V, _V, _I), cache=True, error_model="numpy")
+def derive_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, D, ws, act):
+    """D for (P, aug) and the number of active states (their indices into act)."""
+    derive(P, aug, D)
+    return active(P, aug, act)
