@@ -10,7 +10,11 @@ Prints, for 10 s of simulated time at 1 kHz (shift + staircase + shift + stairca
     ranges, numba threads = 2,
   * the fast path's NRMSE vs Radau 1e-9, and the CLI start-up time with a cached JIT.
 
-    python bench/plant_speed.py [--repeats 7] [--skip-radau] [--skip-cli]
+    python bench/plant_speed.py [--repeats 7] [--skip-radau] [--skip-cli] [--compare-rev REV [--rounds 4]]
+
+`--compare-rev REV` checks REV out into a temporary git worktree and times it against this tree in the same
+run, alternating rounds of both (bench/_plant_timing.py in a fresh process per round and tree): the plant
+protocol port's before/after speed check (REV 41ab96e is the last commit before the port).
 
 Wall-clock figures depend on the machine load (printed); CPU-time figures are printed next to them.
 """
@@ -67,9 +71,13 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--skip-radau", action="store_true")
     ap.add_argument("--skip-cli", action="store_true")
+    ap.add_argument("--compare-rev", default="", help="time this git revision against the working tree, same run")
+    ap.add_argument("--rounds", type=int, default=4, help="--compare-rev: alternating rounds per tree")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    if args.compare_rev:
+        return compare_revisions(args.compare_rev, args.rounds, args.repeats)
 
     cfg = load_config()
     plant = Plant(cfg)
@@ -160,6 +168,43 @@ def main() -> int:
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
     print("-" * (width + 50))
+    return 0
+
+
+def compare_revisions(rev: str, rounds: int, repeats: int) -> int:
+    """Before/after in one run: REV (a temporary worktree) and this tree, alternating, medians and ratios."""
+    import json
+    import shutil
+
+    root = os.path.dirname(HERE)
+    other = tempfile.mkdtemp(prefix="plant_speed_")
+    shutil.rmtree(other)
+    subprocess.run(["git", "-C", root, "worktree", "add", "--detach", other, rev], check=True, capture_output=True)
+    probe = os.path.join(HERE, "_plant_timing.py")
+    try:
+        trees = {f"{rev} (before)": other, "working tree (after)": root}
+        results: dict[str, dict[str, list[float]]] = {k: {"simulate_s": [], "step_us": []} for k in trees}
+        print(f"load average before: {os.getloadavg()[0]:.2f}; warming the numba caches of both trees ...")
+        for name, tree in trees.items():  # populate each tree's numba cache (a cold compile is not timed)
+            subprocess.run([sys.executable, probe, tree, "1"], check=True, capture_output=True, cwd=tree)
+        for r in range(rounds):
+            for name, tree in (trees.items() if r % 2 == 0 else reversed(list(trees.items()))):
+                out = subprocess.run([sys.executable, probe, tree, str(repeats)], check=True, capture_output=True,
+                                     text=True, cwd=tree).stdout.strip().splitlines()[-1]
+                data = json.loads(out)
+                for k in results[name]:
+                    results[name][k] += data[k]
+        med = {n: (float(np.median(v["simulate_s"])), float(np.median(v["step_us"])),
+                   float(np.percentile(v["step_us"], 99))) for n, v in results.items()}
+        print(f"load average after: {os.getloadavg()[0]:.2f}")
+        for n, (sim, st, p99) in med.items():
+            print(f"{n:<28} simulate 10 s: {1e3 * sim:7.2f} ms ({10.0 / sim:5.0f}x real time)   "
+                  f"Stepper.step median {st:5.2f} us, p99 {p99:5.2f} us")
+        (b_sim, b_st, _), (a_sim, a_st, _) = med.values()
+        print(f"after / before: simulate {a_sim / b_sim:.3f}, Stepper.step median {a_st / b_st:.3f} "
+              f"({rounds} alternating rounds x {repeats} repeats per tree)")
+    finally:
+        subprocess.run(["git", "-C", root, "worktree", "remove", "--force", other], capture_output=True)
     return 0
 
 

@@ -11,7 +11,7 @@ from .batchsim import BatchSimulator, Model
 from .dataset import LogData
 from .locate import locate_windows
 from .metrics import noise_floor, nrmse, residual_stats
-from .phases import PHASES, label_phases, segments
+from .phases import segments
 
 __all__ = ["compare_logs", "plot_compare"]
 
@@ -26,10 +26,11 @@ def compare_logs(config: ModelConfig, logs: Sequence[LogData]) -> dict[str, Any]
             from ..errors import SimulationError
 
             raise SimulationError(f"{lg.path}: the model does not simulate this log")
-        lab = label_phases(lg.t, lg.current, ps, config.params)
+        plant = config.plant
+        lab = plant.label_phases(lg.t, lg.input_values, {lg.output: ps}, config.params)
         per_phase = {}
         span = lg.span
-        for k, name in enumerate(PHASES):
+        for k, name in enumerate(plant.phases):
             m = lab == k
             if np.count_nonzero(m) >= 5:
                 r = (lg.p_meas[m] - ps[m]) / span
@@ -39,9 +40,9 @@ def compare_logs(config: ModelConfig, logs: Sequence[LogData]) -> dict[str, Any]
         out_logs.append({
             "log": lg.name, "path": lg.path, "nrmse": nrmse(lg.p_meas, ps), "per_phase": per_phase,
             "residual": residual_stats(lg.p_meas, ps), "noise_floor_Pa": sigma, "noise_nrmse": sigma / span,
-            "supply_Pa": lg.supply,
+            "supply_Pa": lg.supply, "conditions": dict(lg.conditions), "output": lg.output,
             "windows": [w.to_dict() for w in locate_windows(lg, ps, config.params, sigma)],
-            "_sim": ps, "_segments": segments(lab),
+            "_sim": ps, "_segments": segments(lab, plant.phases),
         })
     return {"config": config.source, "nrmse_mean": float(np.mean([x["nrmse"] for x in out_logs])), "logs": out_logs}
 

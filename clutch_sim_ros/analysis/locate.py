@@ -20,7 +20,7 @@ import numpy as np
 from ..core.params import PlantParams
 from .dataset import LogData
 from .metrics import noise_floor
-from .phases import PHASES, command_direction, label_phases
+from .phases import command_direction, label_phases, names_of
 
 __all__ = ["Window", "locate_windows", "moving_rms"]
 
@@ -114,7 +114,8 @@ def locate_windows(log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: 
         if (b - a) * dt < MIN_LEN_S:
             continue
         seg = labels[a:b]
-        phase = PHASES[int(np.bincount(seg, minlength=len(PHASES)).argmax())]
+        names = names_of(params)
+        phase = names[int(np.bincount(seg, minlength=len(names)).argmax())]
         rw = r[a:b]
         shape, tau = _shape(t[a:b], rw, p_sim[a:b], pm[a:b], phase)
         out.append(Window(log.name, float(t[a]), float(t[b - 1]), phase, float(np.sqrt(np.mean(rw * rw))),

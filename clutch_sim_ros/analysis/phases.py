@@ -11,9 +11,25 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..core.protocol import PlantModel
-from ..plants.valve_clutch.phases import PHASES, command_direction, label_phases, phase_names
+from ..plants.valve_clutch import phases as _clutch
+from ..plants.valve_clutch.phases import PHASES, command_direction, phase_names
 
-__all__ = ["PHASES", "label_phases", "command_direction", "segments", "phase_names", "plant_phases"]
+__all__ = ["PHASES", "label_phases", "command_direction", "segments", "phase_names", "plant_phases", "names_of"]
+
+
+def names_of(params: Mapping[str, float]) -> tuple[str, ...]:
+    """The phase names of the plant these parameters belong to."""
+    plant = getattr(params, "plant", None)
+    return tuple(plant.phases) if plant is not None else PHASES
+
+
+def label_phases(t: np.ndarray, command: np.ndarray, y_sim: np.ndarray, params: Mapping[str, float]) -> np.ndarray:
+    """Phase index per sample (into names_of(params)) from the first command input and the judged output."""
+    plant = getattr(params, "plant", None)
+    if plant is None or plant.id == "valve_clutch":
+        return _clutch.label_phases(t, command, y_sim, params)
+    cmd = plant.command_inputs()[0].name if plant.command_inputs() else ""
+    return plant_phases(plant, t, {cmd: command}, {plant.measured_outputs()[0].name: y_sim}, params)
 
 
 def plant_phases(plant: PlantModel, t: np.ndarray, inputs: Mapping[str, np.ndarray],

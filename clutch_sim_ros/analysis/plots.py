@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_simulation", "plot_comparison"]
+__all__ = ["plot_simulation", "plot_comparison", "plot_signals"]
 
 
 def _plt():
@@ -41,6 +41,39 @@ def plot_simulation(path: str, t: np.ndarray, sim: dict[str, np.ndarray], curren
     ax[2].grid(alpha=0.3)
     if title:
         ax[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+_DISPLAY = {"Pa": ("bar", 1e-5), "m": ("mm", 1e3), "A": ("mA", 1e3), "m^3/s": ("l/min", 6e4), "m/s": ("mm/s", 1e3)}
+
+
+def plot_signals(path: str, t: np.ndarray, inputs: dict[str, tuple[str, np.ndarray]],
+                 outputs: dict[str, tuple[str, np.ndarray]], measured: dict[str, np.ndarray] | None = None,
+                 title: str = "") -> None:
+    """Any plant: one panel per unit (outputs, then inputs), engineering units on the axes (bar, mm, mA)."""
+    plt = _plt()
+    groups: dict[str, list[tuple[str, np.ndarray, bool]]] = {}
+    for name, (unit, y) in outputs.items():
+        groups.setdefault(unit, []).append((name, y, False))
+    for name, (unit, y) in inputs.items():
+        groups.setdefault("in:" + unit, []).append((name, y, True))
+    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.2 + 1.8 * len(groups)), sharex=True, squeeze=False)
+    for ax, (key, series) in zip(axes[:, 0], groups.items()):
+        unit = key.split(":", 1)[-1]
+        shown, fac = _DISPLAY.get(unit, (unit, 1.0))
+        for k, (name, y, is_input) in enumerate(series):
+            if measured and name in measured:
+                ax.plot(t, measured[name] * fac, color="0.6", lw=1.0, label=f"measured {name}")
+            ax.plot(t, y * fac, lw=1.0 if is_input else 1.4, ls="-" if not is_input else "--", color=f"C{k}",
+                    label=name)
+        ax.set_ylabel(f"[{shown}]")
+        ax.legend(loc="upper right", fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    if title:
+        axes[0, 0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

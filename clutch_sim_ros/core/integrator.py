@@ -32,9 +32,12 @@ arguments: they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from numba import njit, prange, types
+from numba.core import cgutils
+from numba.core.extending import intrinsic
 
 __all__ = ["OK", "ERR_NEWTON", "ERR_NONFINITE", "ERR_DIVERGED", "STATUS_TEXT", "GAMMA", "SIGS", "Buffers",
            "simulate_kernel", "simulate_batch_kernel", "step_kernel", "equilibrate_kernel", "rhs_eval",
@@ -53,6 +56,9 @@ STATUS_TEXT = {
 
 GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
+# first-class function values are numba's documented way to pass functions; it still labels them experimental
+warnings.filterwarnings("ignore", message="First-class function type feature is experimental")
+
 # ---- the plant-function signatures (first-class function types) ----
 _V = types.float64[::1]
 _M = types.float64[:, ::1]
@@ -66,8 +72,51 @@ SIGS = {
     "rest": types.void(_V, _V, _V, _V, _V, _V),
     "check": types.int64(_V, _V, _V, _V),
 }
+FN_ORDER = ("derive", "rhs", "outputs", "scales", "active", "rest", "check")
 _FT = {k: types.FunctionType(s) for k, s in SIGS.items()}
-_FNS = (_FT["derive"], _FT["rhs"], _FT["outputs"], _FT["scales"], _FT["active"], _FT["rest"], _FT["check"])
+
+
+def _function_maker(ft):
+    """An intrinsic that turns (cfunc address, native address) into a first-class function value of type ft.
+
+    Passing function values from Python costs ~0.1 ms per argument (numba re-serialises the signature while
+    unboxing); two int64s per function cost nothing, so the real-time stepper can call the integrator 1000
+    times a second. Calls go through the native address (numba's own calling convention, no cfunc wrapper).
+    """
+    @intrinsic
+    def make(typingctx, c_addr, jit_addr):
+        def codegen(context, builder, signature, args):
+            vp = context.get_value_type(types.voidptr)
+            fn = cgutils.create_struct_proxy(ft)(context, builder)
+            fn.c_addr = builder.inttoptr(args[0], vp)
+            fn.py_addr = cgutils.get_null_value(vp)
+            fn.jit_addr = builder.inttoptr(args[1], vp)
+            return fn._getvalue()
+
+        return ft(types.int64, types.int64), codegen
+
+    return make
+
+
+_make = {k: _function_maker(_FT[k]) for k in FN_ORDER}
+_mk_derive, _mk_rhs, _mk_outputs, _mk_scales, _mk_active, _mk_rest, _mk_check = (_make[k] for k in FN_ORDER)
+
+
+def function_table(fns) -> np.ndarray:
+    """The plant functions (in FN_ORDER) as the address table the entry points take: [c0, jit0, c1, jit1, ...]."""
+    from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+
+    out = np.zeros(2 * len(FN_ORDER), dtype=np.int64)
+    for k, (name, fn) in enumerate(zip(FN_ORDER, fns)):
+        out[2 * k] = _get_wrapper_address(fn, SIGS[name])
+        out[2 * k + 1] = _get_jit_address(fn, SIGS[name])
+    return out
+
+
+@njit(cache=True, inline="always")
+def _functions(fa):
+    return (_mk_derive(fa[0], fa[1]), _mk_rhs(fa[2], fa[3]), _mk_outputs(fa[4], fa[5]), _mk_scales(fa[6], fa[7]),
+            _mk_active(fa[8], fa[9]), _mk_rest(fa[10], fa[11]), _mk_check(fa[12], fa[13]))
 
 # ---- layout of the scratch buffers (allocated once per simulation / stepper) ----
 # mat[0] J   mat[1] M (LU)
@@ -481,7 +530,7 @@ def _scratch(nx, nin, npar, naug):
     return mat, vec, key, act, piv
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol, maxit, out,
               y, mat, vec, key, D, ws, act, piv):
     n = t.shape[0]
@@ -510,35 +559,38 @@ _I8 = types.int64
 _T3 = types.float64[:, :, ::1]
 
 
-@njit(types.int64(*_FNS, _V, _V, _V, _V, _T3, _M, _V, _V, _V, _I, _I), cache=True, error_model="numpy")
-def equilibrate_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, y, u, mat, vec, key, D, ws, act,
+@njit(types.int64(_I, _V, _V, _V, _V, _T3, _M, _V, _V, _V, _I, _I), cache=True, error_model="numpy")
+def equilibrate_kernel(fa, P, aug, y, u, mat, vec, key, D, ws, act,
                        piv):
     """Steady state of constant input u into y; returns a status code."""
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     _derived(derive, P, aug, key, D, ws)
     return _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, u, mat, vec, act, piv, ws)
 
 
-@njit(types.UniTuple(types.int64, 2)(*_FNS, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V), cache=True,
+@njit(types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V), cache=True,
       error_model="numpy")
-def simulate_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol,
+def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol,
                     maxit, out, y_final, D, ws):
     """Offline simulation over a whole log: out[:, k] at every time stamp t[k], inputs U[k, :].
 
     Starts in steady state for U[0]. Returns (status, sample index of a failure or -1); y_final holds the
     last state (the failing one on failure). D and ws are the plant's derived-constant and scratch vectors.
     """
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     mat, vec, key, act, piv = _scratch(y_final.shape[0], U.shape[1], P.shape[0], aug.shape[0])
     return _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol,
                      maxit, out, y_final, mat, vec, key, D, ws, act, piv)
 
 
-@njit(types.void(*_FNS, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
+@njit(types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
       cache=True, parallel=True, error_model="numpy")
-def simulate_batch_kernel(derive, rhs, outputs, scales, active, rest, check, Pb, augb, t_all, U_all, offsets,
+def simulate_batch_kernel(fa, Pb, augb, t_all, U_all, offsets,
                           job_log, nx, nout, nd, nws, nsub, max_halvings, tol, maxit, sel, out_sel, status):
     """Many (parameter set, log) jobs in parallel: job j uses Pb[j], augb[j] and log job_log[j], whose samples
     are t_all[offsets[l]:offsets[l+1]] (inputs U_all rows alike); the outputs `sel` go to out_sel[j, :, :len].
     status[2 j] = code, status[2 j + 1] = failing sample index or -1."""
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     nj = Pb.shape[0]
     for j in prange(nj):
         lg = job_log[j]
@@ -559,11 +611,12 @@ def simulate_batch_kernel(derive, rhs, outputs, scales, active, rest, check, Pb,
                 out_sel[j, s, k] = out[sel[s], k]
 
 
-@njit(types.int64(*_FNS, _V, _V, _V, _F, _F, _V, _V, _I8, _I8, _F, _I8, _T3, _M, _V, _V, _V, _I, _I, _M),
+@njit(types.int64(_I, _V, _V, _V, _F, _F, _V, _V, _I8, _I8, _F, _I8, _T3, _M, _V, _V, _V, _I, _I, _M),
       cache=True, error_model="numpy")
-def step_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, y, t0, dt, u0, u1, nsub, max_halvings,
+def step_kernel(fa, P, aug, y, t0, dt, u0, u1, nsub, max_halvings,
                 tol, maxit, mat, vec, key, D, ws, act, piv, out):
     """Real-time step for the nodes: advance one interval in place, write the outputs into out[:, 0]."""
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     _derived(derive, P, aug, key, D, ws)
     na = active(P, aug, act)
     st = _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws,
@@ -574,21 +627,24 @@ def step_kernel(derive, rhs, outputs, scales, active, rest, check, P, aug, y, t0
 
 
 # ---- single evaluations (linearisation, reference solver, tests) ----
-@njit(types.void(*_FNS, _V, _V, _F, _V, _V, _V, _M, _V, _V), cache=True, error_model="numpy")
-def rhs_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, t, y, u, f, J, D, ws):
+@njit(types.void(_I, _V, _V, _F, _V, _V, _V, _M, _V, _V), cache=True, error_model="numpy")
+def rhs_eval(fa, P, aug, t, y, u, f, J, D, ws):
     """f and J at (t, y, u) (derives D itself)."""
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     derive(P, aug, D)
     rhs(P, D, aug, t, y, u, f, J, True, ws)
 
 
-@njit(types.void(*_FNS, _V, _V, _F, _V, _V, _M, _I8, _V, _V), cache=True, error_model="numpy")
-def outputs_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, t, y, u, out, k, D, ws):
+@njit(types.void(_I, _V, _V, _F, _V, _V, _M, _I8, _V, _V), cache=True, error_model="numpy")
+def outputs_eval(fa, P, aug, t, y, u, out, k, D, ws):
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     derive(P, aug, D)
     outputs(P, D, aug, t, y, u, out, k, ws)
 
 
-@njit(types.int64(*_FNS, _V, _V, _V, _V, _I), cache=True, error_model="numpy")
-def derive_eval(derive, rhs, outputs, scales, active, rest, check, P, aug, D, ws, act):
+@njit(types.int64(_I, _V, _V, _V, _V, _I), cache=True, error_model="numpy")
+def derive_eval(fa, P, aug, D, ws, act):
     """D for (P, aug) and the number of active states (their indices into act)."""
+    derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     derive(P, aug, D)
     return active(P, aug, act)

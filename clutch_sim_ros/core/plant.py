@@ -142,7 +142,7 @@ class Plant:
         s = config.solver
         self.nsub, self.max_halvings, self.tol, self.maxit = s.substeps, s.max_halvings, s.newton_tol, s.newton_max_iter
         k = self.kernel
-        self.fns = (k.derive, k.rhs, k.outputs, k.scales, k.active, k.rest, k.check)
+        self.fns = k.table  # the plant functions as the integrator's address table
         self._cmd = [(j, s) for j, s in enumerate(self.model.inputs) if s.role == "command"]
         self._meas = [(j, s) for j, s in enumerate(self.model.outputs) if s.measured]
 
@@ -183,7 +183,7 @@ class Plant:
         k = self.kernel
         out = np.zeros((k.nout, t.size))
         yf = np.zeros(k.nx)
-        st, idx = I.simulate_kernel(*self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
+        st, idx = I.simulate_kernel(self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
                                     self.maxit, out, yf, np.zeros(max(k.nd, 1)), np.zeros(max(k.nws, 1)))
         if st != I.OK:
             raise SimulationError(self.failure_text(st, float(t[max(idx, 0)]), yf))
@@ -205,7 +205,7 @@ class Plant:
         buf = I.Buffers(k.nx, u_vec.size, self.P.size, self.aug.size, k.nd, k.nws)
         y = np.zeros(k.nx)
         mat, vec, key, D, ws, act, piv = buf.astuple()
-        st = I.equilibrate_kernel(*self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
+        st = I.equilibrate_kernel(self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
         if st != I.OK:
             raise SimulationError(self.failure_text(st, 0.0, y))
         return y
@@ -241,7 +241,7 @@ class Stepper:
     """Fixed-step real-time integration: state in place, outputs in place, no allocation per step.
 
     Input- and sensor-side effects are streamed sample by sample with the same discretisation as offline
-    (core/effects/stream.py), so a fitted model behaves in the nodes as in `Plant.simulate`.
+    (core/effects/_discrete.py streams), so a fitted model behaves in the nodes as in `Plant.simulate`.
     """
 
     def __init__(self, plant: Plant, u0: np.ndarray):
@@ -253,40 +253,52 @@ class Stepper:
         self.out = np.zeros((k.nout, 1))
         self.t = 0.0
         self._streams = _Streams(plant)
-        self._u = self._streams.inputs(np.array(u0, dtype=np.float64), reset=True)
-        self._u_new = self._u.copy()
-        mat, vec, key, D, ws, act, piv = self._buf.astuple()
-        st = I.equilibrate_kernel(*plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
+        self._u = self._streams.inputs(np.array(u0, dtype=np.float64), reset=True)   # effective, previous step
+        self._u_new = self._u.copy()                                                   # commanded, next step
+        self._u_eff = self._u.copy()                                                   # effective, next step
+        self._bufs = self._buf.astuple()
+        mat, vec, key, D, ws, act, piv = self._bufs
+        st = I.equilibrate_kernel(plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
         if st != I.OK:
             raise SimulationError(plant.failure_text(st, 0.0, self.y))
-        I.outputs_eval(*plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
-        self.sensed = self.out[:, 0].copy()
+        I.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
+        # what the sensors report: the outputs themselves unless a sensor-side effect acts on one
+        self.sensed = self.out[:, 0].copy() if self._streams.outp else self.out[:, 0]
         self._streams.outputs(self.sensed, reset=True)
         self._index = self.model.output_index()
         self._pc = self._index.get("p_clutch", 0)
+        self._args = (plant.fns, plant.P, plant.aug, self.y)
+        self._solver = (plant.nsub, plant.max_halvings, plant.tol, plant.maxit)
 
     def step(self, u: Sequence[float] | float, supply: float | None = None, dt: float | None = None) -> None:
         """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
 
-        `u` is the input vector in the plant's input order; the wet clutch's `step(current, supply, dt)` is kept.
+        `step(u, dt)`: `u` is the input vector in the plant's input order; the wet clutch's
+        `step(current, supply, dt)` is kept.
         """
-        if dt is None:  # step(u_vector, dt)
+        un = self._u_new
+        if dt is None:
             dt = float(supply)  # type: ignore[arg-type]
-            self._u_new[:] = u
+            un[:] = u
         else:
-            self._u_new[0] = u
-            self._u_new[1] = supply
-        p = self.plant
-        u1 = self._streams.inputs(self._u_new, dt=dt)
-        mat, vec, key, D, ws, act, piv = self._buf.astuple()
-        st = I.step_kernel(*p.fns, p.P, p.aug, self.y, self.t, dt, self._u, u1, p.nsub, p.max_halvings, p.tol,
-                           p.maxit, mat, vec, key, D, ws, act, piv, self.out)
+            un[0] = u
+            un[1] = supply
+        u1 = self._streams.step_inputs(un, self._u_eff, dt)
+        fns, P, aug, y = self._args
+        nsub, mh, tol, maxit = self._solver
+        mat, vec, key, D, ws, act, piv = self._bufs
+        st = I.step_kernel(fns, P, aug, y, self.t, dt, self._u, u1, nsub, mh, tol, maxit, mat, vec, key, D, ws, act,
+                           piv, self.out)
         if st != I.OK:
-            raise SimulationError(p.failure_text(st, self.t, self.y))
+            raise SimulationError(self.plant.failure_text(st, self.t, self.y))
         self.t += dt
-        self._u[:] = u1
-        self.sensed[:] = self.out[:, 0]
-        self._streams.outputs(self.sensed, dt=dt)
+        if u1 is un:  # no input-side streams: the commanded vector becomes the previous one (no copy)
+            self._u, self._u_new = un, self._u
+        else:
+            self._u, self._u_eff = u1, self._u
+        if self._streams.outp:
+            self.sensed[:] = self.out[:, 0]
+            self._streams.outputs(self.sensed, dt=dt)
 
     @property
     def p_clutch(self) -> float:
@@ -315,13 +327,21 @@ class _Streams:
                 if eff.acts_on_output(sig):
                     self.outp.append((j, eff.output_stream(vals)))
 
-    def inputs(self, u: np.ndarray, dt: float = 0.0, reset: bool = False) -> np.ndarray:
-        if not self.inp:
-            return u.copy() if reset else u
+    def inputs(self, u: np.ndarray, reset: bool = False) -> np.ndarray:
+        """The effective inputs at the start (streams reset to steady state at u)."""
         u = u.copy()
         for j, s in self.inp:
-            u[j] = s.reset(u[j]) if reset else s.step(u[j], dt)
+            u[j] = s.reset(u[j])
         return u
+
+    def step_inputs(self, u: np.ndarray, into: np.ndarray, dt: float) -> np.ndarray:
+        """The effective inputs for the next step (`u` itself when no stream acts on the inputs)."""
+        if not self.inp:
+            return u
+        into[:] = u
+        for j, s in self.inp:
+            into[j] = s.step(u[j], dt)
+        return into
 
     def outputs(self, y: np.ndarray, dt: float = 0.0, reset: bool = False) -> None:
         for j, s in self.outp:

@@ -106,6 +106,11 @@ class PlantKernel:
     active: Any
     rest: Any
     check: Any
+    table: Any = None   # the functions' addresses (integrator.function_table), filled in when the plant loads
+
+    @property
+    def functions(self) -> tuple[Any, ...]:
+        return (self.derive, self.rhs, self.outputs, self.scales, self.active, self.rest, self.check)
 
 
 class PlantModel:
@@ -119,7 +124,7 @@ class PlantModel:
     inputs: ClassVar[tuple[Signal, ...]] = ()
     outputs: ClassVar[tuple[Signal, ...]] = ()
     hooks: ClassVar[tuple[HookSpec, ...]] = ()
-    phases: ClassVar[tuple[str, ...]] = ()
+    phases: ClassVar[tuple[str, ...]] = ("all",)
     envelope: ClassVar[Mapping[str, tuple[float, float]]] = {}
     namespace: ClassVar[str] = ""               # ROS namespace of its topics (default: the plant id)
     config_file: ClassVar[str] = ""             # bundled model YAML in config/ (empty: the specs' nominals)
@@ -133,7 +138,12 @@ class PlantModel:
     @property
     def kernel(self) -> PlantKernel:
         if self._kernel is None:
-            type(self)._kernel = self._load_kernel()
+            from dataclasses import replace
+
+            from .integrator import function_table
+
+            k = self._load_kernel()
+            type(self)._kernel = replace(k, table=function_table(k.functions))
         assert self._kernel is not None
         return self._kernel
 
