@@ -14,6 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "statistics, the noise floor estimated from the data, and residual windows.")
     p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap)")
     p.add_argument("--config", help="model YAML (default: bundled nominal plant)")
+    p.add_argument("--plant", help="plant id (default: the model YAML's, else valve_clutch)")
     p.add_argument("--report", metavar="DIR", help="write a PNG per log (measured vs simulated vs residual)")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.set_defaults(func=run)
@@ -25,8 +26,8 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.report import clean_json
     from ..core.params import load_config
 
-    cfg = load_config(args.config)
-    logs = load_logs(args.logs, cfg.params.p_s_nominal)
+    cfg = load_config(args.config, plant=args.plant)
+    logs = load_logs(args.logs, cfg)
     res = compare_logs(cfg, logs)
     for r in res["logs"]:
         rs = r["residual"]

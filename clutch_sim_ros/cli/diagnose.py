@@ -16,6 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "them on the held-out log (last one given); write REPORT.json and FITTED.yaml.")
     p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap); the last is held out for validation")
     p.add_argument("--config", help="model YAML (default: bundled nominal plant)")
+    p.add_argument("--plant", help="plant id (default: the model YAML's, else valve_clutch)")
     p.add_argument("--json", required=True, metavar="REPORT.json", help="diagnosis report")
     p.add_argument("--save-model", required=True, metavar="FITTED.yaml", help="complete fitted model config")
     p.add_argument("--report", metavar="DIR", help="also write before/after PNGs and index.html here")
@@ -40,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
         d = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(d):
             raise ConfigError(f"{what} {path}: directory {d} does not exist")
-    cfg = load_config(args.config)
-    logs = load_logs(args.logs, cfg.params.p_s_nominal)
+    cfg = load_config(args.config, plant=args.plant)
+    logs = load_logs(args.logs, cfg)
     cands = [c.strip() for c in args.candidates.split(",") if c.strip()] if args.candidates else None
     t0 = time.perf_counter()
     opt = DiagnoseOptions(candidates=cands, validation=args.validate, jobs=args.jobs,
