@@ -159,8 +159,16 @@ def setup_realtime(node: Node, priority: int, cpus: Sequence[int] = ()) -> None:
         make_realtime(0)
 
 
+#: longest wait of one spin_once: how soon a node notices a shutdown that did not wake its executor
+SPIN_SLICE_S = 0.1
+
+
 def spin_node(node: Node, events: bool = False) -> None:
-    """Spin one node on its own executor (EventsExecutor when `events`, else SingleThreadedExecutor)."""
+    """Spin one node on its own executor (EventsExecutor when `events`, else SingleThreadedExecutor) until shutdown.
+
+    A `spin_once` loop, never `EventsExecutor.spin()`: in these rclpy wheels (9.1.2) that runs no callback at all
+    and ignores SIGINT (bench/events_executor_bugs.py reproduces it).
+    """
     if events:
         from rclpy.experimental import EventsExecutor as Executor
     else:
@@ -168,7 +176,8 @@ def spin_node(node: Node, events: bool = False) -> None:
     ex = Executor(context=node.context)
     ex.add_node(node)
     try:
-        ex.spin()
+        while node.context.ok():
+            ex.spin_once(timeout_sec=SPIN_SLICE_S)
     finally:
         ex.shutdown()
 
