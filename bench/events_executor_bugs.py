@@ -42,7 +42,8 @@ def tick():
 
 node.create_timer(0.1, tick)
 if mode.endswith("info"):
-    node.create_subscription(Float64, "/events_executor_repro", lambda msg, info: count.update(sub=count["sub"] + 1), 10)
+    node.create_subscription(Float64, "/events_executor_repro",
+                             lambda msg, info: count.update(sub=count["sub"] + 1), 10)
 else:
     node.create_subscription(Float64, "/events_executor_repro", lambda msg: count.update(sub=count["sub"] + 1), 10)
 ex = (SingleThreadedExecutor if mode.startswith("single") else EventsExecutor)(context=node.context)

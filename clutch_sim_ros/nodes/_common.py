@@ -8,7 +8,9 @@ from __future__ import annotations
 import gc
 import math
 import os
+import signal
 import sys
+import threading
 from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
@@ -23,7 +25,7 @@ from ..errors import ClutchSimError, ConfigError
 
 __all__ = ["SENSOR_QOS", "COMMAND_QOS", "REPLAY_COMMAND_QOS", "DIAG_QOS", "CLOCK_QOS", "declare", "check_overrides",
            "time_msg", "stamp_seconds", "fluid_pressure", "diagnostic_array", "OK", "WARN", "ERROR", "STALE",
-           "LEVEL_NAMES", "level_of", "run_main", "make_realtime", "setup_realtime"]
+           "LEVEL_NAMES", "level_of", "run_main", "make_realtime", "setup_realtime", "running", "stop_requested"]
 
 #: measurements: best effort, keep last 5 (a late sample is worth nothing; never block the 1 kHz loop)
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
@@ -176,23 +178,44 @@ def spin_node(node: Node, events: bool = False) -> None:
     ex = Executor(context=node.context)
     ex.add_node(node)
     try:
-        while node.context.ok():
+        while running(node):
             ex.spin_once(timeout_sec=SPIN_SLICE_S)
     finally:
         ex.shutdown()
 
 
+# set by run_main's SIGINT/SIGTERM handler: the node's loop ends, then main() shuts rclpy down itself
+_stop = threading.Event()
+
+
+def stop_requested() -> bool:
+    return _stop.is_set()
+
+
+def running(node: Node) -> bool:
+    """The loop condition of every node's main loop: no SIGINT/SIGTERM yet and the context still up."""
+    return not _stop.is_set() and node.context.ok()
+
+
 def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Callable[[Node], None] | None = None) -> int:
-    """Common `main()`: init, build the node, run it (default: spin), clean shutdown; ClutchSimError -> 1 line, exit 2."""
-    from rclpy.executors import ExternalShutdownException
+    """Common `main()`: init, build the node, run it (default: spin), clean shutdown; ClutchSimError -> 1 line, exit 2.
+
+    SIGINT and SIGTERM only ask the node's loop to stop; the context is shut down after the loop has ended.
+    (rclpy's own handler shuts the context down at once, and a publish already under way in the 1 kHz loop then
+    fails with "publisher's context is invalid".)
+    """
+    from rclpy.signals import SignalHandlerOptions
 
     prog = getattr(factory, "__name__", "node")
+    _stop.clear()
+    previous = {sig: signal.signal(sig, lambda *_: _stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with rclpy.init(args=list(args) if args is not None else None):
+        with rclpy.init(args=list(args) if args is not None else None,
+                        signal_handler_options=SignalHandlerOptions.NO):
             node = factory()
             try:
                 if run is None:
-                    rclpy.spin(node)
+                    spin_node(node)
                 else:
                     run(node)
             finally:
@@ -203,6 +226,7 @@ def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Calla
     except ClutchSimError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0

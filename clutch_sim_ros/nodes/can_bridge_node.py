@@ -401,6 +401,8 @@ class CanBridgeNode(Node):
         """Drain received frames through the checks; publish the accepted command (one thread at a time, so
         commands are published in arrival order)."""
         with self._rx_lock:
+            if self._closed or self.transport is None:  # a Notifier wake-up before start-up ended / after close
+                return
             try:
                 cmd = self.core.on_frames(self.transport.receive_pending(), now)
             except Exception as exc:  # never die on traffic: a bug here is reported, not fatal

@@ -18,6 +18,7 @@ next command.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Sequence
@@ -33,13 +34,18 @@ from ..core import kernel as K
 from ..core.params import load_config
 from ..core.plant import Plant
 from ..errors import ConfigError
+from builtin_interfaces.msg import Time as TimeMsg
+
 from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, SENSOR_QOS, WARN, check_overrides,
-                      declare, diagnostic_array, fluid_pressure, run_main, setup_realtime, time_msg)
+                      declare, diagnostic_array, fluid_pressure, run_main, running, setup_realtime, time_msg)
 
 __all__ = ["ValvePlantNode", "main"]
 
 SAFE_CURRENT_A = 0.0
 SUBSCRIBER_SETTLE_S = 1.0  # wall time to let matched readers also match the writer before the first step
+STALL_TOPIC = "/clutch/test/stall"  # stall_injection only
+STEAL_SAMPLE_EVERY = 100  # steps between two reads of /proc/stat (the start of a stall's steal window)
+STALL_REPORT_S = 0.01  # stalls this long are logged and published at once; every stall is counted
 
 
 class _Stats:
@@ -48,23 +54,31 @@ class _Stats:
     def __init__(self, capacity: int, keep_all: bool):
         self.win_period = np.empty(capacity)
         self.win_cost = np.empty(capacity)
+        self.win_cpu = np.empty(capacity)
         self.n = 0
         self.total_steps = 0
         self.total_misses = 0
         self.keep_all = keep_all
         self.all_period: list[float] = []
         self.all_cost: list[float] = []
+        self.all_cpu: list[float] = []
+        self.all_cpu_period: list[float] = []
 
-    def add(self, period: float, cost: float, miss: bool) -> None:
+    def add(self, period: float, cost: float, cpu: float, cpu_period: float, miss: bool) -> None:
+        """One tick: period and wall cost of step + publishes, their thread CPU, and the thread CPU of the whole
+        period (callbacks and the precise wait included)."""
         if self.n < self.win_period.size:
             self.win_period[self.n] = period
             self.win_cost[self.n] = cost
+            self.win_cpu[self.n] = cpu
             self.n += 1
         self.total_steps += 1
         self.total_misses += int(miss)
         if self.keep_all:
             self.all_period.append(period)
             self.all_cost.append(cost)
+            self.all_cpu.append(cpu)
+            self.all_cpu_period.append(cpu_period)
 
     def window(self) -> dict[str, float]:
         if self.n == 0:
@@ -73,9 +87,55 @@ class _Stats:
         cost = self.win_cost[: self.n]
         out = {"period_mean_s": float(per.mean()), "period_p99_s": float(np.percentile(per, 99)),
                "period_max_s": float(per.max()), "step_cost_median_s": float(np.median(cost)),
-               "step_cost_max_s": float(cost.max()), "window_steps": self.n}
+               "step_cost_max_s": float(cost.max()), "tick_cpu_median_s": float(np.median(self.win_cpu[: self.n])),
+               "window_steps": self.n}
         self.n = 0
         return out
+
+
+def read_steal_s() -> float:
+    """Hypervisor steal of all CPUs so far [s] (/proc/stat, USER_HZ ticks); 0 where the OS does not report it."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return float(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+    except (OSError, ValueError):
+        return 0.0
+
+
+class _Stalls:
+    """Late wakes of more than one period: each one's length, time, sub-steps, lost steps and the steal around it."""
+
+    def __init__(self):
+        self.count = 0
+        self.catchup_steps = 0
+        self.lost_steps = 0
+        self.max_length_s = 0.0
+        self.last: dict[str, float] = {}
+        self.events: list[tuple[float, float, int, int, float]] = []  # (at, length, sub-steps, lost, steal)
+        self._steal_s = read_steal_s()
+        self._steal_at = time.perf_counter()
+
+    def sample_steal(self) -> None:
+        """Called now and then (every STEAL_SAMPLE_EVERY steps): the start of the next stall's steal window."""
+        self._steal_s, self._steal_at = read_steal_s(), time.perf_counter()
+
+    def add(self, at_wall_s: float, length_s: float, substeps: int, lost: int) -> dict[str, float]:
+        steal_now = read_steal_s()
+        self.count += 1
+        self.catchup_steps += substeps
+        self.lost_steps += lost
+        self.max_length_s = max(self.max_length_s, length_s)
+        self.last = {"stall_last_at_s": at_wall_s, "stall_last_length_s": length_s, "stall_last_substeps": substeps,
+                     "stall_last_lost_steps": lost, "stall_last_steal_s": steal_now - self._steal_s,
+                     "stall_last_steal_window_s": time.perf_counter() - self._steal_at}
+        self.events.append((at_wall_s, length_s, substeps, lost, steal_now - self._steal_s))
+        self._steal_s, self._steal_at = steal_now, time.perf_counter()
+        return self.last
+
+    def values(self) -> dict[str, float]:
+        return {"stalls": self.count, "stall_max_length_s": self.max_length_s,
+                "catchup_steps": self.catchup_steps, "lost_steps": self.lost_steps, **self.last}
 
 
 class ValvePlantNode(Node):
@@ -93,7 +153,20 @@ class ValvePlantNode(Node):
                                   lo=1e-3, hi=60.0)
         self.diag_rate = declare(self, "diagnostics_rate_hz", 2.0, "diagnostics publication rate [Hz]", lo=0.1,
                                  hi=50.0)
-        self.publish_every = declare(self, "publish_every", 1, "publish measurements every N steps", lo=1, hi=1000)
+        self.publish_every = declare(self, "publish_every", 1, "publish the clutch pressure and the applied current "
+                                     "every N steps", lo=1, hi=1000)
+        self.aux_publish_every = declare(self, "aux_publish_every", 10, "wall clock: publish the reduced and supply "
+                                         "pressure and the state every N steps (sim time: with every sample)",
+                                         lo=1, hi=10000)
+        self.stall_policy = declare(self, "stall_policy", "catch_up", "wall clock, a wake more than one period late: "
+                                    "'catch_up' (integrate the elapsed time in sub-steps of dt with the held command) "
+                                    "or 'freeze' (physics time stands still during the stall; flagged WARN)",
+                                    read_only=True, additional="one of: catch_up, freeze")
+        self.max_catchup_steps = declare(self, "max_catchup_steps", 1000, "catch_up: most sub-steps after one stall "
+                                         "(the rest is lost and counted)", lo=0, hi=1000000, read_only=True)
+        self.stall_injection = declare(self, "stall_injection", False, f"tests only: subscribe {STALL_TOPIC} "
+                                       "(std_msgs/Float64 [s]) and block the loop that long in its callback",
+                                       read_only=True)
         self.lockstep = declare(self, "lockstep", True, "sim time only: advance one step per received command",
                                 read_only=True)
         self.lockstep_timeout_s = declare(self, "lockstep_timeout_s", 1.0,
@@ -119,6 +192,9 @@ class ValvePlantNode(Node):
                                             f"60 s) until this many subscribers of {topics.PRESSURE} match, "
                                             "then 1 s for them to match back", lo=0, hi=100, read_only=True)
         check_overrides(self)
+        if self.stall_policy not in ("catch_up", "freeze"):
+            raise ConfigError(f"node {self.get_name()}: parameter 'stall_policy' must be 'catch_up' or 'freeze', "
+                              f"got {self.stall_policy!r}")
         if self.executor_kind not in ("events", "single"):
             raise ConfigError(f"node {self.get_name()}: parameter 'executor' must be 'events' or 'single', "
                               f"got {self.executor_kind!r}")
@@ -141,6 +217,10 @@ class ValvePlantNode(Node):
         self._applied_A = SAFE_CURRENT_A
         self._stop = False
         self._sim_ns = 0
+        # header stamp of the step: sim time, or the step's deadline on the system clock (wall)
+        self._stamp_ns = 0 if self.sim_time else time.time_ns()
+        self.stalls = _Stalls()
+        self.physics_lag_s = 0.0
 
         self.pub_p = self.create_publisher(FluidPressure, topics.PRESSURE, SENSOR_QOS)
         self.pub_pr = self.create_publisher(FluidPressure, topics.REDUCED_PRESSURE, SENSOR_QOS)
@@ -152,10 +232,20 @@ class ValvePlantNode(Node):
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, CLOCK_QOS) if self.sim_time else None
         self.create_subscription(Float64, topics.CURRENT_CMD, self._on_current, COMMAND_QOS)
         self.create_subscription(Float64, topics.SUPPLY_CMD, self._on_supply, COMMAND_QOS)
+        if self.stall_injection:
+            self.create_subscription(Float64, STALL_TOPIC, lambda msg: time.sleep(max(float(msg.data), 0.0)),
+                                     COMMAND_QOS)
         if self.sim_time:
             # the plant *is* the clock: drop rclpy's /clock subscription and set the node clock itself
             self._time_source.detach_node()
         self.stats = _Stats(int(self.rate_hz / self.diag_rate) * 4 + 16, keep_all=bool(self.timing_log))
+        # preallocated: a step fills these in place (no message built per tick)
+        self._stamp_msg = TimeMsg()
+        self._p_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
+        self._pr_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
+        self._ps_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
+        self._applied_msg = Float64()
+        self._clock_msg = Clock()
         self._state_msg = Float64MultiArray()
         self._state_msg.data = [0.0] * len(topics.STATE_FIELDS)
         self.get_logger().info(
@@ -182,13 +272,13 @@ class ValvePlantNode(Node):
             self.get_logger().warning(f"ignored invalid supply command {value}")
 
     # ---- one step ---------------------------------------------------------------------------
-    def _command_age(self) -> float:
+    def _command_age(self, now: float | None) -> float:
         if self.sim_time:
             return self.stepper.t - self._last_cmd_sim
-        return time.perf_counter() - self._last_cmd_wall
+        return (time.perf_counter() if now is None else now) - self._last_cmd_wall
 
-    def _watchdog(self) -> float:
-        age = self._command_age()
+    def _watchdog(self, now: float | None = None) -> float:
+        age = self._command_age(now)
         tripped = age > self.watchdog_s
         if tripped != self._tripped:
             self._tripped = tripped
@@ -201,31 +291,43 @@ class ValvePlantNode(Node):
             self.publish_diagnostics()
         return SAFE_CURRENT_A if tripped else self._cmd_A
 
-    def step(self) -> None:
-        """Advance the plant by one dt with the watchdog-checked command."""
-        self._applied_A = self._watchdog()
+    def step(self, now: float | None = None) -> None:
+        """Advance the plant by one dt with the command the watchdog allows at wall time `now` (perf_counter)."""
+        self._applied_A = self._watchdog(now)
         self.stepper.step(self._applied_A, self.supply_Pa, self.dt)
         self.step_index += 1
-        self._sim_ns = int(round(self.stepper.t * 1e9))
+        if self.sim_time:
+            self._sim_ns = self._stamp_ns = int(round(self.stepper.t * 1e9))
 
     def _stamp(self):
         if self.sim_time:
             return time_msg(self._sim_ns)
         return self.get_clock().now().to_msg()
 
-    def publish_outputs(self) -> None:
-        stamp = self._stamp()
+    def publish_outputs(self, aux: bool = True) -> None:
+        """Publish this step: clutch pressure and applied current, and with `aux` the reduced/supply pressure and
+        the state (the core's outputs are read here only)."""
+        stamp = self._stamp_msg
+        stamp.sec, stamp.nanosec = divmod(self._stamp_ns, 1_000_000_000)
         if self.pub_clock is not None:
-            clock = Clock()
-            clock.clock = stamp
-            self.pub_clock.publish(clock)
-            self._time_source.clock_callback(clock)
+            self._clock_msg.clock = stamp
+            self.pub_clock.publish(self._clock_msg)
+            self._time_source.clock_callback(self._clock_msg)
         s = self.stepper
         # what closes the loop first (pressure, and the current that produced it), the rest after
-        self.pub_p.publish(fluid_pressure(stamp, s.output(K.OUT_P_CLUTCH), self.frame_id))
-        self.pub_applied.publish(Float64(data=float(self._applied_A)))
-        self.pub_pr.publish(fluid_pressure(stamp, s.output(K.OUT_P_REDUCED), self.frame_id))
-        self.pub_ps.publish(fluid_pressure(stamp, s.output(K.OUT_PSUP), self.frame_id))
+        self._p_msg.header.stamp = stamp
+        self._p_msg.fluid_pressure = s.output(K.OUT_P_CLUTCH)
+        self.pub_p.publish(self._p_msg)
+        self._applied_msg.data = float(self._applied_A)
+        self.pub_applied.publish(self._applied_msg)
+        if not aux:
+            return
+        self._pr_msg.header.stamp = stamp
+        self._pr_msg.fluid_pressure = s.output(K.OUT_P_REDUCED)
+        self.pub_pr.publish(self._pr_msg)
+        self._ps_msg.header.stamp = stamp
+        self._ps_msg.fluid_pressure = s.output(K.OUT_PSUP)
+        self.pub_ps.publish(self._ps_msg)
         self._state_msg.data = [s.output(K.OUT_X), s.output(K.OUT_XP), s.output(K.OUT_Q), s.output(K.OUT_I),
                                 s.output(K.OUT_V)]
         self.pub_state.publish(self._state_msg)
@@ -239,6 +341,10 @@ class ValvePlantNode(Node):
             else:
                 level, msg = ERROR, (f"command watchdog expired (no command for > {self.watchdog_s * 1e3:g} ms): "
                                      f"safe state {SAFE_CURRENT_A} A")
+        elif not self.sim_time and self.stalls.lost_steps:
+            level, msg = WARN, (f"physics time {self.physics_lag_s * 1e3:.1f} ms behind the wall clock: "
+                                f"{self.stalls.lost_steps} steps not integrated in {self.stalls.count} stalls "
+                                f"(stall_policy {self.stall_policy})")
         elif not self.sim_time and self.stats.total_steps and \
                 self.stats.total_misses > 1e-3 * self.stats.total_steps:
             level, msg = WARN, "deadline misses above 0.1 %"
@@ -247,6 +353,8 @@ class ValvePlantNode(Node):
                   "watchdog_tripped": self._tripped, "watchdog_trips": self._trip_count,
                   "deadline_misses": self.stats.total_misses, "p_clutch_Pa": self.stepper.p_clutch,
                   "level_name": LEVEL_NAMES[level]}
+        if not self.sim_time:
+            values.update(self.stalls.values(), physics_lag_s=self.physics_lag_s, stall_policy=self.stall_policy)
         values.update(w)
         self.pub_diag.publish(diagnostic_array(self._stamp(), f"{self.get_name()}: plant", "clutch_sim_ros/plant",
                                                level, msg, values))
@@ -268,7 +376,7 @@ class ValvePlantNode(Node):
         self._stop = True
 
     def _done(self) -> bool:
-        return self._stop or not self.context.ok() or (0.0 < self.duration_s <= self.stepper.t + 1e-12)
+        return self._stop or not running(self) or (0.0 < self.duration_s <= self.stepper.t + 1e-12)
 
     def run(self, executor=None) -> None:
         """Run until shutdown, `stop()` or `duration_s` of plant time."""
@@ -295,7 +403,9 @@ class ValvePlantNode(Node):
             # measurements first: a SIGINT may invalidate the context at any moment from here on
             if self.timing_log:
                 np.savez(self.timing_log, period_s=np.array(self.stats.all_period),
-                         step_cost_s=np.array(self.stats.all_cost), misses=self.stats.total_misses)
+                         step_cost_s=np.array(self.stats.all_cost), tick_cpu_s=np.array(self.stats.all_cpu),
+                         period_cpu_s=np.array(self.stats.all_cpu_period),
+                         misses=self.stats.total_misses, stalls=np.array(self.stalls.events).reshape(-1, 5))
             try:
                 if self.context.ok():
                     self.publish_diagnostics()
@@ -308,11 +418,20 @@ class ValvePlantNode(Node):
         period = self.dt
         miss_threshold = 2.0 * period
         diag_every = max(1, int(round(self.rate_hz / self.diag_rate)))
-        clock = time.perf_counter
+        clock, cpu = time.perf_counter, time.thread_time
         margin = self.spin_margin_s
+        t_start = clock()
+        # header stamps are the steps' deadlines on the system clock: physics time in the wall frame
+        epoch_ns = time.time_ns() - int(round(t_start * 1e9))
+        t_phys0 = self.stepper.t
+        self._stamp_ns = epoch_ns + int(round(t_start * 1e9))
         self.publish_outputs()
-        t_next = clock()
+        t_next = t_start
         t_prev = None
+        c_prev = cpu()
+        tick = 0
+        # decimation counts physics steps, not ticks: a tick after a stall carries many steps
+        published = aux_published = self.step_index
         while not self._done():
             t_next += period
             while True:
@@ -323,18 +442,48 @@ class ValvePlantNode(Node):
             while clock() < t_next:
                 pass  # the last <= spin_margin_s: wait precisely
             t_wake = clock()
-            if t_wake - t_next > period:  # more than a whole period late: resynchronise instead of bursting
-                t_next = t_wake
-            self.step()
-            if self.step_index % self.publish_every == 0:
-                self.publish_outputs()
+            c_wake = cpu()
+            if t_wake - t_next > period:
+                t_next = self._after_stall(t_next, t_wake, epoch_ns)
+            self.step(t_wake)
+            self._stamp_ns = epoch_ns + int(round(t_next * 1e9))
+            self.physics_lag_s = (t_next - t_start) - (self.stepper.t - t_phys0)
+            tick += 1
+            if self.step_index - published >= self.publish_every:
+                published = self.step_index
+                aux = self.step_index - aux_published >= self.aux_publish_every
+                if aux:
+                    aux_published = self.step_index
+                self.publish_outputs(aux=aux)
             t_end = clock()
+            c_end = cpu()
             if t_prev is not None:
                 per = t_wake - t_prev
-                self.stats.add(per, t_end - t_wake, per > miss_threshold)
-            t_prev = t_wake
-            if self.step_index % diag_every == 0:
+                self.stats.add(per, t_end - t_wake, c_end - c_wake, c_end - c_prev, per > miss_threshold)
+            t_prev, c_prev = t_wake, c_end
+            if tick % diag_every == 0:
                 self.publish_diagnostics()
+            if tick % STEAL_SAMPLE_EVERY == 0:
+                self.stalls.sample_steal()
+
+    def _after_stall(self, t_due: float, t_wake: float, epoch_ns: int) -> float:
+        """A wake more than one period late. catch_up: integrate the missed periods now in sub-steps of dt with
+        the command held as last received (the watchdog judged at each sub-step's own deadline), up to
+        max_catchup_steps; freeze: none. Steps not integrated are lost (physics time falls behind, flagged).
+        Returns the deadline of the step about to be taken (the grid is kept)."""
+        missed = int((t_wake - t_due) // self.dt)
+        substeps = min(missed, self.max_catchup_steps) if self.stall_policy == "catch_up" else 0
+        for j in range(substeps):
+            self.step(t_due + j * self.dt)
+        length = t_wake - t_due
+        at = (epoch_ns + t_due * 1e9) * 1e-9
+        self.stalls.add(at, length, substeps, missed - substeps)
+        if length >= STALL_REPORT_S:
+            self.get_logger().warning(f"stall: woke {length * 1e3:.1f} ms late, {substeps} catch-up sub-steps, "
+                                      f"{missed - substeps} steps lost (stall_policy {self.stall_policy}); "
+                                      f"{self.stalls.count} stalls so far", throttle_duration_sec=1.0)
+            self.publish_diagnostics()
+        return t_due + missed * self.dt
 
     def _run_sim(self, ex) -> None:
         diag_every = max(1, int(round(self.rate_hz / self.diag_rate)))

@@ -27,7 +27,7 @@ from .. import topics
 from ..errors import ConfigError
 from ..io.benchlog import read_log
 from ._common import (COMMAND_QOS, REPLAY_COMMAND_QOS, SENSOR_QOS, check_overrides, declare, fluid_pressure,
-                      run_main)
+                      run_main, running)
 
 __all__ = ["BenchReplayNode", "main"]
 
@@ -130,18 +130,18 @@ class BenchReplayNode(Node):
             ex.add_node(self)
         try:
             if self.sim_time:
-                while self.context.ok() and not self.finished:
+                while running(self) and not self.finished:
                     ex.spin_once(timeout_sec=0.1)
                 self._linger(ex)
                 return
             deadline = time.monotonic() + 30.0
-            while self.wait_for_subscribers and self.pub_cmd.get_subscription_count() < self.wait_for_subscribers:
+            while running(self) and self.pub_cmd.get_subscription_count() < self.wait_for_subscribers:
                 if time.monotonic() > deadline:
                     self.get_logger().warning("wait_for_subscribers: timed out after 30 s, playing anyway")
                     break
                 ex.spin_once(timeout_sec=0.05)
             t_end_delay = time.perf_counter() + self.start_delay_s
-            while time.perf_counter() < t_end_delay and self.context.ok():
+            while time.perf_counter() < t_end_delay and running(self):
                 ex.spin_once(timeout_sec=min(0.05, max(t_end_delay - time.perf_counter(), 0.0)))
             self._play_wall(ex)
             self._linger(ex)
@@ -157,12 +157,12 @@ class BenchReplayNode(Node):
             if pub is not None and self.context.ok():
                 pub.wait_for_all_acked(Duration(seconds=2.0))
         t_end = time.perf_counter() + 0.2
-        while time.perf_counter() < t_end and self.context.ok():
+        while time.perf_counter() < t_end and running(self):
             ex.spin_once(timeout_sec=0.05)
 
     def _play_wall(self, ex) -> None:
         t_start = time.perf_counter()
-        while self.context.ok():
+        while running(self):
             if not self._wrap():
                 return
             if self.k == 0 and self.passes:
