@@ -177,6 +177,30 @@ def run(args: argparse.Namespace) -> int:
             tmp.cleanup()
 
 
+def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bool) -> str:
+    """Plant vs bench NRMSE (plant reference §7) over the first pass of the log, the samples paired by the log's
+    own time: each bench sample is stamped with the replay's start + t_log / rate, the plant's samples with
+    their step time on the same clock, so a sample is compared with the plant at the same instant."""
+    import numpy as np
+
+    from ..analysis.metrics import nrmse
+    from ..io.benchlog import read_log
+
+    log = read_log(log_path)
+    order = np.argsort(bench_t, kind="stable")
+    bt, bp = bench_t[order], bench_p[order]
+    span = float(log.t[-1] - log.t[0]) / rate
+    keep = (bt <= bt[0] + span + 1e-9) & (bt >= t[0] - 1e-9) & (bt <= t[-1] + 1e-9)
+    if keep.sum() < 2 or np.ptp(bp[keep]) <= 0:
+        return "live NRMSE: no bench samples within the plant's time"
+    value = nrmse(bp[keep], np.interp(bt[keep], t, p))
+    clock = "sim clock, lock-stepped" if sim else "wall clock (includes the DDS latency of the commands)"
+    note = "" if sim or rate == 1.0 else f"; the log plays at {rate:g}x but the plant runs in real time"
+    return (f"live NRMSE plant vs bench p_clutch {100 * value:.3f} % over {int(keep.sum())} of {log.t.size} samples "
+            f"of the log's first pass; alignment: by log time (bench stamp = replay start + t_log / rate, {clock})"
+            + note)
+
+
 def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: str, children: _Children) -> int:
     import numpy as np
     import rclpy
@@ -308,17 +332,10 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
                      + (f"within ±2 % from t = {settled:.3f} s" if math.isfinite(settled) else "not settled to ±2 %")
                      + (" — target reached" if ok else " — TARGET NOT REACHED"))
     else:
-        line = f"bench samples replayed (seen): {len(bench)} from {log_path}"
+        lines.append(f"bench samples replayed (seen): {len(bench)} from {log_path}")
         if len(bench) > 10:
-            # live model-vs-bench comparison on the common stamps (plant reference §7 NRMSE)
-            bt, bp = np.asarray(bench_t), np.asarray(bench)
-            keep = (bt >= t[0]) & (bt <= t[-1])
-            rng = float(np.ptp(bp[keep])) if keep.any() else 0.0
-            if rng > 0:
-                sim_p = np.interp(bt[keep], t, p)
-                nrmse = float(np.sqrt(np.mean(((bp[keep] - sim_p) / rng) ** 2)))
-                line += f"; live NRMSE plant vs bench p_clutch {100 * nrmse:.2f} % over {int(keep.sum())} samples"
-        lines.append(line)
+            lines.append(_live_comparison(np.asarray(bench_t), np.asarray(bench), t, p, log_path,
+                                          1.0 if sim else float(args.rate), sim))
     lines.append(f"plant diagnostics: watchdog trips {diag['watchdog_trips']}, deadline misses "
                  f"{diag['deadline_misses']}" + (" (sim time)" if sim else ""))
     if interrupted:

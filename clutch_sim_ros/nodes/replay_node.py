@@ -27,7 +27,7 @@ from .. import topics
 from ..errors import ConfigError
 from ..io.benchlog import read_log
 from ._common import (COMMAND_QOS, REPLAY_COMMAND_QOS, SENSOR_QOS, check_overrides, declare, fluid_pressure,
-                      run_main, running)
+                      run_main, running, time_msg)
 
 __all__ = ["BenchReplayNode", "main"]
 
@@ -71,13 +71,18 @@ class BenchReplayNode(Node):
         self.passes = 0
         self.finished = False
         self._t0_sim: float | None = None
+        self._t0_ns = 0            # the clock's ns at log time 0 of this pass: bench stamps carry the log's time
+        self._last_clock: float | None = None
+        self._clock_step = float(self.t[1] - self.t[0]) / self.rate if self.n > 1 else 1e-3
         if self.sim_time:
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, SENSOR_QOS)
         self.get_logger().info(f"replaying {self.log_path}: {self.n} samples, {self.t[-1]:.3f} s at {self.rate:g}x"
                                + (" (sim time)" if self.sim_time else "") + (", looping" if self.loop else ""))
 
     def _publish(self, k: int, drive: bool = True) -> None:
-        stamp = self.get_clock().now().to_msg()
+        """Sample k, its pressures stamped with its log time on the node clock (start of the pass + t_k / rate),
+        so a monitor pairs them with the plant by the log's time, not by arrival."""
+        stamp = time_msg(self._t0_ns + int(round(self.t[k] / self.rate * 1e9)))
         self.pub_cmd.publish(Float64(data=float(self.cmd[k])))
         if self.pub_p is not None:
             self.pub_p.publish(fluid_pressure(stamp, float(self.p[k]), self.frame_id))
@@ -104,6 +109,10 @@ class BenchReplayNode(Node):
         now = msg.clock.sec + msg.clock.nanosec * 1e-9
         if self._t0_sim is None or (self.loop and self.k == 0 and self.passes and now < self._t0_sim):
             self._t0_sim = now
+            self._t0_ns = int(round(now * 1e9))
+        if self._last_clock is not None and now > self._last_clock:
+            self._clock_step = now - self._last_clock  # the plant's step (a re-sent sample repeats its stamp)
+        self._last_clock = now
         if not self._wrap():
             return
         elapsed = (now - self._t0_sim) * self.rate
@@ -114,12 +123,15 @@ class BenchReplayNode(Node):
             self.k += 1
             if self.k >= self.n and self.loop:
                 self._t0_sim = now
+                self._t0_ns = int(round(now * 1e9))
                 self.k = 0
                 self.passes += 1
                 break
         if self.pub_drive is not None:
-            hold = last if last is not None else max(self.k - 1, 0)
-            self.pub_drive.publish(Float64(data=float(self.cmd[hold])))
+            # the plant's next step ends one clock step from now: the log's command at that instant (linear
+            # between samples, as the offline simulation takes it), so the live trace is the offline one
+            t_end = (now + self._clock_step - self._t0_sim) * self.rate
+            self.pub_drive.publish(Float64(data=float(np.interp(t_end, self.t, self.cmd))))
 
     # ---- wall clock ---------------------------------------------------------------------------
     def run(self, executor=None) -> None:
@@ -162,11 +174,13 @@ class BenchReplayNode(Node):
 
     def _play_wall(self, ex) -> None:
         t_start = time.perf_counter()
+        self._t0_ns = self.get_clock().now().nanoseconds
         while running(self):
             if not self._wrap():
                 return
             if self.k == 0 and self.passes:
                 t_start = time.perf_counter()
+                self._t0_ns = self.get_clock().now().nanoseconds
             due = t_start + self.t[self.k] / self.rate
             wait = due - time.perf_counter()
             if wait > 0.002:

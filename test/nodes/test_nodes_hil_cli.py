@@ -83,3 +83,32 @@ def test_hil_ctrl_c_stops_every_node(ros_domain, tmp_path):
     assert proc.returncode == 130, stdout
     assert "interrupted (Ctrl-C)" in stdout
     assert _children_of(str(out)) == [], "node processes outlived clutch-sim hil"
+
+
+def test_hil_sim_time_replay_live_nrmse_equals_the_offline_simulation(ros_domain, tmp_path):
+    """Paired by the log's own time, the live plant-vs-bench NRMSE is the offline one (plant reference §7)."""
+    import re
+
+    import numpy as np
+
+    from clutch_sim_ros.analysis.metrics import nrmse
+    from clutch_sim_ros.core.params import load_config
+    from clutch_sim_ros.core.plant import Inputs, Plant
+    from clutch_sim_ros.io.benchlog import read_log
+
+    log_path = os.path.join(REPO, "bags", "step_630mA_10bar.csv")
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--sim-time", "--duration", "2.05",
+                          "--scenario", "replay", log_path, "--out", str(tmp_path / "hil")], cwd=REPO,
+                         env=node_env(ros_domain), capture_output=True, text=True, timeout=START_TIMEOUT_S + 120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    m = re.search(r"live NRMSE plant vs bench p_clutch ([0-9.]+) % over (\d+) of (\d+) samples", res.stdout)
+    assert m, res.stdout
+    live, paired, total = float(m.group(1)) / 100, int(m.group(2)), int(m.group(3))
+    assert "alignment: by log time" in res.stdout
+    log = read_log(log_path)
+    assert total == log.t.size and paired >= 0.95 * total, res.stdout
+    cfg = load_config()
+    sim = Plant(cfg).simulate(Inputs.make(log.t, log.current_cmd, log.supply_setpoint(cfg.params.p_s_nominal)))
+    offline = nrmse(log.p_clutch, sim.p_clutch)
+    assert abs(live - offline) < 0.0005, f"live {100 * live:.3f} % vs offline {100 * offline:.3f} %"
+    assert np.isfinite(offline) and offline < 0.01  # the bundled nominal log: sensor noise only
