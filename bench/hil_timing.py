@@ -40,14 +40,14 @@ from clutch_sim_ros.nodes._common import make_realtime
 duration, out, priority = float(sys.argv[1]), sys.argv[2], int(sys.argv[3])
 rclpy.init()
 node = rclpy.create_node("bare_timer")
-stamps = []
-node.create_timer(0.001, lambda: stamps.append(time.perf_counter()))
+stamps, cpu = [], []
+node.create_timer(0.001, lambda: (stamps.append(time.perf_counter()), cpu.append(time.thread_time())))
 ex = SingleThreadedExecutor(); ex.add_node(node)
 make_realtime(priority)  # the plant's own real-time set-up, so the comparison is like for like
 t_end = time.perf_counter() + duration
 while time.perf_counter() < t_end:
     ex.spin_once(timeout_sec=0.01)
-np.savez(out, period_s=np.diff(np.array(stamps)))
+np.savez(out, period_s=np.diff(np.array(stamps)), period_cpu_s=np.diff(np.array(cpu)))
 """
 
 
@@ -63,6 +63,11 @@ def env() -> dict[str, str]:
 
 def stop(*procs: subprocess.Popen) -> None:
     stop_processes(procs)
+
+
+def steal_ticks() -> float:
+    """All CPUs' steal so far in USER_HZ ticks (/proc/stat); 0 where not reported."""
+    return cpu_times()[0]
 
 
 def cpu_times() -> tuple[float, float]:
@@ -81,11 +86,27 @@ def jitter_figures(period: np.ndarray, nominal: float = 1e-3) -> dict[str, float
             "jit_max_us": 1e6 * jit.max(), "misses": int(np.sum(period > 2 * nominal)), "n": int(period.size)}
 
 
+def cpu_figures(cpu_s: np.ndarray, prefix: str) -> dict[str, float]:
+    return {f"{prefix}_med_us": 1e6 * float(np.median(cpu_s)), f"{prefix}_p99_us": 1e6 * float(np.percentile(cpu_s, 99))}
+
+
 def run_baseline(duration: float, tmp: str, priority: int = 0) -> dict[str, float]:
     out = os.path.join(tmp, "baseline.npz")
     subprocess.run([sys.executable, "-c", BASELINE, str(duration), out, str(priority)], env=env(), check=True,
                    timeout=duration + 120)
-    return jitter_figures(np.load(out)["period_s"])
+    data = np.load(out)
+    return jitter_figures(data["period_s"]) | cpu_figures(data["period_cpu_s"], "period_cpu")
+
+
+def steal_in_windows(samples: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Whether the steal counter moved around each window [start, end]: from the last sample before the start to
+    the first after the end (samples: (time, steal ticks) every ~10 ms; the counter's own unit is 10 ms)."""
+    if samples.size == 0:
+        return np.zeros(start.size, dtype=bool)
+    t, ticks = samples[:, 0], samples[:, 1]
+    i0 = np.clip(np.searchsorted(t, start, side="right") - 1, 0, t.size - 1)
+    i1 = np.clip(np.searchsorted(t, end, side="left"), 0, t.size - 1)
+    return ticks[i1] > ticks[i0]
 
 
 def run_plant(duration: float, tmp: str, executor: str = "events",
@@ -116,6 +137,9 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
     ex.add_node(node)
     cmd_written: dict[float, float] = {}
     probe_latencies: list[float] = []
+    probe_cmd_times: list[float] = []
+    steal_mono: list[tuple[float, float]] = []  # (CLOCK_MONOTONIC s, steal ticks): the plant's wake times' clock
+    steal_wall: list[tuple[float, float]] = []  # (system clock s, steal ticks): the DDS source timestamps' clock
     last_applied = [None]
     plant_commands = [0]
 
@@ -136,6 +160,7 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
             t_cmd = cmd_written.pop(v, None)
             if t_cmd is not None:
                 probe_latencies.append(info["source_timestamp"] * 1e-9 - t_cmd)
+                probe_cmd_times.append(t_cmd)
 
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -155,7 +180,13 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
         t_start = time.monotonic()
         k = 0
         probe_latencies.clear()
+        probe_cmd_times.clear()
+        t_steal = 0.0
         while time.monotonic() - t_start < duration:
+            if time.monotonic() - t_steal >= 0.01:
+                t_steal, ticks = time.monotonic(), steal_ticks()
+                steal_mono.append((t_steal, ticks))
+                steal_wall.append((time.time(), ticks))
             if time.monotonic() - t_start >= 0.5 * k:  # keep the TCU busy: 3 <-> 6 bar every 0.5 s
                 shift.publish(Float64MultiArray(data=[3.0e5 if k % 2 == 0 else 6.0e5]))
                 k += 1
@@ -174,9 +205,22 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
     # only the measured window: the periods of the last `duration` seconds of the run
     from_end = np.cumsum(period[::-1])
     n = max(int(np.searchsorted(from_end, duration, side="right")), 1)
-    return jitter_figures(period[-n:]) | {"cost_med_us": 1e6 * np.median(cost[-n:]),
-                                           "cost_p99_us": 1e6 * np.percentile(cost[-n:], 99)}, \
-        np.asarray(probe_latencies), period[-n:]
+    period, wake = period[-n:], data["wake_s"][-n:]
+    late = period > 2e-3
+    host = steal_in_windows(np.array(steal_mono).reshape(-1, 2), wake - period, wake)
+    lat = np.asarray(probe_latencies)
+    lat_host = steal_in_windows(np.array(steal_wall).reshape(-1, 2), np.asarray(probe_cmd_times),
+                                np.asarray(probe_cmd_times) + lat)
+    ours = ~host
+    figures = jitter_figures(period) | {
+        "cost_med_us": 1e6 * np.median(cost[-n:]), "cost_p99_us": 1e6 * np.percentile(cost[-n:], 99),
+        **cpu_figures(data["tick_cpu_s"][-n:], "tick_cpu"), **cpu_figures(data["period_cpu_s"][-n:], "period_cpu"),
+        "late_host": int(np.sum(late & host)), "late_ours": int(np.sum(late & ours)),
+        "periods_no_steal": int(ours.sum()), "stalls": int(data["stalls"].shape[0])}
+    figures["late_ours_pct"] = 100 * figures["late_ours"] / max(figures["periods_no_steal"], 1)
+    figures["lat_no_steal_p99_us"] = 1e6 * float(np.percentile(lat[~lat_host], 99)) if (~lat_host).any() else np.nan
+    figures["lat_no_steal_n"] = int((~lat_host).sum())
+    return figures, lat, period
 
 
 def main() -> int:
@@ -218,8 +262,19 @@ def main() -> int:
                   f"{f['steal_pct']:8.1f} %")
         print(f"p99 jitter ratio plant / bare timer: {plant['jit_p99_us'] / max(base['jit_p99_us'], 1e-9):.2f} "
               "(target <= 2)")
-        print(f"plant step cost (step + 5 publishes): median {plant['cost_med_us']:.0f} us, "
+        print(f"plant step cost (step + publishes, wall): median {plant['cost_med_us']:.0f} us, "
               f"p99 {plant['cost_p99_us']:.0f} us")
+        print(f"thread CPU per tick: plant step + publishes median {plant['tick_cpu_med_us']:.0f} us, p99 "
+              f"{plant['tick_cpu_p99_us']:.0f} us; plant whole period (+ callbacks + precise wait) median "
+              f"{plant['period_cpu_med_us']:.0f} us, p99 {plant['period_cpu_p99_us']:.0f} us; bare rclpy timer "
+              f"median {base['period_cpu_med_us']:.0f} us, p99 {base['period_cpu_p99_us']:.0f} us "
+              "(target: plant tick <= 100 us median, <= 250 us p99)")
+        print(f"late periods (> 2 ms): {plant['late_host']} with hypervisor steal in the same window (host), "
+              f"{plant['late_ours']} without (ours) = {plant['late_ours_pct']:.3f} % of the "
+              f"{plant['periods_no_steal']} periods without steal (target <= 0.1 %); {plant['stalls']} stalls "
+              "caught up by the plant")
+        print(f"command -> plant output latency p99 without steal: {plant['lat_no_steal_p99_us']:.0f} us over "
+              f"{plant['lat_no_steal_n']} commands (target <= 1500 us)")
         if lat_us.size:
             print(f"command -> plant output latency: median {np.median(lat_us):.0f} us, p99 "
                   f"{np.percentile(lat_us, 99):.0f} us, max {lat_us.max():.0f} us ({lat_us.size} matched commands; "

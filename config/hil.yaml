@@ -11,7 +11,10 @@ valve_plant:
     supply_Pa: 0.0               # initial supply [Pa]; 0 = model's p_s_nominal (10 bar)
     watchdog_timeout_s: 0.05     # no command for 50 ms -> 0 A safe state
     diagnostics_rate_hz: 2.0
-    publish_every: 1             # measurements every step (1 kHz)
+    publish_every: 1             # clutch pressure + applied current every step (1 kHz)
+    aux_publish_every: 10        # wall clock: reduced/supply pressure + state every 10 steps (100 Hz)
+    stall_policy: catch_up       # wall clock, late wake: catch_up (sub-steps of dt) | freeze (flagged WARN)
+    max_catchup_steps: 1000      # catch_up: at most 1 s of physics per stall; the rest is lost and counted
     lockstep: true               # sim time: one step per received command (deterministic closed loop)
     lockstep_timeout_s: 1.0        # re-send the last sample after 1 s (wall) without a command
     duration_s: 0.0              # 0 = run until shut down

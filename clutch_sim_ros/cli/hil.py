@@ -187,8 +187,9 @@ def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bo
     from ..io.benchlog import read_log
 
     log = read_log(log_path)
-    order = np.argsort(bench_t, kind="stable")
-    bt, bp = bench_t[order], bench_p[order]
+    # by stamp, the first arrival of a stamp kept: a looping replay starts its next pass at the last sample's time
+    bt, first = np.unique(bench_t, return_index=True)
+    bp = bench_p[first]
     span = float(log.t[-1] - log.t[0]) / rate
     keep = (bt <= bt[0] + span + 1e-9) & (bt >= t[0] - 1e-9) & (bt <= t[-1] + 1e-9)
     if keep.sum() < 2 or np.ptp(bp[keep]) <= 0:
@@ -229,10 +230,10 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     if log_path is None:
         children.start("controller_node", "tcu_controller", params_file, {"use_sim_time": sim, "auto_shift_target_Pa": target,
                                                         "auto_shift_delay_s": float(args.shift_at), **realtime})
-    else:
-        children.start("replay_node", "bench_replay", params_file, {"use_sim_time": sim, "log_path": os.path.abspath(log_path),
-                                                    "drive_plant": True, "rate": 1.0 if sim else float(args.rate),
-                                                    "loop": True})
+    replay_params = {"use_sim_time": sim, "log_path": os.path.abspath(log_path or ""), "drive_plant": True,
+                     "rate": 1.0 if sim else float(args.rate), "loop": True}
+    if log_path is not None and sim:
+        children.start("replay_node", "bench_replay", params_file, replay_params)
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt
@@ -283,8 +284,11 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
             failure = children.failed()
             if failure:
                 break
+            if t_s and log_path is not None and not sim and "replay_node" not in children.procs:
+                # wall clock: the log's first pass starts once the plant runs, so it can be compared
+                children.start("replay_node", "bench_replay", params_file, replay_params)
             if t_first_wall is None:
-                if t_s:
+                if t_s and (sim or log_path is None or bench):  # wall-clock replay: from its first sample
                     t_first_wall = time.monotonic()
                 elif time.monotonic() - t_start > START_TIMEOUT_S:
                     failure = f"no clutch pressure within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"

@@ -63,10 +63,11 @@ class _Stats:
         self.all_cost: list[float] = []
         self.all_cpu: list[float] = []
         self.all_cpu_period: list[float] = []
+        self.all_wake: list[float] = []
 
-    def add(self, period: float, cost: float, cpu: float, cpu_period: float, miss: bool) -> None:
-        """One tick: period and wall cost of step + publishes, their thread CPU, and the thread CPU of the whole
-        period (callbacks and the precise wait included)."""
+    def add(self, period: float, cost: float, cpu: float, cpu_period: float, miss: bool, wake: float) -> None:
+        """One tick: period and wall cost of step + publishes, their thread CPU, the thread CPU of the whole
+        period (callbacks and the precise wait included), and the wake time (perf_counter: CLOCK_MONOTONIC)."""
         if self.n < self.win_period.size:
             self.win_period[self.n] = period
             self.win_cost[self.n] = cost
@@ -79,6 +80,7 @@ class _Stats:
             self.all_cost.append(cost)
             self.all_cpu.append(cpu)
             self.all_cpu_period.append(cpu_period)
+            self.all_wake.append(wake)
 
     def window(self) -> dict[str, float]:
         if self.n == 0:
@@ -404,7 +406,7 @@ class ValvePlantNode(Node):
             if self.timing_log:
                 np.savez(self.timing_log, period_s=np.array(self.stats.all_period),
                          step_cost_s=np.array(self.stats.all_cost), tick_cpu_s=np.array(self.stats.all_cpu),
-                         period_cpu_s=np.array(self.stats.all_cpu_period),
+                         period_cpu_s=np.array(self.stats.all_cpu_period), wake_s=np.array(self.stats.all_wake),
                          misses=self.stats.total_misses, stalls=np.array(self.stalls.events).reshape(-1, 5))
             try:
                 if self.context.ok():
@@ -459,7 +461,7 @@ class ValvePlantNode(Node):
             c_end = cpu()
             if t_prev is not None:
                 per = t_wake - t_prev
-                self.stats.add(per, t_end - t_wake, c_end - c_wake, c_end - c_prev, per > miss_threshold)
+                self.stats.add(per, t_end - t_wake, c_end - c_wake, c_end - c_prev, per > miss_threshold, t_wake)
             t_prev, c_prev = t_wake, c_end
             if tick % diag_every == 0:
                 self.publish_diagnostics()
