@@ -36,7 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-time", action="store_true",
                    help="sim time: the plant publishes /clock and lock-steps to its input (deterministic)")
     p.add_argument("--scenario", nargs="+", default=["shift"], metavar="NAME",
-                   help="'shift' (TCU shift to --target-bar) or 'replay LOG' (the log drives the plant)")
+                   help="'shift' (TCU shift to --target-bar), 'can' (the same shift with the TCU on the CAN bus "
+                        "--can-bus, through can_bridge; wall clock) or 'replay LOG' (the log drives the plant)")
+    p.add_argument("--can-bus", default="socketcan:vcan0", metavar="INTERFACE:CHANNEL",
+                   help="scenario can: the python-can bus of the TCU and the bridge (default socketcan:vcan0; "
+                        "udp_multicast:239.74.163.2 crosses processes without a CAN kernel, but sends multicast: "
+                        "use it inside a network namespace)")
     p.add_argument("--target-bar", type=float, default=5.0, help="shift target [bar] (default 5)")
     p.add_argument("--shift-at", type=float, default=0.2, help="shift start after the first sample [s]")
     p.add_argument("--rate", type=float, default=1.0, help="replay speed (wall clock; default 1x)")
@@ -128,15 +133,21 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
 
     scen = args.scenario
-    if scen[0] == "shift" and len(scen) == 1:
+    if scen[0] in ("shift", "can") and len(scen) == 1:
         log_path = None
+        if scen[0] == "can":
+            if args.sim_time:
+                raise ConfigError("--scenario can runs in wall clock: the TCU and the bridge keep their own CAN "
+                                  "cycles (drop --sim-time)")
+            if ":" not in args.can_bus or not all(args.can_bus.split(":", 1)):
+                raise ConfigError(f"--can-bus must be INTERFACE:CHANNEL, got {args.can_bus!r}")
     elif scen[0] == "replay" and len(scen) == 2:
         log_path = scen[1]
         from ..io.benchlog import read_log
 
         read_log(log_path)  # a bad log fails here, in one line, before anything starts
     else:
-        raise ConfigError(f"--scenario must be 'shift' or 'replay LOG', got {' '.join(scen)!r}")
+        raise ConfigError(f"--scenario must be 'shift', 'can' or 'replay LOG', got {' '.join(scen)!r}")
     if not (0.05 <= args.duration <= 3600):
         raise ConfigError(f"--duration must be within 0.05..3600 s, got {args.duration}")
     if not (0.0 < args.target_bar <= 25.0):
@@ -226,10 +237,16 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
         plant_params["realtime_priority"] = int(args.realtime_priority)
     if sim:
         plant_params.update(lockstep=True, duration_s=float(args.duration))
+    over_can = args.scenario[0] == "can"
     children.start("plant_node", "valve_plant", params_file, plant_params)
     if log_path is None:
-        children.start("controller_node", "tcu_controller", params_file, {"use_sim_time": sim, "auto_shift_target_Pa": target,
-                                                        "auto_shift_delay_s": float(args.shift_at), **realtime})
+        tcu = {"use_sim_time": sim, "auto_shift_target_Pa": target, "auto_shift_delay_s": float(args.shift_at),
+               **realtime}
+        if over_can:
+            interface, channel = args.can_bus.split(":", 1)
+            children.start("can_bridge_node", "can_bridge", params_file, {"interface": interface, "channel": channel})
+            tcu.update(transport="can", can_interface=interface, can_channel=channel, can_cycle_s=0.01)
+        children.start("controller_node", "tcu_controller", params_file, tcu)
     replay_params = {"use_sim_time": sim, "log_path": os.path.abspath(log_path or ""), "drive_plant": True,
                      "rate": 1.0 if sim else float(args.rate), "loop": True}
     if log_path is not None and sim:

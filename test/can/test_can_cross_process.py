@@ -11,7 +11,10 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+
+from clutch_sim_ros.io.benchlog import read_bench_csv
 
 from .can_fault_injector import INJECTED_SETPOINT_A
 
@@ -113,3 +116,42 @@ def test_valid_commands_return_after_the_faults(run):
     assert any(d["values"]["driver_state"] == "ACTIVE" for d in later), [d["message"] for d in later]
     assert int(later[-1]["values"]["commands_accepted"]) > int(_bridge_before(run, silent_end)["commands_accepted"])
     assert any(v > 0.3 for v in _applied(run, start, end)), "the TCU's current applied again"
+
+
+def test_hil_scenario_can_shift_over_the_cross_process_bus(tmp_path):
+    """`clutch-sim hil --scenario can`: plant, can_bridge and the TCU on the bus as separate processes."""
+    problem = _namespace_problem()
+    if problem:
+        pytest.skip(problem)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=REPO + (os.pathsep + os.environ["PYTHONPATH"] if os.environ.get("PYTHONPATH") else ""))
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    import yaml
+
+    # the shipped parameter file with the loaded-CI margins of the test above: a 100 ms bridge timeout and the
+    # plant's second-line watchdog at 0.5 s, so that only a stopped process, not a busy machine, times out
+    params = yaml.safe_load(open(os.path.join(REPO, "config", "hil.yaml"), encoding="utf-8"))
+    params["valve_plant"]["ros__parameters"]["watchdog_timeout_s"] = 0.5
+    params["can_bridge"] = {"ros__parameters": {"cmd_timeout_cycles": 10}}
+    (tmp_path / "hil.yaml").write_text(yaml.safe_dump(params))
+    out = tmp_path / "hil"
+    cmd = f"{NETNS_SETUP} && exec {sys.executable} -m clutch_sim_ros hil --scenario can --can-bus " \
+          f"udp_multicast:{CHANNEL} --duration 5 --target-bar 5 --params {tmp_path / 'hil.yaml'} --out {out}"
+    res = subprocess.run(["unshare", "-rn", "sh", "-c", cmd], cwd=REPO, env=env, capture_output=True, text=True,
+                         timeout=900)
+    # exit 1 is hil's ±5 % check at the end. On a host loaded enough to starve a process for 0.5 s (seen here:
+    # load 19 on 2 vCPUs) the bridge times out and the end of the run may fall in such a gap; what is under test
+    # is that the loop closes over the cross-process bus: 0.2 s or more of the trace near the target
+    assert res.returncode in (0, 1) and "hil: error" not in res.stderr, res.stdout + res.stderr
+    trace = read_bench_csv(str(out / "hil_pressure.csv"), required=("time_s", "p_clutch_Pa"))
+    near = np.abs(trace.p_clutch - 5.0e5) < 0.25 * 5.0e5
+    assert np.sum(np.diff(trace.t)[near[1:]]) >= 0.2, res.stdout
+    assert sorted(n for n in os.listdir(out / "logs") if n.endswith(".log")) == [
+        "can_bridge_node.log", "controller_node.log", "plant_node.log"]
+    assert "transport can" in (out / "logs" / "controller_node.log").read_text()
+
+
+def test_hil_scenario_can_rejects_sim_time_in_one_line():
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--scenario", "can", "--sim-time"], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--sim-time" in res.stderr, res.stderr
