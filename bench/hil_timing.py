@@ -87,7 +87,8 @@ def jitter_figures(period: np.ndarray, nominal: float = 1e-3) -> dict[str, float
 
 
 def cpu_figures(cpu_s: np.ndarray, prefix: str) -> dict[str, float]:
-    return {f"{prefix}_med_us": 1e6 * float(np.median(cpu_s)), f"{prefix}_p99_us": 1e6 * float(np.percentile(cpu_s, 99))}
+    return {f"{prefix}_med_us": 1e6 * float(np.median(cpu_s)),
+            f"{prefix}_p99_us": 1e6 * float(np.percentile(cpu_s, 99))}
 
 
 def run_baseline(duration: float, tmp: str, priority: int = 0) -> dict[str, float]:

@@ -244,7 +244,8 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
                **realtime}
         if over_can:
             interface, channel = args.can_bus.split(":", 1)
-            children.start("can_bridge_node", "can_bridge", params_file, {"interface": interface, "channel": channel})
+            children.start("can_bridge_node", "can_bridge", params_file,
+                           {"interface": interface, "channel": channel})
             tcu.update(transport="can", can_interface=interface, can_channel=channel, can_cycle_s=0.01)
         children.start("controller_node", "tcu_controller", params_file, tcu)
     replay_params = {"use_sim_time": sim, "log_path": os.path.abspath(log_path or ""), "drive_plant": True,

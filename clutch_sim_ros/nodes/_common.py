@@ -204,6 +204,7 @@ def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Calla
     (rclpy's own handler shuts the context down at once, and a publish already under way in the 1 kHz loop then
     fails with "publisher's context is invalid".)
     """
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
     prog = getattr(factory, "__name__", "node")
@@ -226,6 +227,8 @@ def run_main(factory: Callable[[], Node], args: Sequence[str] | None, run: Calla
     except ClutchSimError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, ExternalShutdownException):  # a caller's own spin, shut down from outside
+        return 0
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

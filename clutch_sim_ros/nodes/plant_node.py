@@ -122,18 +122,18 @@ class _Stalls:
         """Called now and then (every STEAL_SAMPLE_EVERY steps): the start of the next stall's steal window."""
         self._steal_s, self._steal_at = read_steal_s(), time.perf_counter()
 
-    def add(self, at_wall_s: float, length_s: float, substeps: int, lost: int) -> dict[str, float]:
-        steal_now = read_steal_s()
+    def add(self, at_wall_s: float, length_s: float, substeps: int, lost: int) -> None:
+        steal_now, now = read_steal_s(), time.perf_counter()
+        steal = steal_now - self._steal_s
         self.count += 1
         self.catchup_steps += substeps
         self.lost_steps += lost
         self.max_length_s = max(self.max_length_s, length_s)
         self.last = {"stall_last_at_s": at_wall_s, "stall_last_length_s": length_s, "stall_last_substeps": substeps,
-                     "stall_last_lost_steps": lost, "stall_last_steal_s": steal_now - self._steal_s,
-                     "stall_last_steal_window_s": time.perf_counter() - self._steal_at}
-        self.events.append((at_wall_s, length_s, substeps, lost, steal_now - self._steal_s))
-        self._steal_s, self._steal_at = steal_now, time.perf_counter()
-        return self.last
+                     "stall_last_lost_steps": lost, "stall_last_steal_s": steal,
+                     "stall_last_steal_window_s": now - self._steal_at}
+        self.events.append((at_wall_s, length_s, substeps, lost, steal))
+        self._steal_s, self._steal_at = steal_now, now
 
     def values(self) -> dict[str, float]:
         return {"stalls": self.count, "stall_max_length_s": self.max_length_s,

@@ -116,10 +116,8 @@ class BenchReplayNode(Node):
         if not self._wrap():
             return
         elapsed = (now - self._t0_sim) * self.rate
-        last = None
         while self.k < self.n and self.t[self.k] <= elapsed + 1e-9:
             self._publish(self.k, drive=False)
-            last = self.k
             self.k += 1
             if self.k >= self.n and self.loop:
                 self._t0_sim = now
