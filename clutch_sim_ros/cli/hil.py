@@ -36,7 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-time", action="store_true",
                    help="sim time: the plant publishes /clock and lock-steps to its input (deterministic)")
     p.add_argument("--scenario", nargs="+", default=["shift"], metavar="NAME",
-                   help="'shift' (TCU shift to --target-bar) or 'replay LOG' (the log drives the plant)")
+                   help="'shift' (TCU shift to --target-bar), 'can' (the same shift with the TCU on the CAN bus "
+                        "--can-bus, through can_bridge; wall clock) or 'replay LOG' (the log drives the plant)")
+    p.add_argument("--can-bus", default="socketcan:vcan0", metavar="INTERFACE:CHANNEL",
+                   help="scenario can: the python-can bus of the TCU and the bridge (default socketcan:vcan0; "
+                        "udp_multicast:239.74.163.2 crosses processes without a CAN kernel, but sends multicast: "
+                        "use it inside a network namespace)")
     p.add_argument("--target-bar", type=float, default=5.0, help="shift target [bar] (default 5)")
     p.add_argument("--shift-at", type=float, default=0.2, help="shift start after the first sample [s]")
     p.add_argument("--rate", type=float, default=1.0, help="replay speed (wall clock; default 1x)")
@@ -128,15 +133,21 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
 
     scen = args.scenario
-    if scen[0] == "shift" and len(scen) == 1:
+    if scen[0] in ("shift", "can") and len(scen) == 1:
         log_path = None
+        if scen[0] == "can":
+            if args.sim_time:
+                raise ConfigError("--scenario can runs in wall clock: the TCU and the bridge keep their own CAN "
+                                  "cycles (drop --sim-time)")
+            if ":" not in args.can_bus or not all(args.can_bus.split(":", 1)):
+                raise ConfigError(f"--can-bus must be INTERFACE:CHANNEL, got {args.can_bus!r}")
     elif scen[0] == "replay" and len(scen) == 2:
         log_path = scen[1]
         from ..io.benchlog import read_log
 
         read_log(log_path)  # a bad log fails here, in one line, before anything starts
     else:
-        raise ConfigError(f"--scenario must be 'shift' or 'replay LOG', got {' '.join(scen)!r}")
+        raise ConfigError(f"--scenario must be 'shift', 'can' or 'replay LOG', got {' '.join(scen)!r}")
     if not (0.05 <= args.duration <= 3600):
         raise ConfigError(f"--duration must be within 0.05..3600 s, got {args.duration}")
     if not (0.0 < args.target_bar <= 25.0):
@@ -177,6 +188,31 @@ def run(args: argparse.Namespace) -> int:
             tmp.cleanup()
 
 
+def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bool) -> str:
+    """Plant vs bench NRMSE (plant reference §7) over the first pass of the log, the samples paired by the log's
+    own time: each bench sample is stamped with the replay's start + t_log / rate, the plant's samples with
+    their step time on the same clock, so a sample is compared with the plant at the same instant."""
+    import numpy as np
+
+    from ..analysis.metrics import nrmse
+    from ..io.benchlog import read_log
+
+    log = read_log(log_path)
+    # by stamp, the first arrival of a stamp kept: a looping replay starts its next pass at the last sample's time
+    bt, first = np.unique(bench_t, return_index=True)
+    bp = bench_p[first]
+    span = float(log.t[-1] - log.t[0]) / rate
+    keep = (bt <= bt[0] + span + 1e-9) & (bt >= t[0] - 1e-9) & (bt <= t[-1] + 1e-9)
+    if keep.sum() < 2 or np.ptp(bp[keep]) <= 0:
+        return "live NRMSE: no bench samples within the plant's time"
+    value = nrmse(bp[keep], np.interp(bt[keep], t, p))
+    clock = "sim clock, lock-stepped" if sim else "wall clock (includes the DDS latency of the commands)"
+    note = "" if sim or rate == 1.0 else f"; the log plays at {rate:g}x but the plant runs in real time"
+    return (f"live NRMSE plant vs bench p_clutch {100 * value:.3f} % over {int(keep.sum())} of {log.t.size} samples "
+            f"of the log's first pass; alignment: by log time (bench stamp = replay start + t_log / rate, {clock})"
+            + note)
+
+
 def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: str, children: _Children) -> int:
     import numpy as np
     import rclpy
@@ -201,14 +237,21 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
         plant_params["realtime_priority"] = int(args.realtime_priority)
     if sim:
         plant_params.update(lockstep=True, duration_s=float(args.duration))
+    over_can = args.scenario[0] == "can"
     children.start("plant_node", "valve_plant", params_file, plant_params)
     if log_path is None:
-        children.start("controller_node", "tcu_controller", params_file, {"use_sim_time": sim, "auto_shift_target_Pa": target,
-                                                        "auto_shift_delay_s": float(args.shift_at), **realtime})
-    else:
-        children.start("replay_node", "bench_replay", params_file, {"use_sim_time": sim, "log_path": os.path.abspath(log_path),
-                                                    "drive_plant": True, "rate": 1.0 if sim else float(args.rate),
-                                                    "loop": True})
+        tcu = {"use_sim_time": sim, "auto_shift_target_Pa": target, "auto_shift_delay_s": float(args.shift_at),
+               **realtime}
+        if over_can:
+            interface, channel = args.can_bus.split(":", 1)
+            children.start("can_bridge_node", "can_bridge", params_file,
+                           {"interface": interface, "channel": channel})
+            tcu.update(transport="can", can_interface=interface, can_channel=channel, can_cycle_s=0.01)
+        children.start("controller_node", "tcu_controller", params_file, tcu)
+    replay_params = {"use_sim_time": sim, "log_path": os.path.abspath(log_path or ""), "drive_plant": True,
+                     "rate": 1.0 if sim else float(args.rate), "loop": True}
+    if log_path is not None and sim:
+        children.start("replay_node", "bench_replay", params_file, replay_params)
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt
@@ -259,8 +302,11 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
             failure = children.failed()
             if failure:
                 break
+            if t_s and log_path is not None and not sim and "replay_node" not in children.procs:
+                # wall clock: the log's first pass starts once the plant runs, so it can be compared
+                children.start("replay_node", "bench_replay", params_file, replay_params)
             if t_first_wall is None:
-                if t_s:
+                if t_s and (sim or log_path is None or bench):  # wall-clock replay: from its first sample
                     t_first_wall = time.monotonic()
                 elif time.monotonic() - t_start > START_TIMEOUT_S:
                     failure = f"no clutch pressure within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
@@ -308,17 +354,10 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
                      + (f"within ±2 % from t = {settled:.3f} s" if math.isfinite(settled) else "not settled to ±2 %")
                      + (" — target reached" if ok else " — TARGET NOT REACHED"))
     else:
-        line = f"bench samples replayed (seen): {len(bench)} from {log_path}"
+        lines.append(f"bench samples replayed (seen): {len(bench)} from {log_path}")
         if len(bench) > 10:
-            # live model-vs-bench comparison on the common stamps (plant reference §7 NRMSE)
-            bt, bp = np.asarray(bench_t), np.asarray(bench)
-            keep = (bt >= t[0]) & (bt <= t[-1])
-            rng = float(np.ptp(bp[keep])) if keep.any() else 0.0
-            if rng > 0:
-                sim_p = np.interp(bt[keep], t, p)
-                nrmse = float(np.sqrt(np.mean(((bp[keep] - sim_p) / rng) ** 2)))
-                line += f"; live NRMSE plant vs bench p_clutch {100 * nrmse:.2f} % over {int(keep.sum())} samples"
-        lines.append(line)
+            lines.append(_live_comparison(np.asarray(bench_t), np.asarray(bench), t, p, log_path,
+                                          1.0 if sim else float(args.rate), sim))
     lines.append(f"plant diagnostics: watchdog trips {diag['watchdog_trips']}, deadline misses "
                  f"{diag['deadline_misses']}" + (" (sim time)" if sim else ""))
     if interrupted:
