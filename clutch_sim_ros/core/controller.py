@@ -27,6 +27,7 @@ import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from ..errors import ConfigError
 
@@ -96,7 +97,7 @@ class ControllerSettings:
 
     def replace(self, **changes: float) -> "ControllerSettings":
         """A copy with flat field changes routed to the right sub-dataclass (e.g. ``kp_A_per_Pa=1e-7``)."""
-        groups = {"ff": self.ff, "profile": self.profile, "gains": self.gains}
+        groups: dict[str, Any] = {"ff": self.ff, "profile": self.profile, "gains": self.gains}
         top: dict[str, float] = {}
         per: dict[str, dict[str, float]] = {g: {} for g in groups}
         for name, value in changes.items():
@@ -108,8 +109,8 @@ class ControllerSettings:
                 if name not in {f.name for f in dataclasses.fields(self)} or name in groups:
                     raise ConfigError(f"unknown controller setting {name!r}")
                 top[name] = value
-        new = {g: dataclasses.replace(obj, **per[g]) for g, obj in groups.items()}
-        return dataclasses.replace(self, **new, **top)
+        new: dict[str, Any] = {g: dataclasses.replace(obj, **per[g]) for g, obj in groups.items()}
+        return dataclasses.replace(self, **new, **top)  # type: ignore[arg-type]
 
     def flat(self) -> dict[str, float]:
         """All leaf settings by name (the ROS parameter names)."""

@@ -362,7 +362,6 @@ def _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halving
     nx = y.shape[0]
     cnt = vec[R_CNT]
     ua = vec[R_UA]
-    ub = vec[R_UB]
     ysave = vec[R_YSAVE]
     if nsub == 1:  # fast path: one step, halving only on failure
         for k in range(nx):

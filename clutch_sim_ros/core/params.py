@@ -42,6 +42,8 @@ class ParamValues(Mapping[str, float]):
     """
 
     __slots__ = ("plant", "_values")
+    plant: Any
+    _values: dict[str, float]
 
     def __init__(self, plant: type[PlantModel] | PlantModel, values: Mapping[str, float]):
         object.__setattr__(self, "plant", plant)

@@ -47,7 +47,7 @@ class Inputs:
             raise ValueError("`t` needs at least two samples")
         vals: dict[str, np.ndarray] = {}
         for name, v in signals.items():
-            arr = np.full_like(tt, float(v)) if np.ndim(v) == 0 else np.ascontiguousarray(v, dtype=np.float64)
+            arr = np.full_like(tt, float(v)) if np.ndim(v) == 0 else np.ascontiguousarray(v, dtype=np.float64)  # type: ignore[arg-type]
             if arr.shape != tt.shape:
                 raise ValueError(f"input '{name}' has {arr.size} samples, `t` has {tt.size}")
             if not np.all(np.isfinite(arr)):
@@ -198,7 +198,7 @@ class Plant:
         state = ", ".join(f"{s.name}={v:.6g}" for s, v in zip(self.model.states, y))
         return f"simulation failed at t = {t:.4f} s: {I.STATUS_TEXT.get(status, status)}; state {state}"
 
-    def steady_state(self, u: Mapping[str, float] | Sequence[float]) -> np.ndarray:
+    def steady_state(self, u: Mapping[str, float] | Sequence[float] | np.ndarray) -> np.ndarray:
         """The state at rest for constant inputs u (by name, or in the plant's input order)."""
         u_vec = self._input_vector(u)
         k = self.kernel

@@ -73,7 +73,7 @@ def validate_effects(effects: Mapping[str, Mapping[str, float]], src: str = "<me
         except ConfigError as exc:
             raise ConfigError(f"{src}: effects.{eid}: {exc}") from None
         why = eff.not_applicable(plant) if plant is not None else ""
-        if why:
+        if why and plant is not None:
             raise ConfigError(f"{src}: effects.{eid}: does not apply to plant {plant.id}: {why}")
         names = {p.name for p in eff.params}
         for k, v in values.items():

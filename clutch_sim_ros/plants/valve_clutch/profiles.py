@@ -5,6 +5,8 @@ them in the plant-protocol form (t, {input signal: values}) that `clutch-sim sim
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 __all__ = ["PROFILES", "INPUT_PROFILES", "make_profile", "step_profile", "staircase_profile", "shift_profile"]
@@ -54,7 +56,7 @@ def shift_profile(duration: float = 2.0, rate: float = 1000.0, t0: float = 0.1, 
     return t, np.round(i, 3)
 
 
-PROFILES = {"step": step_profile, "staircase": staircase_profile, "shift": shift_profile}
+PROFILES: dict[str, Callable[..., tuple[np.ndarray, np.ndarray]]] = {"step": step_profile, "staircase": staircase_profile, "shift": shift_profile}
 
 
 def make_profile(name: str, duration: float | None = None, rate: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
