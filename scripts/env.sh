@@ -22,6 +22,8 @@ fi
 pkg="$(cd "$HERE" && cat setup.py setup.cfg package.xml $(find clutch_sim_ros config launch bags -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.dbc' -o -name '*.csv' -o -name '*.mcap' -o -name '*.md' \) 2>/dev/null | sort) | sha1sum | cut -c1-16)"
 if [ "$(cat "$VENV/.clutch_sim_pkg" 2>/dev/null)" != "$pkg" ]; then
   python -m pip install -q --no-deps --no-build-isolation --force-reinstall "$HERE" >/dev/null
+  # compile the installed copy's numba caches once here (node processes import it, not the source tree)
+  (cd / && python -m clutch_sim_ros.core.warmup) || echo "note: numba warm-up of the installed package failed" >&2
   echo "$pkg" > "$VENV/.clutch_sim_pkg"
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
