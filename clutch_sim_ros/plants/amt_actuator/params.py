@@ -57,7 +57,7 @@ PARAMS = (
     _p("A_0", 5.0e-7, "m^2", "output-port area on the plunger", f"{S4} eq. 2 (A_0; value chosen)"),
     _p("A_sl", 1.5e-6, "m^2", "sensing-chamber (slider) area", f"{S4} eq. 2 (A_slider; value chosen)"),
     _p("V_sen", 2.0e-7, "m^3", "sensing-chamber volume"),
-    _p("G_sen", 1.0e-13, "m^3/(s Pa)", "laminar damping orifice output port -> sensing chamber"),
+    _p("G_sen", 2.0e-14, "m^3/(s Pa)", "laminar damping orifice output port -> sensing chamber"),
     _p("w_pl", 4.0e-3, "m", "metering-area gradient (2 mm^2 open at 0.5 mm)"),
     _p("x_ov", 5.0e-6, "m", "positive overlap of each metering edge (both closed within |x| < x_ov)"),
     _p("x_eps", 1.0e-6, "m", "edge rounding: smooth metering areas (and the middle-position leakage)"),
