@@ -129,7 +129,7 @@ def test_fast_path_matches_the_radau_reference_on_engage():
     t, u = plant.model.profiles["engage"]()
     inp = Inputs.of(t, **u)
     res = plant.simulate(inp)
-    ref = generic_reference(plant, inp, rtol=1e-7)
+    ref = generic_reference(plant, inp, rtol=1e-6)   # within 5e-7 NRMSE of rtol 1e-8 (bench/amt_speed.py)
     for name in ("p_cyl", "x_piston"):
         e = float(np.sqrt(np.mean(((ref[name] - res[name]) / np.ptp(ref[name])) ** 2)))
         print(f"{name}: NRMSE {100 * e:.4f} %")
