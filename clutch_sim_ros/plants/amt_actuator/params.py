@@ -84,7 +84,8 @@ PARAMS = (
     _p("F_s_p", 40.0, "N", "piston seal static friction (Stribeck peak)", f"{S4} eq. 9 (value chosen)",
        allow_zero=True),
     _p("v_s_p", 5.0e-3, "m/s", "piston Stribeck velocity"),
-    _p("b_p", 800.0, "N s/m", "piston viscous friction"),
+    _p("b_p", 3000.0, "N s/m", "piston viscous friction + feed-hose flow losses reflected to the piston "
+       "(damps the 0.6 kHz oil-column mode to zeta ~ 0.4)"),
     _p("v_eps_p", 1.0e-3, "m/s", "piston stick band (tanh regularisation of the friction direction)"),
     _p("s_max", 1.2e-2, "m", "piston stroke to the end stop"),
     _p("K_stop_p", 1.0e7, "N/m", "piston stop stiffness"),
