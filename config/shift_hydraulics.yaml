@@ -1,0 +1,5 @@
+# shift_hydraulics: seed 002's shift hydraulic system. Parameters and uncertain ranges are the plant's
+# declared nominals (clutch_sim_ros/plants/shift_hydraulics/params.py, docs/plants/shift_hydraulics.md).
+plant: shift_hydraulics
+solver:
+  substeps: 1
