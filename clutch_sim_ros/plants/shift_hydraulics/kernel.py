@@ -42,7 +42,7 @@ SHARED_NAMES = (
     "d_inc", "m_c", "K_c", "F_c0", "V_c0", "K_pack", "D_pack", "A_a", "m_a", "K_a", "F_a0", "x_a_max",
     "D_pump", "C_pump_leak", "n_pump_nominal", "V_line", "m_rv", "B_rv", "K_rv", "F_rv_ini", "dA_B", "dA_C",
     "dA_D", "w_ex1", "x_ex1", "w_ex2", "x_ex2", "C_ex1", "C_ex2", "x_rv_max", "V_B", "d_B", "C_rvB",
-    "A_sw_OD", "A_sw_line", "dp_sw",
+    "A_sw_OD", "A_sw_line", "A_sw_B", "dp_sw",
 )
 CLUTCH_NAMES = ("A_c", "x_c_max", "B_c", "B_a", "Cd_inc", "Cd_inf", "Cd_exf", "B_pcv")
 NSH = len(SHARED_NAMES)
@@ -56,7 +56,7 @@ RHO, MU, BETA, DELTA, EPS_LIFT, K_STOP, D_STOP, EPS_STOP, \
     D_INC, M_C, K_C, F_C0, V_C0, K_PACK, D_PACK, A_A, M_A, K_A, F_A0, XA_MAX, \
     D_PUMP, C_PLEAK, N_PUMP_NOM, V_LINE, M_RV, B_RV, K_RV, F_RV0, DA_B, DA_C, \
     DA_D, W_EX1, X_EX1, W_EX2, X_EX2, C_EX1, C_EX2, XRV_MAX, V_B, D_B, C_RVB, \
-    A_SW_OD, A_SW_L, DP_SW = range(NSH)
+    A_SW_OD, A_SW_L, A_SW_B, DP_SW = range(NSH)
 # per-clutch offsets inside a clutch block (absolute index: NSH + NPC * k + offset)
 C_AC, C_XCM, C_BC, C_BA, C_CDINC, C_CDINF, C_CDEXF, C_BPCV = range(NPC)
 
@@ -385,9 +385,10 @@ def _rhs(P, D, t, y, u, f, J, jac):
     f[S_XRV] = vr
     f[S_VRV] = frc * D[D_IMRV]                                        # eq. 48 (spool)
     # switch valve: OD pressure against line pressure opens the B chamber to the OD circuit (eq. 42),
-    # otherwise the chamber vents (smoothed over dp_sw so the rhs stays continuous)
+    # otherwise the chamber vents (smoothed over dp_sw so the rhs stays continuous); the B pressure on the
+    # switch's holding land latches it open (snap action: it closes only well below its opening pressure)
     po = y[NB * OD + S_PC]
-    z = (po * P[A_SW_OD] - pl * P[A_SW_L]) / (P[A_SW_L] * P[DP_SW])
+    z = (po * P[A_SW_OD] + pb * P[A_SW_B] - pl * P[A_SW_L]) / (P[A_SW_L] * P[DP_SW])
     sw = 0.5 * (1.0 + math.tanh(z))
     dsw = 0.5 * (1.0 - math.tanh(z) ** 2) / (P[A_SW_L] * P[DP_SW])
     qf, qfp, _, _ = orifice(P[C_RVB], D[D_AB], D[D_DHB], po - pb, D)
@@ -410,14 +411,14 @@ def _rhs(P, D, t, y, u, f, J, jac):
         J[S_VRV, S_PB] = P[DA_B] * im
         dq_po = dsw * P[A_SW_OD] * (qf + qv) + sw * qfp
         dq_pl = -dsw * P[A_SW_L] * (qf + qv)
-        dq_pb = -sw * qfp - (1.0 - sw) * qvp
+        dq_pb = -sw * qfp - (1.0 - sw) * qvp + dsw * P[A_SW_B] * (qf + qv)
         J[S_PB, S_PB] = bb * dq_pb
         J[S_PB, o + S_PC] = bb * dq_po
         J[S_PB, S_PL] = bb * dq_pl
         dsq_po = dsw * P[A_SW_OD] * qf + sw * qfp
         J[o + S_PC, o + S_PC] -= bo * dsq_po
         J[o + S_PC, S_PL] -= bo * (-dsw * P[A_SW_L] * qf)
-        J[o + S_PC, S_PB] -= bo * (-sw * qfp)
+        J[o + S_PC, S_PB] -= bo * (dsw * P[A_SW_B] * qf - sw * qfp)
         ac = P[NSH + NPC * OD + C_AC]
         J[o + S_PC, o + S_XC] += bo * sw * qf / vol * ac
         J[o + S_PC, o + S_XA] += bo * sw * qf / vol * P[A_A]
@@ -427,8 +428,8 @@ def _rhs(P, D, t, y, u, f, J, jac):
 # the plant-protocol functions
 # ------------------------------------------------------------------------------------------------
 # 1 / absolute tolerance by position in a clutch block, then the shared states
-_ISC_BLOCK = (1e9, 1e8, 1e5, 2e-2, 1e8, 1e5, 2e-2, 2e-2, 1e8, 1e6, 1e7, 1e5)
-_ISC_SHARED = (2e-2, 1e8, 1e5, 2e-2)
+_ISC_BLOCK = (1e8, 1e7, 1e4, 2e-3, 1e7, 1e4, 2e-3, 2e-3, 1e7, 1e5, 1e6, 1e4)
+_ISC_SHARED = (2e-3, 1e7, 1e4, 2e-3)
 
 
 @njit(SIGS["derive"], cache=True, error_model="numpy", _nrt=False)

@@ -42,7 +42,7 @@ SHARED = (
     _p("d_sol_ex", 1.5e-3, "m", "exhaust orifice diameter (curtain area pi d lift, eq. 9)", CHOSEN),
     _p("Cd_sol", 0.61, "1", "solenoid orifice discharge coefficient", f"{S002} (sharp edge, not re-tuned)"),
     _p("V_cmd", 1e-6, "m^3", "command chamber + passage volume", CHOSEN),
-    _p("A_cmd", 1.1e-4, "m^2", "control-valve command-chamber area", CHOSEN),
+    _p("A_cmd", 1.3e-4, "m^2", "control-valve command-chamber area", CHOSEN),
     _p("A_fb", 1.0e-4, "m^2", "control-valve feedback area (feeding chamber)", CHOSEN),
     _p("m_pcv", 1e-2, "kg", "control-valve spool mass", CHOSEN),
     _p("K_pcv", 2e3, "N/m", "control-valve spring rate", CHOSEN),
@@ -86,8 +86,9 @@ SHARED = (
     _p("d_B", 1e-3, "m", "orifice at the B-chamber entrance (A_OD,B)", CHOSEN),
     _p("C_rvB", 0.61, "1", "discharge coefficient C_rv,B", f"{S002} tuned; sharp-edge value"),
     _p("A_sw_OD", 1e-5, "m^2", "switch-valve area, OD side (eq. 42)", CHOSEN),
-    _p("A_sw_line", 9.5e-6, "m^2", "switch-valve area, line side (eq. 42): opens at 95 % of line", CHOSEN),
-    _p("dp_sw", 2e4, "Pa", "smoothing width of the switch valve", CHOSEN),
+    _p("A_sw_line", 9e-6, "m^2", "switch-valve area, line side (eq. 42): opens at 90 % of line", CHOSEN),
+    _p("A_sw_B", 5e-6, "m^2", "switch-valve holding land fed by the B chamber (latch; reconstruction)", CHOSEN),
+    _p("dp_sw", 5e4, "Pa", "smoothing width of the switch valve", CHOSEN),
 )
 
 # per clutch: piston area and stroke chosen (brakes LR/2ND larger); damping and discharge coefficients from
