@@ -86,9 +86,10 @@ SHARED = (
     _p("d_B", 1e-3, "m", "orifice at the B-chamber entrance (A_OD,B)", CHOSEN),
     _p("C_rvB", 0.61, "1", "discharge coefficient C_rv,B", f"{S002} tuned; sharp-edge value"),
     _p("A_sw_OD", 1e-5, "m^2", "switch-valve area, OD side (eq. 42)", CHOSEN),
-    _p("A_sw_line", 9e-6, "m^2", "switch-valve area, line side (eq. 42): opens at 90 % of line", CHOSEN),
-    _p("A_sw_B", 5e-6, "m^2", "switch-valve holding land fed by the B chamber (latch; reconstruction)", CHOSEN),
-    _p("dp_sw", 5e4, "Pa", "smoothing width of the switch valve", CHOSEN),
+    _p("A_sw_line", 4e-6, "m^2", "switch-valve area, line side (eq. 42): opens at 40 % of line", CHOSEN),
+    _p("A_sw_B", 0.0, "m^2", "switch-valve holding land fed by the B chamber (latch; 0 = none)", CHOSEN,
+       allow_zero=True),
+    _p("dp_sw", 2e4, "Pa", "smoothing width of the switch valve", CHOSEN),
 )
 
 # per clutch: piston area and stroke chosen (brakes LR/2ND larger); damping and discharge coefficients from
