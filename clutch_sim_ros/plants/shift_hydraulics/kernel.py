@@ -75,8 +75,8 @@ O_PC, O_PL, O_PCMD, O_XC, O_XA, O_ISOL = 0, 4, 5, 9, 13, 17
 
 # ---- derived constants ----
 D_KL, D_SQ2R, D_IMS, D_IMPCV, D_IMC, D_IMA, D_IMRV, D_BCMD, D_BFEED, D_BLINE, D_BB, D_KPHI, D_IMUA, \
-    D_AIN, D_DHIN, D_AB, D_DHB, D_COS2, D_SH_ON, D_SH_LO, D_SH_HI, D_DMIN, D_DMAX, D_PISIN, D_PISEX = range(25)
-ND = 25
+    D_AIN, D_DHIN, D_AB, D_DHB, D_COS2, D_SH_ON, D_SH_LO, D_SH_HI, D_DMIN, D_DMAX, D_PISIN, D_PISEX, D_XON, D_XOFF = range(27)
+ND = 27
 NWS = 1
 
 
@@ -173,6 +173,8 @@ def _pwm_delays(P, D, mu0):
     phi_closed = mu0 * A * N * i_on / g_closed             # steady flux when pulled in
     phi_pull = math.sqrt(2.0 * mu0 * A * P[F_SOL0])          # force = spring preload
     phi_drop = math.sqrt(2.0 * mu0 * A * (P[F_SOL0] + P[K_SOL] * P[XS_MAX]))
+    D[D_XON] = P[XS_MAX]
+    D[D_XOFF] = 0.0
     if phi_pull >= phi_open:   # the coil cannot pull the plunger in: the valve stays open
         D[D_SH_ON] = 0.0
         D[D_DMIN] = 2.0
@@ -187,6 +189,10 @@ def _pwm_delays(P, D, mu0):
     f_off = P[F_SOL0] + 0.5 * P[K_SOL] * P[XS_MAX]
     t_on = math.sqrt(2.0 * P[M_SOL] * P[XS_MAX] / max(f_on, 1e-3))
     t_off = math.sqrt(2.0 * P[M_SOL] * P[XS_MAX] / f_off)
+    # where the plunger rests on its stops (the stops are springs): pulled in, and released by the preload
+    D[D_XON] = P[XS_MAX] + max(0.5 * phi_closed * phi_closed / (mu0 * A) - P[F_SOL0] - P[K_SOL] * P[XS_MAX],
+                               0.0) / P[K_STOP]
+    D[D_XOFF] = -P[F_SOL0] / P[K_STOP]
     fr = P[PWM_F]
     shift = (t_drop + 0.5 * t_off - t_pull - 0.5 * t_on) * fr
     D[D_SH_ON] = shift
@@ -270,12 +276,14 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
             J[o + S_PCMD, o + S_XS] = D[D_BCMD] * (-qih - qeh)
     else:
         de = effective_duty(D, duty)
-        q1, q1p, _ = port(cd, D[D_PISIN], xsm, pl - pcmd, P, D)    # open: ball lifted, exhaust shut
-        q0, q0p, _ = port(cd, D[D_PISIN], 0.0, pl - pcmd, P, D)
+        x_on = D[D_XON]
+        x_off = D[D_XOFF]
+        q1, q1p, _ = port(cd, D[D_PISIN], xsm - x_off, pl - pcmd, P, D)    # open: ball lifted, exhaust shut
+        q0, q0p, _ = port(cd, D[D_PISIN], xsm - x_on, pl - pcmd, P, D)
         qi = (1.0 - de) * q1 + de * q0
         qip = (1.0 - de) * q1p + de * q0p
-        e1, e1p, _ = port(cd, D[D_PISEX], xsm, pcmd, P, D)         # pulled in: exhaust open
-        e0, e0p, _ = port(cd, D[D_PISEX], 0.0, pcmd, P, D)
+        e1, e1p, _ = port(cd, D[D_PISEX], x_on, pcmd, P, D)         # pulled in: exhaust open
+        e0, e0p, _ = port(cd, D[D_PISEX], x_off, pcmd, P, D)
         qe = de * e1 + (1.0 - de) * e0
         qep = de * e1p + (1.0 - de) * e0p
         for s in range(3):
@@ -335,7 +343,7 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
         J[o + S_VA, o + S_PC] = aa * D[D_IMA]
         J[o + S_VA, o + S_XA] = (fax - P[K_A]) * D[D_IMA]
         J[o + S_VA, o + S_VA] = (fav - P[c + C_BA]) * D[D_IMA]
-    return qi + qin, -qip, qinh, -qinp, qip + qinp, qih
+    return qi + qin, -qip, qinh, -qinp, qip + qinp, -qih
 
 
 @njit(cache=True, error_model="numpy")
