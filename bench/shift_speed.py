@@ -2,7 +2,10 @@
 1 kHz output, as a multiple of real time, and against scipy Radau on the same equations (the plant's own rhs
 and analytic Jacobian, core.reference.generic_reference) in the same run. Prints the machine load.
 
-    python bench/shift_speed.py [--profile upshift_123] [--repeats 5] [--rtol 1e-6]
+    python bench/shift_speed.py [--profile upshift_123] [--duration S] [--repeats 5] [--rtol 1e-6]
+
+Radau calls the compiled rhs from Python (milliseconds per call): the whole 10 s profile takes ~20 min on a
+loaded 2-core machine; --duration shortens both runs alike.
 """
 from __future__ import annotations
 
@@ -20,11 +23,12 @@ from clutch_sim_ros.core.reference import generic_reference
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default="upshift_123")
+    ap.add_argument("--duration", type=float, help="profile duration [s] (default: the profile's own)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--rtol", type=float, default=1e-6, help="Radau relative tolerance")
     a = ap.parse_args()
     plant = Plant(load_config(plant="shift_hydraulics"))
-    t, u = plant.model.profiles[a.profile]()
+    t, u = plant.model.profiles[a.profile](duration=a.duration)
     inputs = Inputs.of(t, **u)
     plant.simulate(inputs)  # compile / load the cache
     walls = []

@@ -49,7 +49,8 @@ def test_line_pressure_regulated_against_flow_demand(plant):
         for n in (1200 * RPM, 2000 * RPM, 3000 * RPM):
             for demand in (1.0, 0.5):   # released solenoids exhausting, or half duty (continuous flow)
                 # (OD stays released in 1st: a part-applied OD would switch the line to its 3rd-gear level)
-                duties = {c: (0.0 if c in APPLICATION[gear] else 1.0 if c == "OD" else demand) for c in K.CLUTCHES}
+                duties = {c: (0.0 if c in APPLICATION[gear] else 1.0 if c == "OD" else demand)
+                          for c in K.CLUTCHES}
                 y = plant.steady_state(_u(plant, duties, n))
                 seen.append(_state(plant, "p_line", y))
         seen = np.array(seen)

@@ -75,7 +75,8 @@ O_PC, O_PL, O_PCMD, O_XC, O_XA, O_ISOL = 0, 4, 5, 9, 13, 17
 
 # ---- derived constants ----
 D_KL, D_SQ2R, D_IMS, D_IMPCV, D_IMC, D_IMA, D_IMRV, D_BCMD, D_BFEED, D_BLINE, D_BB, D_KPHI, D_IMUA, \
-    D_AIN, D_DHIN, D_AB, D_DHB, D_COS2, D_SH_ON, D_SH_LO, D_SH_HI, D_DMIN, D_DMAX, D_PISIN, D_PISEX, D_XON, D_XOFF = range(27)
+    D_AIN, D_DHIN, D_AB, D_DHB, D_COS2, D_SH_ON, D_SH_LO, D_SH_HI, D_DMIN, D_DMAX, D_PISIN, D_PISEX, D_XON, \
+    D_XOFF = range(27)
 ND = 27
 NWS = 1
 
