@@ -15,7 +15,7 @@ __all__ = ["main", "build_parser", "ArgParser"]
 
 # subcommand modules, in --help order; a module that is not importable is skipped with a note
 SUBCOMMANDS = ("simulate", "linearize", "hil", "record", "convert", "recover", "compare", "diagnose",
-               "benchmark_discovery", "byom", "demo")
+               "benchmark_discovery", "byom", "fleet", "demo")
 
 
 class ArgParser(argparse.ArgumentParser):
