@@ -30,7 +30,7 @@ from ..truth import SENSOR_BITS, SENSOR_FULL_SCALE_PA
 from ..truth.effects import CODES, TRUTH_EFFECTS
 from ..truth.rig import rig_simulate
 
-__all__ = ["FleetInfo", "generate_fleet", "RIGS", "TRUTH_NAME", "LOG_DIR", "DRIFT_EFFECT"]
+__all__ = ["DRIFT_EFFECT", "LOG_DIR", "RIGS", "TRUTH_NAME", "FleetInfo", "generate_fleet"]
 
 RIGS = {"EOL-1": 0.012e5, "EOL-2": 0.018e5, "EOL-3": 0.025e5}   # rig -> pressure sensor noise rms [Pa]
 LOG_DIR = "logs"

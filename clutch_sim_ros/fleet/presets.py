@@ -14,7 +14,7 @@ from dataclasses import replace
 from ..analysis.diagnose import DiagnoseOptions
 from ..errors import ConfigError
 
-__all__ = ["PRESETS", "preset", "FLEET_FAST_CANDIDATES"]
+__all__ = ["FLEET_FAST_CANDIDATES", "PRESETS", "preset"]
 
 # the faults an end-of-line programme (step + shift) is meant to catch: seals, timing, driver, supply, valve
 FLEET_FAST_CANDIDATES = ("leakage", "dead_time", "current_deadband", "supply_sag", "spool_friction")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .results import read_results
 
-__all__ = ["write_fleet_report", "trend", "outliers"]
+__all__ = ["outliers", "trend", "write_fleet_report"]
 
 OUTLIER_NRMSE_IQR = 3.0   # a set whose NRMSE after exceeds Q3 + 3 IQR of the fleet's is an outlier
 

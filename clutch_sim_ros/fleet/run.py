@@ -11,8 +11,8 @@ from __future__ import annotations
 import hashlib
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from ..errors import ConfigError
 from .presets import preset
@@ -20,7 +20,7 @@ from .results import ResultStore
 from .sets import LogSet, expand_inputs, group_logs
 from .task import diagnose_set, error_row
 
-__all__ = ["run_fleet", "RunSummary", "task_key", "PLUGIN_NAME"]
+__all__ = ["PLUGIN_NAME", "RunSummary", "kernel_warmup_plugin", "run_fleet", "task_key"]
 
 PLUGIN_NAME = "clutch-sim-kernel-warmup"
 
@@ -41,7 +41,7 @@ def task_key(group_by: str, s: LogSet, preset_name: str) -> str:
     return f"diagnose-set-{digest}"
 
 
-def _warmup_plugin():
+def kernel_warmup_plugin():
     from distributed.diagnostics.plugin import WorkerPlugin
 
     class KernelWarmup(WorkerPlugin):
@@ -106,7 +106,7 @@ def run_fleet(inputs: Sequence[str], out: str, group_by: str = "unit", scheduler
         where = scheduler or f"LocalCluster, {workers} worker process(es) x 1 thread"
         say(f"scheduler {client.scheduler.address} ({where}); dashboard: "
             f"{summary.dashboard or 'unavailable (bokeh not installed)'}")
-        client.register_plugin(_warmup_plugin(), name=PLUGIN_NAME)
+        client.register_plugin(kernel_warmup_plugin(), name=PLUGIN_NAME)
         summary.interrupted = not _consume(client, todo, store, group_by, preset_name, config_path, progress, summary)
     except KeyboardInterrupt:
         summary.interrupted = True
@@ -139,7 +139,7 @@ def _consume(client, todo: list[LogSet], store: ResultStore, group_by: str, pres
             s = by_key[fut.key]
             try:
                 row = fut.result()
-            except Exception as exc:  # the task failed outright (e.g. its workers kept dying): the set's row says so
+            except Exception as exc:  # noqa: BLE001 - the task failed outright (e.g. its workers kept dying): the set's row says so
                 row = error_row(s, group_by, preset_name, f"task failed: {type(exc).__name__}: {exc}")
             if store.add(row):
                 summary.n_done += 1

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import glob
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 from ..errors import ClutchSimError, CodecError
 from ..io.benchlog import read_log
 
-__all__ = ["LogSet", "expand_inputs", "read_metadata", "group_logs", "LOG_SUFFIXES"]
+__all__ = ["LOG_SUFFIXES", "LogSet", "expand_inputs", "group_logs", "read_metadata"]
 
 LOG_SUFFIXES = (".csv", ".mcap", ".parquet")
 

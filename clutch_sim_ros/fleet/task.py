@@ -19,7 +19,7 @@ from ..errors import ClutchSimError
 from .presets import preset
 from .sets import LogSet
 
-__all__ = ["diagnose_set", "warm_up", "warm_up_count", "error_row"]
+__all__ = ["diagnose_set", "error_row", "warm_up", "warm_up_count"]
 
 _WARM_UPS = 0
 
@@ -133,7 +133,7 @@ def diagnose_set(s: LogSet, group_by: str = "unit", preset_name: str = "fleet-fa
         rep = report_dict(d, cfg, runtime_s=time.perf_counter() - t0)
     except (ClutchSimError, OSError, ValueError) as exc:
         return error_row(s, group_by, preset_name, str(exc), time.perf_counter() - t0)
-    except Exception as exc:  # a bug must cost one row, not the run; the row keeps where it happened
+    except Exception as exc:  # noqa: BLE001 - a bug must cost one row, not the run; the row keeps where it happened
         where = traceback.extract_tb(exc.__traceback__)[-1]
         return error_row(s, group_by, preset_name, f"internal error {type(exc).__name__}: {exc} "
                          f"({os.path.basename(where.filename)}:{where.lineno})", time.perf_counter() - t0)
