@@ -33,7 +33,6 @@ class RunSummary:
     n_errors: int
     seconds: float
     dashboard: str | None
-    interrupted: bool = False
 
 
 def task_key(group_by: str, s: LogSet, preset_name: str) -> str:
@@ -101,15 +100,15 @@ def run_fleet(inputs: Sequence[str], out: str, group_by: str = "unit", scheduler
     if own_client:
         client, cluster = _start(scheduler, workers)
     try:
-        summary.dashboard = client.dashboard_link if _dashboard_available() and (cluster is None or
-                                                                                 cluster.dashboard_link) else None
+        summary.dashboard = client.dashboard_link if _dashboard_available() else None
         where = scheduler or f"LocalCluster, {workers} worker process(es) x 1 thread"
         say(f"scheduler {client.scheduler.address} ({where}); dashboard: "
             f"{summary.dashboard or 'unavailable (bokeh not installed)'}")
         client.register_plugin(kernel_warmup_plugin(), name=PLUGIN_NAME)
-        summary.interrupted = not _consume(client, todo, store, group_by, preset_name, config_path, progress, summary)
+        _consume(client, todo, store, group_by, preset_name, config_path, progress, summary)
     except KeyboardInterrupt:
-        summary.interrupted = True
+        store.flush()
+        say(f"interrupted: {len(store.rows)} finished rows kept in {out}; rerun to diagnose the rest")
         raise
     finally:
         store.flush()
@@ -122,7 +121,7 @@ def run_fleet(inputs: Sequence[str], out: str, group_by: str = "unit", scheduler
 
 
 def _consume(client, todo: list[LogSet], store: ResultStore, group_by: str, preset_name: str,
-             config_path: str | None, progress: bool, summary: RunSummary) -> bool:
+             config_path: str | None, progress: bool, summary: RunSummary) -> None:
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -150,4 +149,3 @@ def _consume(client, todo: list[LogSet], store: ResultStore, group_by: str, pres
             fut.release()
     finally:
         bar.close()
-    return True

@@ -35,5 +35,5 @@ def truth(fleet) -> dict[str, dict]:
 def fleet_results(fleet, tmp_path_factory) -> str:
     out = str(tmp_path_factory.mktemp("fleet_results") / "results.parquet")
     summary = run_fleet([fleet.log_dir], out, workers=2, progress=False, log=lambda msg: None)
-    assert summary.n_done == FLEET_UNITS and not summary.interrupted
+    assert summary.n_done == FLEET_UNITS
     return out

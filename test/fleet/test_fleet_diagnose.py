@@ -61,9 +61,16 @@ def test_resume_skips_done_sets_and_a_bad_log_gets_its_own_row(fleet, fleet_resu
         lines = fh.read().replace("SN", "BADSN", 1).splitlines()
     lines[20] = lines[20].replace(",", ",x", 1)
     (bad_dir / "BAD_t2_step.csv").write_text("\n".join(lines) + "\n")
-    p = _cli("diagnose", fleet.log_dir, str(bad_dir), "--out", str(out), "--workers", "1", "--quiet")
-    stdout, stderr = p.communicate(timeout=900)
+    from distributed import LocalCluster
+
+    # on an existing scheduler this time (one worker, where the shared run had two)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        p = _cli("diagnose", fleet.log_dir, str(bad_dir), "--out", str(out), "--scheduler", address, "--quiet")
+        stdout, stderr = p.communicate(timeout=900)
     assert p.returncode == 0, stderr
+    assert address in stderr
     assert f"3 sets diagnosed (1 with errors), {FLEET_UNITS - 2} skipped" in stdout
     rows = {r["set_key"]: r for r in read_results(str(out))}
     assert len(rows) == FLEET_UNITS + 1
