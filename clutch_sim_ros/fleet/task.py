@@ -28,14 +28,18 @@ def warm_up() -> float:
     """Compile / load the plant kernel in this process (one short simulation); returns the seconds it took."""
     global _WARM_UPS
     t0 = time.perf_counter()
-    from ..analysis.batchsim import set_jobs
+    from ..analysis.batchsim import BatchSimulator, Model, set_jobs
+    from ..analysis.dataset import log_data
     from ..core.params import load_config
     from ..core.plant import Inputs, Plant
     from ..core.profiles import step_profile
 
     set_jobs(1)
+    cfg = load_config()
     t, cmd = step_profile(duration=0.2)
-    Plant(load_config()).simulate(Inputs.make(t, cmd, 1.0e6))
+    p = Plant(cfg).simulate(Inputs.make(t, cmd, 1.0e6)).p_clutch
+    # the diagnosis' batch path too (its own compiled loop), on the plant's own output as a "log"
+    BatchSimulator(cfg, [log_data("warm-up", t, cmd, 1.0e6, p)]).run([Model()])
     _WARM_UPS += 1
     return time.perf_counter() - t0
 
