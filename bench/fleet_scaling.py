@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         generate_fleet(fleet, units=args.units, seed=args.seed, jobs=os.cpu_count() or 1)
         print(f"generated {args.units} units in {time.perf_counter() - t0:.1f} s")
-    results = {}
+    results, rates = {}, {}
     print(f"{'workers':>7} {'sets':>5} {'wall s':>8} {'sets/min':>9} {'load avg (1 min) before/after':>31}")
     for n in args.workers:
         out = os.path.join(tmp.name, f"results_{n}.parquet")
@@ -54,13 +54,14 @@ def main(argv: list[str] | None = None) -> int:
             s = run_fleet([os.path.join(fleet, LOG_DIR)], out, client=client, progress=False, log=lambda m: None)
             wall = time.perf_counter() - t0
         results[n] = {r["set_key"]: (r["effect"], r["nrmse_after"]) for r in read_results(out)}
+        rates[n] = 60 * s.n_done / wall
         print(f"{n:7d} {s.n_done:5d} {wall:8.1f} {60 * s.n_done / wall:9.2f} {load0:15.2f} / {os.getloadavg()[0]:.2f}")
     first = results[args.workers[0]]
     same = all(r == first for r in results.values())
     print(f"results identical across worker counts: {'yes' if same else 'NO'}")
     if len(args.workers) >= 2:
         a, b = args.workers[0], args.workers[1]
-        print(f"speed-up {b} vs {a} worker(s): see sets/min above (ideal {b / a:.1f}x on {os.cpu_count()} cores)")
+        print(f"speed-up {b} vs {a} worker(s): {rates[b] / rates[a]:.2f}x (ideal {b / a:.1f}x on {os.cpu_count()} cores)")
     return 0 if same else 1
 
 
