@@ -81,7 +81,8 @@ class ShiftHydraulics(PlantModel):
             return f"A_cmd must exceed A_fb / 2 (control-valve gain), got {values['A_cmd']} <= {values['A_fb']} / 2"
         return ""
 
-    def plot(self, result, path: str) -> None:
+    def plot(self, result, path: str, measured=None, title: str = "") -> None:
+        """The `clutch-sim simulate --plot` picture: the shifts found in the result (seed 002 Figs. 15-19)."""
         plot_shift(result, path)
 
 
