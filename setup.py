@@ -17,7 +17,7 @@ setup(
         ("share/" + package_name + "/bags", glob("bags/*.csv") + glob("bags/*.mcap") + glob("bags/*.md")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "pyyaml", "numba", "python-can", "cantools", "mcap",
-                      "mcap-ros2-support", "matplotlib", "tqdm"],
+                      "mcap-ros2-support", "matplotlib", "tqdm", "pyarrow"],
     zip_safe=True,
     maintainer="clutch_sim_ros developers",
     maintainer_email="dev@clutch-sim.local",

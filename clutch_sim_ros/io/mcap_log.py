@@ -1,5 +1,5 @@
 """Bench logs as MCAP (rosbag2 layout): `read_bench_mcap` (what `read_log` dispatches `.mcap` / bag dirs to)
-and `write_bench_mcap` (a BenchLog -> MCAP), plus the lossless CSV writer `convert` needs.
+and `write_bench_mcap` (a BenchLog -> MCAP).
 
 The topic <-> column mapping is config/mcap_mapping.yaml (documented there and in docs/mcap.md). A bench
 log written here has one message per sample per column, all with log_time = sample time [ns], so reading
@@ -10,21 +10,28 @@ counted from the first current-command message (`time_origin_ns` in the metadata
 """
 from __future__ import annotations
 
+import importlib
 import os
 import re
+import sys
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 from ..errors import CodecError, ConfigError
-from .benchlog import REQUIRED, BenchLog
+from .csv_log import write_csv_exact
+from .logdata import REQUIRED, BenchLog
+from .mcap_file import MCAP_MAGIC, find_mcap_file, open_checked
+from .mcap_recover import scan
+from .mcap_writer import RELIABLE_QOS, SENSOR_QOS, BagWriter
 
 __all__ = ["read_bench_mcap", "write_bench_mcap", "write_csv_exact", "load_mapping", "TopicMapping", "ColumnMap",
-           "default_mapping_path", "find_mcap_file", "open_checked"]
+           "default_mapping_path", "find_mcap_file", "open_checked", "MCAP_MAGIC"]
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 _TOPIC_RE = re.compile(r"^/[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 
 
@@ -68,8 +75,6 @@ def default_mapping_path() -> str:
         candidates.append(os.path.join(get_package_share_directory("clutch_sim_ros"), "config", "mcap_mapping.yaml"))
     except Exception:  # noqa: BLE001 - no ament index: source tree only
         pass
-    import sys
-
     candidates.append(os.path.join(sys.prefix, "share", "clutch_sim_ros", "config", "mcap_mapping.yaml"))
     for c in candidates:
         if os.path.isfile(c):
@@ -127,53 +132,6 @@ def load_mapping(path: str | None = None) -> TopicMapping:
 # ---------------------------------------------------------------------------------------------------
 # reading
 # ---------------------------------------------------------------------------------------------------
-def find_mcap_file(path: str) -> str:
-    """The .mcap inside a rosbag2 directory (metadata.yaml's relative_file_paths, else the only *.mcap)."""
-    if not os.path.isdir(path):
-        return path
-    meta = os.path.join(path, "metadata.yaml")
-    if os.path.isfile(meta):
-        try:
-            with open(meta, encoding="utf-8") as fh:
-                info = (yaml.safe_load(fh) or {}).get("rosbag2_bagfile_information", {})
-        except yaml.YAMLError as exc:
-            raise CodecError(f"{meta}: not valid YAML ({str(exc).splitlines()[0]})") from None
-        files = [f for f in info.get("relative_file_paths", []) if str(f).endswith(".mcap")]
-        if info.get("storage_identifier") not in (None, "mcap"):
-            raise CodecError(f"{meta}: storage_identifier is {info.get('storage_identifier')!r}, only 'mcap' is supported")
-        if len(files) > 1:
-            raise CodecError(f"{meta}: split bags ({len(files)} files) are not supported as bench logs")
-        if files:
-            f = os.path.join(path, files[0])
-            if not os.path.isfile(f):
-                raise CodecError(f"{meta}: listed file {files[0]} is missing")
-            return f
-    found = sorted(f for f in os.listdir(path) if f.endswith(".mcap"))
-    if len(found) != 1:
-        raise CodecError(f"{path}: expected one .mcap file in the rosbag2 directory, found {len(found)}")
-    return os.path.join(path, found[0])
-
-
-def open_checked(path: str):
-    """Open an MCAP for reading after checking both magics (a missing footer = truncated/killed recording)."""
-    try:
-        fh = open(path, "rb")
-    except FileNotFoundError:
-        raise CodecError(f"{path}: no such file") from None
-    size = os.fstat(fh.fileno()).st_size
-    head = fh.read(8)
-    if head != MCAP_MAGIC:
-        fh.close()
-        raise CodecError(f"{path}: not an MCAP file (bad magic at byte 0)")
-    fh.seek(max(0, size - 8))
-    if size < 16 or fh.read(8) != MCAP_MAGIC:
-        fh.close()
-        raise CodecError(f"{path}: truncated MCAP (no footer at byte {size}); a killed recording can be "
-                         f"repaired with `clutch-sim recover {path}`")
-    fh.seek(0)
-    return fh
-
-
 def _field_value(msg: Any, field: str, index: int | None) -> float:
     val = getattr(msg, field)
     if index is not None:
@@ -183,9 +141,6 @@ def _field_value(msg: Any, field: str, index: int | None) -> float:
 
 def read_bench_mcap(path: str, required: tuple[str, ...] = REQUIRED, mapping: str | None = None) -> BenchLog:
     """Read a bench log from a ros2-profile MCAP file or rosbag2 directory; CodecError names the place."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
     mp = load_mapping(mapping)
     if not os.path.exists(path):
         raise CodecError(f"{path}: no such file or directory")
@@ -228,8 +183,6 @@ def read_bench_mcap(path: str, required: tuple[str, ...] = REQUIRED, mapping: st
 def _where_corrupt(fpath: str) -> str:
     """Name the first damaged chunk (byte offset) for the error line, if a record walk finds one."""
     try:
-        from .mcap_recover import scan
-
         rep = scan(fpath)
     except Exception:  # noqa: BLE001 - best effort only
         return ""
@@ -275,7 +228,10 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
                 raise CodecError(f"{fpath}: topic {topic}: expected std_msgs/msg/Float64 ({exc})") from None
             raw[col] = (np.array(times, dtype=np.int64), vals, topic)
     time_col = mp.time_column
-    base_col = next((c for c in required if c != time_col), "current_cmd_A")
+    # the time grid: the first required signal, else (any plant's log written here) its first column
+    order = [c for c in info.get("columns", "").split(",") if c and c != time_col]
+    base_col = next((c for c in required if c != time_col), None) or next((c for c in order if c in raw),
+                                                                           "current_cmd_A")
     for req in required:
         if req != time_col and req not in raw:
             cm = mp.columns.get(req)
@@ -302,7 +258,6 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
     origin = 0 if exact else int(grid_ns[0])
     t = (grid_ns - origin) / 1e9 if exact else (grid_ns - origin).astype(np.float64) / 1e9
     columns: dict[str, np.ndarray] = {time_col: t}
-    order = [c for c in info.get("columns", "").split(",") if c and c != time_col]
     names = order + sorted(c for c in raw if c not in order)
     for col in names:
         if col not in raw:
@@ -322,8 +277,6 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
 # writing
 # ---------------------------------------------------------------------------------------------------
 def _msg_class(type_name: str):
-    import importlib
-
     pkg, _, name = type_name.split("/")
     try:
         return getattr(importlib.import_module(f"{pkg}.msg"), name)
@@ -347,9 +300,7 @@ def write_bench_mcap(log: BenchLog, out: str, mapping: str | None = None, *, ove
 
     Returns the message count per topic.
     """
-    from rclpy.serialization import serialize_message
-
-    from .mcap_writer import SENSOR_QOS, BagWriter, RELIABLE_QOS
+    from rclpy.serialization import serialize_message  # rclpy loads the ROS client library: only when writing
 
     mp = load_mapping(mapping)
     time_col = mp.time_column
@@ -396,21 +347,3 @@ def write_bench_mcap(log: BenchLog, out: str, mapping: str | None = None, *, ove
         bag.abort()
         raise
     return counts
-
-
-def write_csv_exact(path: str, log: BenchLog, time_column: str = "time_s") -> None:
-    """CSV in the bench-log layout with shortest round-trip float text (lossless); atomic (temp + rename)."""
-    names = [time_column] + [c for c in log.columns if c != time_column]
-    cols = [np.asarray(log.columns[c], dtype=np.float64).tolist() for c in names]
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            for k, v in log.metadata.items():
-                fh.write(f"# {k}: {' '.join(str(v).splitlines())}\n")
-            fh.write(",".join(names) + "\n")
-            fh.writelines(",".join(map(repr, row)) + "\n" for row in zip(*cols))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -25,7 +25,7 @@ from mcap.records import (Channel, ChunkIndex, DataEnd, Header, MessageIndex, Me
                           Statistics)
 
 from ..errors import CodecError
-from .mcap_log import MCAP_MAGIC, find_mcap_file
+from .mcap_file import MCAP_MAGIC, find_mcap_file
 from .mcap_writer import LIBRARY, ROS_DISTRO, bag_metadata, is_directory_target, mcap_path_in_dir
 
 __all__ = ["RecoveryReport", "scan", "recover", "default_output"]

@@ -1,0 +1,334 @@
+"""Bench-log CSV (shared/plant-reference.md §6) read and written through Apache Arrow (`pyarrow.csv`).
+
+Layout: `# key: value` metadata lines, a header of unit-suffixed column names (`time_ms`, `p_clutch_bar` ...),
+then one row per sample. Columns are converted to SI on reading and stored under their SI name.
+
+Reading: pyarrow parses the data rows (multi-threaded, C++). Any trouble - a pyarrow error, a non-finite
+value, time not increasing, a header defect - hands the file to `read_csv_careful`, the line-by-line parser
+this project had before, whose only job on that path is to find the first defect and word it as
+"file:LINE: column 'x': ..." (if it finds none, e.g. for a comment line between data rows, its result is used).
+
+Writing: each column is rounded to its printf precision (`%.6f` time, `%.3f` current command, `%.6g` others,
+or the caller's `formats`) in numpy with exact decimal rounding, then written by pyarrow as the shortest text
+that reads back to that value. The values read back are bit-identical to those of the printf text the
+pure-Python writer produced; only the spelling differs ("0.001" for "0.001000").
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from typing import Mapping, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+
+from ..errors import CodecError
+from .logdata import REQUIRED, TIME, UNITS, BenchLog, first_defect, si_column, split_unit
+
+__all__ = ["read_bench_csv", "read_csv_careful", "write_csv", "write_csv_exact", "round_like_printf", "default_format"]
+
+_BOM = b"\xef\xbb\xbf"
+
+
+class _NotClean(Exception):
+    """The fast path met something it does not word; the careful parser takes over."""
+
+
+def _metadata_entry(rec: Sequence[str]) -> tuple[str, str] | None:
+    """('rig', 'bench-A') for the csv record of '# rig: bench-A'; None for a comment that is no key: value."""
+    text = ",".join(rec).lstrip()[1:]
+    key, sep, val = text.partition(":")
+    return (key.strip(), val.strip()) if sep and key.strip() else None
+
+
+# ---------------------------------------------------------------------------------------------------
+# reading
+# ---------------------------------------------------------------------------------------------------
+def read_bench_csv(path: str, required: tuple[str, ...] = REQUIRED) -> BenchLog:
+    """Read a bench-log CSV; raises CodecError('file:line: column ...') on any defect."""
+    try:
+        return _read_arrow(path, required)
+    except _NotClean:
+        return read_csv_careful(path, required)
+
+
+def _read_arrow(path: str, required: tuple[str, ...]) -> BenchLog:
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+        metadata, header, start = _prefix(data)
+    except (OSError, UnicodeDecodeError, csv.Error):
+        raise _NotClean from None
+    si = _si_header(header)
+    names = [f"c{j}" for j in range(len(header))]  # positional: header text may be anything
+    try:
+        table = pacsv.read_csv(pa.py_buffer(data)[start:], pacsv.ReadOptions(column_names=names),
+                               convert_options=pacsv.ConvertOptions(
+                                   column_types={n: pa.float64() for n in names}, null_values=[],
+                                   strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except (pa.ArrowException, ValueError):
+        raise _NotClean from None
+    columns = {}
+    for (name, fac), col in zip(si, table.columns):
+        vals = col.to_numpy()
+        columns[name] = vals * fac if fac != 1.0 else (vals if vals.flags.writeable else vals.copy())
+    if first_defect(columns, required) is not None:
+        raise _NotClean
+    return BenchLog(path, columns, metadata)
+
+
+def _prefix(data: bytes) -> tuple[dict[str, str], list[str], int]:
+    """Metadata, header fields and the byte offset of the first data line."""
+    metadata: dict[str, str] = {}
+    pos = len(_BOM) if data.startswith(_BOM) else 0
+    while pos < len(data):
+        end = data.find(b"\n", pos)
+        end = len(data) if end < 0 else end
+        line = data[pos:end].decode("utf-8").rstrip("\r")
+        pos = end + 1
+        if not line.strip():
+            continue
+        rec = next(csv.reader([line]))
+        if line.lstrip().startswith("#"):
+            entry = _metadata_entry(rec)
+            if entry:
+                metadata[entry[0]] = entry[1]
+            continue
+        return metadata, [h.strip() for h in rec], min(pos, len(data))
+    raise _NotClean
+
+
+def _si_header(header: list[str]) -> list[tuple[str, float]]:
+    try:
+        si = [si_column(h) for h in header]
+    except KeyError:
+        raise _NotClean from None
+    if len({name for name, _ in si}) != len(si):
+        raise _NotClean
+    return si
+
+
+def read_csv_careful(path: str, required: tuple[str, ...] = REQUIRED) -> BenchLog:
+    """The pure-Python, line-by-line reader: slow, but names the line and column of every defect."""
+    try:
+        fh = open(path, encoding="utf-8-sig", newline="")
+    except FileNotFoundError:
+        raise CodecError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise CodecError(f"{path}: is a directory, expected a CSV file") from None
+    metadata: dict[str, str] = {}
+    header: list[str] | None = None
+    rows: list[list[float]] = []
+    with fh:
+        reader = csv.reader(fh)
+        lineno = 0
+        try:
+            for rec in reader:
+                lineno = reader.line_num
+                if not rec or (len(rec) == 1 and not rec[0].strip()):
+                    continue
+                if rec[0].lstrip().startswith("#"):
+                    entry = _metadata_entry(rec)
+                    if entry:
+                        metadata[entry[0]] = entry[1]
+                    continue
+                if header is None:
+                    header = [h.strip() for h in rec]
+                    continue
+                if len(rec) != len(header):
+                    raise CodecError(f"{path}:{lineno}: expected {len(header)} fields, got {len(rec)}")
+                vals = []
+                for col, cell in zip(header, rec):
+                    try:
+                        v = float(cell)
+                    except ValueError:
+                        raise CodecError(f"{path}:{lineno}: column '{col}': not a number: {cell.strip()!r}") from None
+                    if not math.isfinite(v):
+                        raise CodecError(f"{path}:{lineno}: column '{col}': value is {cell.strip()}")
+                    vals.append(v)
+                rows.append(vals)
+        except UnicodeDecodeError as exc:
+            raise CodecError(f"{path}: not a text CSV file ({exc.reason} at byte {exc.start})") from None
+        except csv.Error as exc:
+            raise CodecError(f"{path}:{lineno}: malformed CSV ({exc})") from None
+    if header is None:
+        raise CodecError(f"{path}: no header line (expected e.g. time_s,current_cmd_A,p_supply_Pa,p_clutch_Pa)")
+    columns: dict[str, np.ndarray] = {}
+    data = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
+    hdr_line = _header_line(path)
+    for j, col in enumerate(header):
+        try:
+            si, fac = si_column(col)
+        except KeyError:
+            base, unit = split_unit(col)
+            raise CodecError(f"{path}:{hdr_line}: column '{col}': unknown unit suffix '{unit}' "
+                             f"(known: {', '.join(sorted(UNITS))})") from None
+        if si in columns:
+            raise CodecError(f"{path}:{hdr_line}: column '{col}': duplicates another column for {si}")
+        columns[si] = data[:, j] * fac
+    for req in required:
+        if req not in columns:
+            raise CodecError(f"{path}:{hdr_line}: missing required column '{req}' (or the same quantity in another unit)")
+    if len(rows) < 2:
+        raise CodecError(f"{path}: needs at least 2 data rows, has {len(rows)}")
+    if TIME in columns:
+        dt = np.diff(columns[TIME])
+        if np.any(dt <= 0):
+            k = int(np.argmax(dt <= 0)) + 1
+            raise CodecError(f"{path}:{_data_line(path, k)}: column '{header[list(columns).index(TIME)]}': "
+                             f"time does not increase ({columns[TIME][k]:.6g} s after {columns[TIME][k - 1]:.6g} s)")
+    return BenchLog(path, columns, metadata)
+
+
+def _header_line(path: str) -> int:
+    with open(path, encoding="utf-8-sig") as fh:
+        for n, line in enumerate(fh, 1):
+            if line.strip() and not line.lstrip().startswith("#"):
+                return n
+    return 1
+
+
+def _data_line(path: str, k: int) -> int:
+    """File line number of data row k (0-based)."""
+    seen = -1
+    with open(path, encoding="utf-8-sig") as fh:
+        header = False
+        for n, line in enumerate(fh, 1):
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            if not header:
+                header = True
+                continue
+            seen += 1
+            if seen == k:
+                return n
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------------
+# rounding to a printf precision, vectorised and exact
+# ---------------------------------------------------------------------------------------------------
+_PRINTF = re.compile(r"^%\.(\d+)([fFgGeE])$")
+_SPLITTER = 134217729.0  # 2**27 + 1: Veltkamp's split of a double into two 26-bit halves
+_EXACT_POW10 = 22        # 10**k is an exact double for k <= 22
+_EXACT_INT = 2.0 ** 52   # below this a double's fraction is exact to 1/2
+
+
+def default_format(name: str) -> str:
+    """Today's per-column precision: time %.6f, current command %.3f (1 mA), everything else %.6g."""
+    if name.startswith("time"):
+        return "%.6f"
+    if name.startswith("current_cmd"):
+        return "%.3f"
+    return "%.6g"
+
+
+def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p, e with p = fl(a*b) and p + e == a*b exactly (Dekker)."""
+    p = a * b
+
+    def split(v):
+        c = _SPLITTER * v
+        hi = c - (c - v)
+        return hi, v - hi
+
+    ah, al = split(a)
+    bh, bl = split(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _round_half_even(p: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Nearest integer to the exact value p + residual (|residual| <= ulp(p)/2, p < 2**52), ties to even."""
+    k = np.floor(p)
+    d = p - k
+    tie = d == 0.5
+    odd = k * 0.5 != np.floor(k * 0.5)
+    up = (d > 0.5) | (tie & ((residual > 0) | ((residual == 0) & odd)))
+    return k + up
+
+
+def _scaled(ax: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ax * 10**m (m per element) as (p, residual, valid): p + residual is the exact product (m >= 0) or
+    p is the quotient with the sign of the exact remainder as residual (m < 0); valid where 10**|m| is exact."""
+    s = 10.0 ** np.abs(m)
+    p_mul, e_mul = _two_product(ax, s)
+    q = ax / s
+    ph, pl = _two_product(q, s)
+    remainder = (ax - ph) - pl  # ax - ph is exact (Sterbenz): the sign of ax - q*s survives
+    mul = m >= 0
+    p = np.where(mul, p_mul, q)
+    return p, np.where(mul, e_mul, remainder), (np.abs(m) <= _EXACT_POW10) & (p < _EXACT_INT)
+
+
+def round_like_printf(x: np.ndarray, fmt: str) -> np.ndarray:
+    """float(fmt % v) for every v of x, bit for bit, without formatting (exact rounding in numpy).
+
+    %.Nf, %.Ng and %.Ne are done vectorised; the rare values out of the exact range (and other formats)
+    go through Python's own formatting.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    m = _PRINTF.match(fmt)
+    if m is None:
+        return np.array([float(fmt % v) for v in x.tolist()], dtype=np.float64)
+    digits, kind = int(m.group(1)), m.group(2).lower()
+    sig = max(digits, 1) if kind == "g" else digits + 1
+    if kind != "f" and sig >= 17:
+        return x.copy()  # 17 significant digits round-trip every double
+    ax = np.abs(x)
+    live = np.isfinite(x) & (ax != 0)
+    out = x.copy()
+    a = ax[live]
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        if kind == "f":
+            shift = np.full(a.shape, digits, dtype=np.int64)
+            p, res, ok = _scaled(a, shift)
+        else:
+            shift = np.clip(sig - 1 - np.floor(np.log10(a)), -_EXACT_POW10 - 1, _EXACT_POW10 + 1).astype(np.int64)
+            p, res, ok = _scaled(a, shift)
+            lo, hi = 10.0 ** (sig - 1), 10.0 ** sig  # the scaled value must have exactly `sig` digits
+            ok &= (sig <= 15) & (p < hi) & ((p > lo) | ((p == lo) & (res >= 0)))
+        k = _round_half_even(p, res)
+        val = np.where(shift >= 0, k / 10.0 ** np.abs(shift), k * 10.0 ** np.abs(shift))
+    ok &= np.isfinite(val)
+    val[~ok] = [abs(float(fmt % v)) for v in a[~ok].tolist()]
+    out[live] = np.copysign(val, x[live])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# writing
+# ---------------------------------------------------------------------------------------------------
+def _write_table(path: str, names: list[str], arrays: list[np.ndarray], metadata: Mapping[str, str]) -> None:
+    """Metadata lines, header, then pyarrow's rows; temp file + rename, so a failed write leaves nothing."""
+    head = "".join(f"# {k}: {' '.join(str(v).splitlines())}\n" for k, v in metadata.items()) + ",".join(names) + "\n"
+    try:
+        table = pa.table(arrays, names=[f"c{j}" for j in range(len(names))])
+    except (pa.ArrowException, ValueError) as exc:
+        raise CodecError(f"{path}: cannot write columns {', '.join(names)} ({exc})") from None
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with pa.OSFile(tmp, "wb") as sink:
+            sink.write(head.encode("utf-8"))
+            pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_csv(path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None,
+              formats: Mapping[str, str] | None = None) -> None:
+    """Write columns (first must be time) as a bench-log CSV at each column's precision; atomic."""
+    names = list(columns)
+    arrays = [round_like_printf(columns[c], (formats or {}).get(c, default_format(c))) for c in names]
+    _write_table(path, names, arrays, metadata or {})
+
+
+def write_csv_exact(path: str, log: BenchLog, time_column: str = TIME) -> None:
+    """CSV in the bench-log layout with shortest round-trip float text (lossless); atomic (temp + rename)."""
+    names = [time_column] + [c for c in log.columns if c != time_column]
+    _write_table(path, names, [np.asarray(log.columns[c], dtype=np.float64) for c in names], log.metadata)
