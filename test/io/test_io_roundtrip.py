@@ -14,6 +14,7 @@ from clutch_sim_ros.io.benchlog import read_csv_careful, read_log, write_csv, wr
 from clutch_sim_ros.io.parquet_log import METADATA_KEY
 
 from ..mcap.helpers import cli, rosbags_decoded
+from ..mcap.test_mcap_convert import assert_same_log
 
 META = {"rig": "bench-A", "unit_serial": "TX-0042", "note": "a: b, c", "p_supply_setpoint_bar": "10"}
 FORMS = {"csv": "log.csv", "parquet": "log.parquet", "mcap": "log.mcap", "bag": "logbag"}
@@ -37,11 +38,7 @@ def bench_csv(tmp_path) -> str:
 
 
 def _assert_same(a, b) -> None:
-    assert list(a.columns) == list(b.columns)
-    for k in a.columns:
-        assert a.columns[k].dtype == b.columns[k].dtype == np.float64
-        assert np.array_equal(a.columns[k], b.columns[k]), k
-    assert a.metadata == b.metadata
+    assert_same_log(a, b)
     assert a.units == b.units
 
 
