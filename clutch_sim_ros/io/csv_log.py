@@ -8,17 +8,15 @@ value, time not increasing, a header defect - hands the file to `read_csv_carefu
 this project had before, whose only job on that path is to find the first defect and word it as
 "file:LINE: column 'x': ..." (if it finds none, e.g. for a comment line between data rows, its result is used).
 
-Writing: each column is rounded to its printf precision (`%.6f` time, `%.3f` current command, `%.6g` others,
-or the caller's `formats`) in numpy with exact decimal rounding, then written by pyarrow as the shortest text
-that reads back to that value. The values read back are bit-identical to those of the printf text the
-pure-Python writer produced; only the spelling differs ("0.001" for "0.001000").
+Writing: every cell is `fmt % value` (`%.6f` time, `%.3f` current command, `%.6g` others, or the caller's
+`formats`), byte for byte as the pure-Python writer wrote it, but formatted by compiled code
+(io/csv_format.py). The lossless form `convert` writes (`write_csv_exact`) is pyarrow's shortest round-trip text.
 """
 from __future__ import annotations
 
 import csv
 import math
 import os
-import re
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -26,9 +24,10 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from ..errors import CodecError
+from .csv_format import format_rows
 from .logdata import REQUIRED, TIME, UNITS, BenchLog, first_defect, si_column, split_unit
 
-__all__ = ["read_bench_csv", "read_csv_careful", "write_csv", "write_csv_exact", "round_like_printf", "default_format"]
+__all__ = ["read_bench_csv", "read_csv_careful", "write_csv", "write_csv_exact", "default_format"]
 
 _BOM = b"\xef\xbb\xbf"
 
@@ -209,16 +208,10 @@ def _data_line(path: str, k: int) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------
-# rounding to a printf precision, vectorised and exact
+# writing
 # ---------------------------------------------------------------------------------------------------
-_PRINTF = re.compile(r"^%\.(\d+)([fFgGeE])$")
-_SPLITTER = 134217729.0  # 2**27 + 1: Veltkamp's split of a double into two 26-bit halves
-_EXACT_POW10 = 22        # 10**k is an exact double for k <= 22
-_EXACT_INT = 2.0 ** 52   # below this a double's fraction is exact to 1/2
-
-
 def default_format(name: str) -> str:
-    """Today's per-column precision: time %.6f, current command %.3f (1 mA), everything else %.6g."""
+    """The per-column precision: time %.6f, current command %.3f (1 mA), everything else %.6g."""
     if name.startswith("time"):
         return "%.6f"
     if name.startswith("current_cmd"):
@@ -226,93 +219,22 @@ def default_format(name: str) -> str:
     return "%.6g"
 
 
-def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """p, e with p = fl(a*b) and p + e == a*b exactly (Dekker)."""
-    p = a * b
-
-    def split(v):
-        c = _SPLITTER * v
-        hi = c - (c - v)
-        return hi, v - hi
-
-    ah, al = split(a)
-    bh, bl = split(b)
-    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+def _columns(path: str, names: list[str], columns: Mapping[str, np.ndarray]) -> list[np.ndarray]:
+    arrays = [np.asarray(columns[c], dtype=np.float64) for c in names]
+    if len({a.shape for a in arrays}) > 1 or arrays[0].ndim != 1:
+        raise CodecError(f"{path}: cannot write columns of different lengths "
+                         f"({', '.join(f'{c}: {a.size}' for c, a in zip(names, arrays))})")
+    return arrays
 
 
-def _round_half_even(p: np.ndarray, residual: np.ndarray) -> np.ndarray:
-    """Nearest integer to the exact value p + residual (|residual| <= ulp(p)/2, p < 2**52), ties to even."""
-    k = np.floor(p)
-    d = p - k
-    tie = d == 0.5
-    odd = k * 0.5 != np.floor(k * 0.5)
-    up = (d > 0.5) | (tie & ((residual > 0) | ((residual == 0) & odd)))
-    return k + up
-
-
-def _scaled(ax: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ax * 10**m (m per element) as (p, residual, valid): p + residual is the exact product (m >= 0) or
-    p is the quotient with the sign of the exact remainder as residual (m < 0); valid where 10**|m| is exact."""
-    s = 10.0 ** np.abs(m)
-    p_mul, e_mul = _two_product(ax, s)
-    q = ax / s
-    ph, pl = _two_product(q, s)
-    remainder = (ax - ph) - pl  # ax - ph is exact (Sterbenz): the sign of ax - q*s survives
-    mul = m >= 0
-    p = np.where(mul, p_mul, q)
-    return p, np.where(mul, e_mul, remainder), (np.abs(m) <= _EXACT_POW10) & (p < _EXACT_INT)
-
-
-def round_like_printf(x: np.ndarray, fmt: str) -> np.ndarray:
-    """float(fmt % v) for every v of x, bit for bit, without formatting (exact rounding in numpy).
-
-    %.Nf, %.Ng and %.Ne are done vectorised; the rare values out of the exact range (and other formats)
-    go through Python's own formatting.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    m = _PRINTF.match(fmt)
-    if m is None:
-        return np.array([float(fmt % v) for v in x.tolist()], dtype=np.float64)
-    digits, kind = int(m.group(1)), m.group(2).lower()
-    sig = max(digits, 1) if kind == "g" else digits + 1
-    if kind != "f" and sig >= 17:
-        return x.copy()  # 17 significant digits round-trip every double
-    ax = np.abs(x)
-    live = np.isfinite(x) & (ax != 0)
-    out = x.copy()
-    a = ax[live]
-    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-        if kind == "f":
-            shift = np.full(a.shape, digits, dtype=np.int64)
-            p, res, ok = _scaled(a, shift)
-        else:
-            shift = np.clip(sig - 1 - np.floor(np.log10(a)), -_EXACT_POW10 - 1, _EXACT_POW10 + 1).astype(np.int64)
-            p, res, ok = _scaled(a, shift)
-            lo, hi = 10.0 ** (sig - 1), 10.0 ** sig  # the scaled value must have exactly `sig` digits
-            ok &= (sig <= 15) & (p < hi) & ((p > lo) | ((p == lo) & (res >= 0)))
-        k = _round_half_even(p, res)
-        val = np.where(shift >= 0, k / 10.0 ** np.abs(shift), k * 10.0 ** np.abs(shift))
-    ok &= np.isfinite(val)
-    val[~ok] = [abs(float(fmt % v)) for v in a[~ok].tolist()]
-    out[live] = np.copysign(val, x[live])
-    return out
-
-
-# ---------------------------------------------------------------------------------------------------
-# writing
-# ---------------------------------------------------------------------------------------------------
-def _write_table(path: str, names: list[str], arrays: list[np.ndarray], metadata: Mapping[str, str]) -> None:
-    """Metadata lines, header, then pyarrow's rows; temp file + rename, so a failed write leaves nothing."""
+def _write_atomic(path: str, names: list[str], metadata: Mapping[str, str], write_rows) -> None:
+    """Metadata lines, header, then the rows; temp file + rename, so a failed write leaves nothing."""
     head = "".join(f"# {k}: {' '.join(str(v).splitlines())}\n" for k, v in metadata.items()) + ",".join(names) + "\n"
-    try:
-        table = pa.table(arrays, names=[f"c{j}" for j in range(len(names))])
-    except (pa.ArrowException, ValueError) as exc:
-        raise CodecError(f"{path}: cannot write columns {', '.join(names)} ({exc})") from None
     tmp = f"{path}.tmp{os.getpid()}"
     try:
         with pa.OSFile(tmp, "wb") as sink:
             sink.write(head.encode("utf-8"))
-            pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False))
+            write_rows(sink)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -322,13 +244,16 @@ def _write_table(path: str, names: list[str], arrays: list[np.ndarray], metadata
 
 def write_csv(path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None,
               formats: Mapping[str, str] | None = None) -> None:
-    """Write columns (first must be time) as a bench-log CSV at each column's precision; atomic."""
+    """Write columns (first must be time) as a bench-log CSV, each cell `fmt % value` (io/csv_format.py); atomic."""
     names = list(columns)
-    arrays = [round_like_printf(columns[c], (formats or {}).get(c, default_format(c))) for c in names]
-    _write_table(path, names, arrays, metadata or {})
+    arrays = _columns(path, names, columns)
+    fmts = [(formats or {}).get(c, default_format(c)) for c in names]
+    _write_atomic(path, names, metadata or {}, lambda sink: sink.write(format_rows(arrays, fmts)))
 
 
 def write_csv_exact(path: str, log: BenchLog, time_column: str = TIME) -> None:
-    """CSV in the bench-log layout with shortest round-trip float text (lossless); atomic (temp + rename)."""
+    """CSV in the bench-log layout with shortest round-trip float text (pyarrow; lossless); atomic."""
     names = [time_column] + [c for c in log.columns if c != time_column]
-    _write_table(path, names, [np.asarray(log.columns[c], dtype=np.float64) for c in names], log.metadata)
+    table = pa.table(_columns(path, names, log.columns), names=[f"c{j}" for j in range(len(names))])
+    _write_atomic(path, names, log.metadata,
+                  lambda sink: pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False)))

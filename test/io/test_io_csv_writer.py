@@ -1,4 +1,4 @@
-"""The pyarrow CSV writer writes the very values the printf writer did: float(fmt % v), bit for bit."""
+"""The compiled CSV writer writes the very text the printf writer did: `fmt % v`, byte for byte."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,28 +7,26 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from clutch_sim_ros.io.benchlog import read_bench_csv, write_csv
-from clutch_sim_ros.io.csv_log import default_format, round_like_printf
+from clutch_sim_ros.io.csv_format import format_rows
+from clutch_sim_ros.io.csv_log import default_format
 
-FORMATS = ["%.6f", "%.3f", "%.6g", "%.4g", "%.1f", "%.0f", "%.9g", "%.15g", "%.16g", "%.17g", "%.1g", "%.3e", "%.12f"]
-
-
-def _printf(x: np.ndarray, fmt: str) -> np.ndarray:
-    return np.array([float(fmt % v) for v in x.tolist()], dtype=np.float64)
+FORMATS = ["%.6f", "%.3f", "%.6g", "%.4g", "%.1f", "%.0f", "%.9g", "%.15g", "%.16g", "%.17g", "%.1g", "%.0g",
+           "%.3e", "%.0e", "%.12f", "%.6G", "%d"]
 
 
-def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    return bool(np.all((a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))))
+def _printf(x: np.ndarray, fmt: str) -> bytes:
+    return "".join(f"{fmt % v}\n" for v in x.tolist()).encode()
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(width=64), min_size=1, max_size=200), st.sampled_from(FORMATS))
-def test_io_rounding_matches_printf_for_any_double(values, fmt):
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(width=64), min_size=1, max_size=200), st.sampled_from(FORMATS[:-1]))
+def test_io_format_rows_is_printf_for_any_double(values, fmt):
     x = np.array(values, dtype=np.float64)
-    assert _same_bits(round_like_printf(x, fmt), _printf(x, fmt))
+    assert format_rows([x], [fmt]) == _printf(x, fmt)
 
 
-@pytest.mark.parametrize("fmt", FORMATS)
-def test_io_rounding_matches_printf_on_ties_and_plant_ranges(fmt):
+@pytest.mark.parametrize("fmt", FORMATS[:-1])
+def test_io_format_rows_is_printf_on_ties_and_plant_ranges(fmt):
     rng = np.random.default_rng(2)
     x = np.concatenate([
         np.arange(-4000, 4000) / 8.0, np.arange(-4000, 4000) / 2048.0,   # exact binary ties at many digits
@@ -36,21 +34,30 @@ def test_io_rounding_matches_printf_on_ties_and_plant_ranges(fmt):
         np.arange(200000)[::7] / 1000.0,                                 # 1 kHz time stamps
         rng.normal(4e5, 2e5, 20000), rng.normal(0, 2e-3, 20000),          # pressures, positions
         rng.uniform(0, 1, 5000) * 10.0 ** rng.integers(-30, 30, 5000),   # every decade
-        [0.0, -0.0, 9.9999995, 999999.5, 0.00095, 1e22, 1e23, 5e-324, float("inf"), float("nan")],
+        [0.0, -0.0, 9.9999995, 999999.5, 0.00095, 1e15, 1e16, 1e22, 1e23, 5e-324, float("inf"), float("nan")],
     ])
-    assert _same_bits(round_like_printf(x, fmt), _printf(x, fmt))
+    assert format_rows([x], [fmt]) == _printf(x, fmt)
 
 
-def test_io_write_csv_reads_back_the_printf_values(tmp_path):
+def test_io_format_rows_several_columns_and_other_formats():
+    rng = np.random.default_rng(4)
+    cols = [np.arange(500) / 1000.0, rng.normal(0, 1, 500), np.rint(rng.uniform(0, 99, 500))]
+    fmts = ["%.3f", "%.4g", "%d"]
+    want = "".join(",".join(f % v for f, v in zip(fmts, row)) + "\n" for row in zip(*(c.tolist() for c in cols)))
+    assert format_rows(cols, fmts) == want.encode()
+
+
+def test_io_write_csv_is_the_printf_file(tmp_path):
+    """write_csv's file, byte for byte, is the one the per-cell printf writer wrote (header, metadata, rows)."""
     rng = np.random.default_rng(9)
     n = 3000
     cols = {"time_s": np.arange(n) / 1000.0 + 1e-7, "current_cmd_A": rng.uniform(0, 1.2, n),
             "p_clutch_Pa": rng.normal(5e5, 3e5, n), "x_spool_m": rng.normal(0, 1e-4, n), "duty_2ND_1": rng.uniform(0, 1, n)}
     path = str(tmp_path / "w.csv")
     write_csv(path, cols, {"generator": "test"}, formats={"duty_2ND_1": "%.4g"})
+    fmts = [default_format(c) for c in cols][:-1] + ["%.4g"]
+    assert fmts[:3] == ["%.6f", "%.3f", "%.6g"]
+    rows = "".join(",".join(f % v for f, v in zip(fmts, row)) + "\n" for row in zip(*(c.tolist() for c in cols.values())))
+    assert open(path, "rb").read() == ("# generator: test\n" + ",".join(cols) + "\n" + rows).encode()
     back = read_bench_csv(path)
-    fmts = {c: default_format(c) for c in cols} | {"duty_2ND_1": "%.4g"}
-    assert fmts["time_s"] == "%.6f" and fmts["current_cmd_A"] == "%.3f" and fmts["p_clutch_Pa"] == "%.6g"
-    for c, vals in cols.items():
-        assert _same_bits(back.columns[c], _printf(vals, fmts[c])), c
-    assert back.metadata == {"generator": "test"}
+    assert list(back.columns) == list(cols) and back.metadata == {"generator": "test"}
