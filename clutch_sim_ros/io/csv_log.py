@@ -1,4 +1,4 @@
-"""Bench-log CSV (shared/plant-reference.md §6) read and written through Apache Arrow (`pyarrow.csv`).
+"""Bench-log CSV (shared/plant-reference.md §6): read through Apache Arrow (`pyarrow.csv`), written compiled.
 
 Layout: `# key: value` metadata lines, a header of unit-suffixed column names (`time_ms`, `p_clutch_bar` ...),
 then one row per sample. Columns are converted to SI on reading and stored under their SI name.

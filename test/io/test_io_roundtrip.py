@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from clutch_sim_ros.cli import main as cli_main
+from clutch_sim_ros.errors import CodecError
 from clutch_sim_ros.io.benchlog import read_csv_careful, read_log, write_csv, write_log
 from clutch_sim_ros.io.parquet_log import METADATA_KEY
 
@@ -123,8 +124,10 @@ def test_io_other_plant_columns_round_trip(tmp_path):
         out = str(tmp_path / name)
         _convert(src, out, "--require", "time_s")
         _assert_same(log, read_log(out, required=("time_s",)))
-    with pytest.raises(Exception, match="current_cmd_A"):
+    with pytest.raises(CodecError, match="current_cmd_A"):
         read_log(src)  # the wet-clutch default still requires its command
+    with pytest.raises(CodecError, match=r"amt.csv: no column 'current_cmd_A' \(columns: time_s, duty_2ND_1"):
+        log.current_cmd
 
 
 def test_io_write_log_picks_the_codec_and_csv_keeps_its_precision(tmp_path):
