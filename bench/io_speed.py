@@ -6,10 +6,11 @@ p_clutch_Pa plus current_A, p_reduced_Pa, x_spool_m, written at the plant-refere
 --repeats of:
   * read: the old pure-Python parser (`read_csv_careful`, today's error locator, called directly) vs the
     pyarrow path (`read_bench_csv`), and Parquet;
-  * write: the old per-row printf writer (kept below as it was) vs the pyarrow writer (`write_csv`), and Parquet;
+  * write: the old per-row printf writer (kept below as it was) vs `write_csv` (compiled, io/csv_format.py; the
+    files must be byte-identical), and Parquet;
   * `clutch-sim simulate` on that log: in-process (read + simulate + write, JIT warm) and as a whole process
     minus its start-up (the same command on a 10 ms log), as multiples of real time (200 s).
-It checks that both readers return the same values and that the old and new writers' files read back the same.
+It checks that both readers return the same values and that the old and new writers' files are the same bytes.
 
     python bench/io_speed.py [--repeats 5] [--skip-cli]
 
@@ -108,7 +109,7 @@ def main() -> int:
         t_read_new = median_time(lambda: read_bench_csv(log_csv), args.repeats)
         t_write_old = median_time(lambda: write_csv_printf(old_csv, cols, meta, REFERENCE_FORMATS), args.repeats)
         t_write_new = median_time(lambda: write_csv(log_csv, cols, meta, REFERENCE_FORMATS), args.repeats)
-        checks["writers' files read back the same"] = same(read_bench_csv(old_csv), read_bench_csv(log_csv))
+        checks["writers' files byte-identical"] = open(old_csv, "rb").read() == open(log_csv, "rb").read()
         t_write_pq = median_time(lambda: write_bench_parquet(pq_path, log.columns, log.metadata), args.repeats)
         t_read_pq = median_time(lambda: read_bench_parquet(pq_path), args.repeats)
         checks["Parquet round trip exact"] = same(read_bench_parquet(pq_path), log)
@@ -132,17 +133,22 @@ def main() -> int:
             tiny = os.path.join(d, "tiny.csv")
             write_csv(tiny, {k: v[:11] for k, v in cols.items()}, meta, REFERENCE_FORMATS)
             process_time(["simulate", tiny, "--out", sim_csv])  # JIT cache warm
-            t_start = float(np.median([process_time(["simulate", tiny, "--out", sim_csv]) for _ in range(3)]))
-            t_proc = float(np.median([process_time(["simulate", log_csv, "--out", sim_csv]) for _ in range(3)]))
+            starts, fulls = [], []
+            for _ in range(max(args.repeats, 3)):  # interleaved, so a load change hits both alike
+                starts.append(process_time(["simulate", tiny, "--out", sim_csv]))
+                fulls.append(process_time(["simulate", log_csv, "--out", sim_csv]))
+            t_start, t_proc = float(np.median(starts)), float(np.median(fulls))
 
     print(f"read CSV   old parser {t_read_old:8.3f} s   pyarrow {t_read_new:7.3f} s   speed-up {t_read_old / t_read_new:6.1f}x")
-    print(f"write CSV  old printf {t_write_old:8.3f} s   pyarrow {t_write_new:7.3f} s   speed-up {t_write_old / t_write_new:6.1f}x")
+    print(f"write CSV  old printf {t_write_old:8.3f} s   compiled {t_write_new:6.3f} s   speed-up {t_write_old / t_write_new:6.1f}x")
     print(f"Parquet    read {t_read_pq:.3f} s ({t_read_old / t_read_pq:.0f}x the old CSV read), write {t_write_pq:.3f} s")
     print(f"simulate in process: read + simulate + write {t_sim:.3f} s = {DURATION / t_sim:.0f}x real time "
           f"(plant alone {t_plant:.3f} s, writing the 7-column SIM.csv {t_write_sim:.3f} s)")
     if t_proc is not None:
+        beyond = t_proc - t_start
+        ratio = f"{DURATION / beyond:.0f}x real time" if beyond > 0 else "not measurable at this load"
         print(f"clutch-sim simulate process: {t_proc:.3f} s, start-up (10 ms log) {t_start:.3f} s, beyond start-up "
-              f"{t_proc - t_start:.3f} s = {DURATION / max(t_proc - t_start, 1e-9):.0f}x real time")
+              f"{beyond:.3f} s = {ratio}")
     for name, ok in checks.items():
         print(f"check: {name}: {'yes' if ok else 'NO'}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")

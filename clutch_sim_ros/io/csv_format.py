@@ -10,7 +10,9 @@ matches `fmt % value`.
 from __future__ import annotations
 
 import math
+import os
 import re
+from concurrent.futures import ThreadPoolExecutor
 from typing import Sequence
 
 import numpy as np
@@ -23,6 +25,7 @@ KIND_F, KIND_G, KIND_E, KIND_PYTHON = 0, 1, 2, 3
 _POW10 = np.array([10.0 ** i for i in range(23)])  # exact doubles
 _MAX_EXACT = 2.0 ** 52                             # below: the fraction of a double is exact to 1/2
 _MAX_SIG = 15                                      # 10**15 < 2**52
+_BLOCK_ROWS = 32768
 _LOG10_2 = 0.30102999566398120
 _IPOW10 = np.array([10 ** i for i in range(19)], dtype=np.int64)
 
@@ -215,9 +218,20 @@ def _kind(fmt: str) -> tuple[int, int]:
 
 
 def format_rows(columns: Sequence[np.ndarray], formats: Sequence[str]) -> bytes:
-    """The CSV rows ("v,v,...\\n" each) of equal-length float columns, cell j as `formats[j] % value`."""
+    """The CSV rows ("v,v,...\n" each) of equal-length float columns, cell j as `formats[j] % value`.
+
+    Blocks of rows are formatted on all cores (the compiled passes release the GIL) and joined in order.
+    """
     data = np.ascontiguousarray(np.column_stack([np.asarray(c, dtype=np.float64) for c in columns]))
     kinds, precs = (np.array(v, dtype=np.int64) for v in zip(*map(_kind, formats)))
+    blocks = [data[a:a + _BLOCK_ROWS] for a in range(0, data.shape[0], _BLOCK_ROWS)]
+    if len(blocks) == 1:
+        return _format_block(blocks[0], kinds, precs, formats)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        return b"".join(pool.map(lambda b: _format_block(b, kinds, precs, formats), blocks))
+
+
+def _format_block(data: np.ndarray, kinds: np.ndarray, precs: np.ndarray, formats: Sequence[str]) -> bytes:
     ks, es, ok = _plan(data, kinds, precs, _POW10)
     rows, cols = np.nonzero(~ok)  # row-major: the order _render meets them in
     texts = [(formats[j] % data[i, j]).encode("ascii") for i, j in zip(rows.tolist(), cols.tolist())]
