@@ -231,11 +231,24 @@ def format_rows(columns: Sequence[np.ndarray], formats: Sequence[str]) -> bytes:
         return b"".join(pool.map(lambda b: _format_block(b, kinds, precs, formats), blocks))
 
 
+def _python_cells(data: np.ndarray, ok: np.ndarray, formats: Sequence[str]) -> list[str]:
+    """`fmt % value` of the cells not ok, in row-major order (the order _render meets them in).
+
+    One `%` over all of a column's cells (a format string repeated, split on NUL) costs a fraction of one
+    `%` per cell: tiny values (a decaying current, a valve flow at rest) can be a tenth of a log."""
+    rows, cols = np.nonzero(~ok)
+    texts = np.empty(rows.size, dtype=object)
+    for j in np.unique(cols).tolist():
+        at = np.flatnonzero(cols == j)
+        vals = data[rows[at], j].tolist()
+        texts[at] = ("\0".join([formats[j]] * len(vals)) % tuple(vals)).split("\0")
+    return texts.tolist()
+
+
 def _format_block(data: np.ndarray, kinds: np.ndarray, precs: np.ndarray, formats: Sequence[str]) -> bytes:
     ks, es, ok = _plan(data, kinds, precs, _POW10)
-    rows, cols = np.nonzero(~ok)  # row-major: the order _render meets them in
-    texts = [(formats[j] % data[i, j]).encode("ascii") for i, j in zip(rows.tolist(), cols.tolist())]
-    fallback = np.frombuffer(b"".join(texts), dtype=np.uint8)
+    texts = _python_cells(data, ok, formats)
+    fallback = np.frombuffer("".join(texts).encode("ascii"), dtype=np.uint8)
     fallback_at = np.concatenate([[0], np.cumsum([len(t) for t in texts], dtype=np.int64)]).astype(np.int64)
     width = sum(30 + p for p in precs.tolist()) + len(formats)  # bound on one row of exact cells
     size = data.shape[0] * width + fallback.size

@@ -3,7 +3,7 @@
 Layout: `# key: value` metadata lines, a header of unit-suffixed column names (`time_ms`, `p_clutch_bar` ...),
 then one row per sample. Columns are converted to SI on reading and stored under their SI name.
 
-Reading: pyarrow parses the data rows (multi-threaded, C++). Any trouble - a pyarrow error, a non-finite
+Reading: pyarrow parses the data rows (C++, on the calling thread). Any trouble - a pyarrow error, a non-finite
 value, time not increasing, a header defect - hands the file to `read_csv_careful`, the line-by-line parser
 this project had before, whose only job on that path is to find the first defect and word it as
 "file:LINE: column 'x': ..." (if it finds none, e.g. for a comment line between data rows, its result is used).
@@ -64,7 +64,8 @@ def _read_arrow(path: str, required: tuple[str, ...]) -> BenchLog:
     si = _si_header(header)
     names = [f"c{j}" for j in range(len(header))]  # positional: header text may be anything
     try:
-        table = pacsv.read_csv(pa.py_buffer(data)[start:], pacsv.ReadOptions(column_names=names),
+        # use_threads=False: Arrow's worker threads can abort the process at interpreter exit (apache/arrow#34314)
+        table = pacsv.read_csv(pa.py_buffer(data)[start:], pacsv.ReadOptions(column_names=names, use_threads=False),
                                convert_options=pacsv.ConvertOptions(
                                    column_types={n: pa.float64() for n in names}, null_values=[],
                                    strings_can_be_null=False, quoted_strings_can_be_null=False))

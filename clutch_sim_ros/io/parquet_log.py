@@ -50,7 +50,7 @@ def read_bench_parquet(path: str, required: tuple[str, ...] = REQUIRED) -> Bench
     if not os.path.exists(path):
         raise CodecError(f"{path}: no such file")
     try:
-        table = pq.read_table(path)
+        table = pq.read_table(path, use_threads=False)  # no Arrow worker threads: see io/csv_log.py
     except (pa.ArrowException, OSError, ValueError) as exc:
         raise CodecError(f"{path}: not a readable Parquet file ({_first_line(exc)})") from None
     metadata = _metadata(path, table.schema)
