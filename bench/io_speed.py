@@ -54,7 +54,8 @@ def bench_columns(duration: float) -> dict[str, np.ndarray]:
             "x_spool_m": 1e-3 * cur + rng.normal(0, 1e-6, t.size)}
 
 
-def write_csv_printf(path: str, columns: dict[str, np.ndarray], metadata: dict[str, str], formats: dict[str, str]) -> None:
+def write_csv_printf(path: str, columns: dict[str, np.ndarray], metadata: dict[str, str],
+                     formats: dict[str, str]) -> None:
     """The pure-Python writer this project had before pyarrow (one printf per cell), for the comparison."""
     names = list(columns)
     fmts = [formats.get(c, default_format(c)) for c in names]
@@ -102,7 +103,8 @@ def main() -> int:
         write_csv(log_csv, cols, meta, REFERENCE_FORMATS)
         log = read_bench_csv(log_csv)
         rows = len(log.t)
-        print(f"log: {DURATION:.0f} s at 1 kHz, {rows} rows x {len(cols)} columns, {os.path.getsize(log_csv) / 1e6:.1f} MB")
+        size_mb = os.path.getsize(log_csv) / 1e6
+        print(f"log: {DURATION:.0f} s at 1 kHz, {rows} rows x {len(cols)} columns, {size_mb:.1f} MB")
         checks = {"readers agree": same(read_csv_careful(log_csv), log)}
 
         t_read_old = median_time(lambda: read_csv_careful(log_csv), args.repeats)
@@ -139,9 +141,12 @@ def main() -> int:
                 fulls.append(process_time(["simulate", log_csv, "--out", sim_csv]))
             t_start, t_proc = float(np.median(starts)), float(np.median(fulls))
 
-    print(f"read CSV   old parser {t_read_old:8.3f} s   pyarrow {t_read_new:7.3f} s   speed-up {t_read_old / t_read_new:6.1f}x")
-    print(f"write CSV  old printf {t_write_old:8.3f} s   compiled {t_write_new:6.3f} s   speed-up {t_write_old / t_write_new:6.1f}x")
-    print(f"Parquet    read {t_read_pq:.3f} s ({t_read_old / t_read_pq:.0f}x the old CSV read), write {t_write_pq:.3f} s")
+    print(f"read CSV   old parser {t_read_old:8.3f} s   pyarrow {t_read_new:7.3f} s   "
+          f"speed-up {t_read_old / t_read_new:6.1f}x")
+    print(f"write CSV  old printf {t_write_old:8.3f} s   compiled {t_write_new:6.3f} s   "
+          f"speed-up {t_write_old / t_write_new:6.1f}x")
+    print(f"Parquet    read {t_read_pq:.3f} s ({t_read_old / t_read_pq:.0f}x the old CSV read), "
+          f"write {t_write_pq:.3f} s")
     print(f"simulate in process: read + simulate + write {t_sim:.3f} s = {DURATION / t_sim:.0f}x real time "
           f"(plant alone {t_plant:.3f} s, writing the 7-column SIM.csv {t_write_sim:.3f} s)")
     if t_proc is not None:

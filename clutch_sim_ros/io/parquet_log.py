@@ -24,7 +24,8 @@ METADATA_KEY = b"clutch_sim.metadata"
 UNIT_KEY = b"unit"
 
 
-def write_bench_parquet(path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None) -> None:
+def write_bench_parquet(path: str, columns: Mapping[str, np.ndarray],
+                        metadata: Mapping[str, str] | None = None) -> None:
     """Write SI columns (time first) and metadata as Parquet (zstd); temp file + rename, nothing partial."""
     fields, arrays = [], []
     for name, vals in columns.items():

@@ -52,12 +52,14 @@ def test_io_write_csv_is_the_printf_file(tmp_path):
     rng = np.random.default_rng(9)
     n = 3000
     cols = {"time_s": np.arange(n) / 1000.0 + 1e-7, "current_cmd_A": rng.uniform(0, 1.2, n),
-            "p_clutch_Pa": rng.normal(5e5, 3e5, n), "x_spool_m": rng.normal(0, 1e-4, n), "duty_2ND_1": rng.uniform(0, 1, n)}
+            "p_clutch_Pa": rng.normal(5e5, 3e5, n), "x_spool_m": rng.normal(0, 1e-4, n),
+            "duty_2ND_1": rng.uniform(0, 1, n)}
     path = str(tmp_path / "w.csv")
     write_csv(path, cols, {"generator": "test"}, formats={"duty_2ND_1": "%.4g"})
     fmts = [default_format(c) for c in cols][:-1] + ["%.4g"]
     assert fmts[:3] == ["%.6f", "%.3f", "%.6g"]
-    rows = "".join(",".join(f % v for f, v in zip(fmts, row)) + "\n" for row in zip(*(c.tolist() for c in cols.values())))
+    rows = "".join(",".join(f % v for f, v in zip(fmts, row)) + "\n"
+                   for row in zip(*(c.tolist() for c in cols.values())))
     assert open(path, "rb").read() == ("# generator: test\n" + ",".join(cols) + "\n" + rows).encode()
     back = read_bench_csv(path)
     assert list(back.columns) == list(cols) and back.metadata == {"generator": "test"}
