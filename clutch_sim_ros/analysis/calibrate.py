@@ -21,7 +21,7 @@ from ..errors import FitError
 from .batchsim import BatchSimulator, Model
 
 __all__ = ["FitParam", "FitProblem", "FitResult", "uncertain_fit_params", "effect_fit_params", "calibrate",
-           "bound_flags"]
+           "bound_flags", "uncertainty", "Z_95"]
 
 FD_STEP = 0.01        # finite-difference step in unit coordinates (1 % of a range): above solver noise, small
                       # enough for the strongly curved fill-timing valley (C_d vs V_dead); 2 % stalls there
@@ -56,6 +56,15 @@ class FitParam:
         if self.scale == "sq":  # resolves small strengths: value ~ z^2 near the off value
             return float(self.lo + z * z * (self.hi - self.lo))
         return float(self.lo + z * (self.hi - self.lo))
+
+    def slope(self, z: float) -> float:
+        """d value / d z at z (the unit coordinate's local scale)."""
+        z = min(max(float(z), 0.0), 1.0)
+        if self.scale == "log":
+            return self.value(z) * (math.log(self.hi) - math.log(self.lo))
+        if self.scale == "sq":
+            return 2.0 * z * (self.hi - self.lo)
+        return self.hi - self.lo
 
     def unit_coord(self, v: float) -> float:
         v = min(max(float(v), self.lo), self.hi)
@@ -272,6 +281,43 @@ def bound_flags(result: FitResult, tol: float = 0.02) -> list[dict]:
         if z <= tol or z >= 1.0 - tol:
             out.append({"parameter": p.key, "value": p.value(z), "bound": "min" if z <= tol else "max",
                         "range": [p.lo, p.hi], "unit": p.unit})
+    return out
+
+
+Z_95 = 1.959963984540054   # two-sided 95 % quantile of the normal distribution
+
+
+def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int], corr_length: float) -> dict[str, dict]:
+    """Standard error and 95 % confidence interval of every fitted parameter, {key: {...}}.
+
+    From the Jacobian of the weighted residual at the fit (Gauss-Newton: cov = (J^T W J)^-1), each log's
+    rows weighted by the inverse of its own residual variance per sample, and inflated by the residual's
+    correlation length in samples (neighbouring residual samples are not independent: the same N_eff as
+    the diagnosis' BIC). The interval is taken in the unit coordinate and mapped to values, so it respects
+    the range and the log / square scalings; `slope` is d cost / d z there (a parameter at a bound whose
+    cost still falls outwards would go beyond its range if it could).
+    """
+    if not res.params:
+        return {}
+    prob = FitProblem(sim, res.params, res.model, log_indices)
+    J = prob.jac(res.z)
+    r = prob.fun(res.z)
+    w = np.empty_like(r)
+    a = 0
+    for li in prob.log_indices:
+        n = sim.logs[li].n
+        w[a:a + n] = 1.0 / max(float(np.sqrt(np.mean(r[a:a + n] ** 2))), 1e-12)
+        a += n
+    Jw = J * w[:, None]
+    cov = max(float(corr_length), 1.0) * np.linalg.pinv(Jw.T @ Jw, rcond=1e-12)
+    grad = 2.0 * J.T @ r
+    out = {}
+    for k, (p, z) in enumerate(zip(res.params, res.z)):
+        se_z = float(np.sqrt(max(cov[k, k], 0.0)))
+        lo_z, hi_z = z - Z_95 * se_z, z + Z_95 * se_z
+        out[p.key] = {"value": p.value(z), "se": abs(p.slope(z)) * se_z, "se_unit": se_z,
+                      "ci95": [p.value(lo_z), p.value(hi_z)], "ci95_reaches_min": bool(lo_z <= 0.0),
+                      "ci95_reaches_max": bool(hi_z >= 1.0), "slope": float(grad[k]), "unit": p.unit}
     return out
 
 

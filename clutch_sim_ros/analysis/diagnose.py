@@ -20,8 +20,9 @@
 """
 from __future__ import annotations
 
+import hashlib
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -30,9 +31,10 @@ from ..core.effects import effect_ids, get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
 from .batchsim import BatchSimulator, Model, set_jobs
-from .calibrate import FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params, uncertain_fit_params
+from .calibrate import (FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params, uncertain_fit_params,
+                        uncertainty)
 from .dataset import LogData
-from .locate import Window, locate_windows
+from .locate import Window, describe_residual, locate_windows
 from .metrics import noise_floor, nrmse
 
 __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
@@ -43,6 +45,11 @@ MIN_GAIN = 0.25          # the winner must remove >= 25 % of the base error powe
 MIN_DBIC = -2.0           # ... and improve the penalised in-sample fit (BIC) by at least 2
 STRONG_DBIC = -10.0       # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
 MIN_GAIN_STRONG = 0.10    # ... that the held-out log confirms with a smaller gain
+UNEXPLAINED_SIGMA = 2.0   # "unexplained": nothing named while the base error stands this many noise sigmas above
+                          # the noise, held out and in-sample (every effect case of seeds 2 and 5 was >= 2.5 in-sample)
+N_CLOSEST = 3             # catalogue entries reported as the closest, with why each was rejected
+NEXT_POLISH_TOP = 4       # forward selection: polish / refine fewer candidates in the searches after the first
+NEXT_REFINE_TOP = 2
 POLISH_STARTS = 2         # polish each candidate from its best two starts (calibrated, nominal, profile)
 PROFILE_SV_REL = 0.01     # profile correction: base Jacobian directions above 1 % of the largest singular value
 FAIR_BASE_PATH = (0.3,)   # fair base: the candidate's strength lowered to these fractions before 0 ...
@@ -52,7 +59,7 @@ FAIR_BASE_LEG_NFEV = 4    # ... with this many evaluations of the uncertain valu
 @dataclass
 class DiagnoseOptions:
     candidates: Sequence[str] | None = None      # effect ids (default: the whole catalogue)
-    validation: Sequence[int] | None = None      # indices of held-out logs (default: the last, if >= 2 logs)
+    validation: Sequence[int] | None = None      # indices of held-out logs (default: leave one log out in turn)
     jobs: int | None = None                      # numba threads (None: all cores)
     base_nfev: int = 30
     polish_nfev: int = 5
@@ -61,8 +68,11 @@ class DiagnoseOptions:
     refine_top: int = 3                          # ... and refine the best few of those further
     refine_nfev: int = 12
     profile_nfev: int = 4                        # uncertain-only refit at each candidate's profile start
+    validate_top: int = 3                        # leave-one-out validation of the best few (in-sample BIC)
+    loo_nfev: int = 4                            # refit of a model on a fold's training logs (warm start)
     progress: bool = True
     uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
+    max_effects: int = 3                         # forward selection: name at most this many effects
 
 
 @dataclass
@@ -77,6 +87,7 @@ class Candidate:
     score: float
     n_params: int
     screened_only: bool = False
+    heldout_per_log: dict[int, float] = field(default_factory=dict, repr=False)  # canonical log index -> NRMSE
 
     def to_dict(self) -> dict[str, Any]:
         return {"effect": self.effect, "params": self.params, "nrmse_fit": self.nrmse_fit,
@@ -104,9 +115,15 @@ class Diagnosis:
     noise_floor: dict[str, float]
     decision: dict[str, Any]
     n_simulations: int
+    verdict: str = "none"                        # explained | none | unexplained
+    effects: list[dict[str, Any]] = field(default_factory=list)   # the named effects, in order of acceptance
+    uncertainty: dict[str, dict] = field(default_factory=dict)    # of the final fit's parameters
     sims_nominal: list[np.ndarray] = field(repr=False, default_factory=list)
     sims_calibrated: list[np.ndarray] = field(repr=False, default_factory=list)
     sims_final: list[np.ndarray] = field(repr=False, default_factory=list)
+    stages: list[list[Candidate]] = field(repr=False, default_factory=list)  # forward selection: each search's ranking
+    residual: dict[str, Any] = field(default_factory=dict)       # what the final model's residual looks like
+    closest: list[dict[str, Any]] = field(default_factory=list)   # nothing named: the nearest entries, why rejected
 
 
 def model_config(config: ModelConfig, model: Model) -> ModelConfig:
@@ -240,10 +257,14 @@ def _strength_scan(sim: BatchSimulator, res: FitResult, effect_id: str, strength
     return FitResult(res.params, z_full, prob.model(z_full), nr, float(np.sum(np.square(nr))), res.n_sims, res.history)
 
 
-def evidenced(gain: float, dbic: float) -> bool:
+def evidenced(gain: float, dbic: float, rest_sigma: float = 0.0) -> bool:
     """The winner's evidence: a clear held-out gain with a better BIC, or a smaller held-out gain confirming
-    very strong in-sample evidence (see the decision in diagnose)."""
-    return (gain >= MIN_GAIN and dbic < MIN_DBIC) or (gain >= MIN_GAIN_STRONG and dbic < STRONG_DBIC)
+    very strong in-sample evidence when what it leaves is near the noise (`rest_sigma`: the held-out error
+    above the noise left with the winner, in noise sigmas). A small gain on a residual that still stands
+    far out is the least bad catalogue entry, not an explanation (a 40 Hz sensor-line resonance: a dead time
+    removed 11 % with dBIC -60 and left 23 sigma)."""
+    small_ok = gain >= MIN_GAIN_STRONG and dbic < STRONG_DBIC and rest_sigma <= UNEXPLAINED_SIGMA
+    return (gain >= MIN_GAIN and dbic < MIN_DBIC) or small_ok
 
 
 def _prefer_nested(ranking: list[Candidate]) -> list[Candidate]:
@@ -314,9 +335,170 @@ class _Bar:
             self.bar.close()
 
 
-def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOptions | None = None,
-             on_stage: Callable[[str], None] | None = None) -> Diagnosis:
+def _flag(f: dict[str, Any], unc: dict[str, dict], stage: str, effect: str | None = None) -> dict[str, Any]:
+    """A bound flag with its evidence: the interval, and whether the cost still falls beyond the bound."""
+    u = unc.get(f["parameter"], {})
+    slope = u.get("slope", 0.0)
+    beyond = (f["bound"] == "max" and slope < 0.0) or (f["bound"] == "min" and slope > 0.0)
+    if effect is not None and f["parameter"].startswith(effect + "."):
+        what = "fitted effect parameter at its bound: the effect's form may not match the rig"
+    elif effect is not None:
+        what = "uncertain parameter still at its limit with the effect added"
+    else:
+        what = "calibrated base parameter at its range limit: the base model compensates for physics it lacks (seed 002)"
+    if beyond:
+        what += "; the fit would go beyond the stated range (the cost still falls outwards)"
+    return {**f, "stage": stage, "evidence": what, "ci95": u.get("ci95"), "se": u.get("se"),
+            "cost_slope_unit": slope, "pushes_beyond_range": beyond}
+
+
+def _closest(sim: BatchSimulator, ranking: list[Candidate], fitted: dict[str, FitResult],
+             fps_of: dict[str, list[FitParam]], e_base2: float, noise_val: float, fit_idx: list[int],
+             corr: float) -> list[dict[str, Any]]:
+    """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
+    strength distinguishable from its off value)."""
+    out = []
+    for c in [r for r in ranking if math.isfinite(r.score) and r.effect in fitted][:N_CLOSEST]:
+        e_c2 = max(float(np.mean(np.square(list(c.heldout_per_log.values())))) - noise_val ** 2, 0.0)
+        gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
+        strength = uncertainty(sim, fitted[c.effect], fit_idx, corr)[f"{c.effect}.{fps_of[c.effect][0].name}"]
+        why = []
+        rest = math.sqrt(e_c2) / noise_val if noise_val > 0 else 0.0
+        if not evidenced(gain, min(c.dbic, MIN_DBIC - 1.0), rest):
+            why.append(f"removes {100 * gain:.0f} % of the held-out error above the noise and leaves {rest:.1f} "
+                       f"noise sigmas (needs {100 * MIN_GAIN:.0f} %, or {100 * MIN_GAIN_STRONG:.0f} % with dBIC < "
+                       f"{STRONG_DBIC:g} leaving <= {UNEXPLAINED_SIGMA:g} sigmas)")
+        if c.dbic >= MIN_DBIC:
+            why.append(f"dBIC {c.dbic:+.1f} (needs < {MIN_DBIC:g})")
+        if strength["ci95_reaches_min"]:
+            why.append("its strength is not distinguishable from zero (95 % interval reaches the off value)")
+        out.append({"effect": c.effect, "params": c.params, "gain_heldout": gain, "delta_bic": c.dbic,
+                    "nrmse_heldout": c.nrmse_validation, "strength_ci95": strength["ci95"],
+                    "rejected_because": why or ["the residual stands out but no rule failed alone (combined gates)"]})
+    return out
+
+
+def canonical_order(logs: Sequence[LogData]) -> list[int]:
+    """Indices of the logs sorted by their content (SHA-256 of time, command, supply and pressure): the order
+    the diagnosis works in, the same whatever order the logs were given in."""
+    def key(lg: LogData) -> str:
+        h = hashlib.sha256()
+        for a in (lg.t, lg.current, lg.p_meas, np.array([lg.supply])):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.hexdigest()
+
+    keys = [key(lg) for lg in logs]
+    return sorted(range(len(logs)), key=lambda k: keys[k])
+
+
+def validation_folds(n: int, val_idx: Sequence[int]) -> list[tuple[list[int], list[int]]]:
+    """(training logs, held-out logs) of every validation fold: leave one log out in turn (every log is held
+    out once, so no log is privileged), or the one split the user chose; none with a single log."""
+    if val_idx:
+        return [([k for k in range(n) if k not in val_idx], list(val_idx))]
+    return [([j for j in range(n) if j != k], [k]) for k in range(n)] if n >= 2 else []
+
+
+def heldout_nrmse(sim: BatchSimulator, res: FitResult, folds: Sequence[tuple[list[int], list[int]]],
+                  fit_idx: Sequence[int], nfev: int, on_iter: Callable[[], None] | None = None) -> dict[int, float]:
+    """NRMSE of a fitted model on every fold's held-out logs, {log index: NRMSE}: refitted (warm start from
+    the fit, `nfev` evaluations of the same parameters) on the fold's training logs first, unless those are
+    the logs it was fitted on. Without folds (one log) the figures are in-sample."""
+    if not folds:
+        return {k: e for k, e in zip(fit_idx, res.nrmse)}
+    out: dict[int, float] = {}
+    for train, test in folds:
+        model = res.model
+        if list(train) != list(fit_idx) and res.params:
+            model = calibrate(sim, res.params, res.model, train, z0=res.z, max_nfev=nfev, on_iter=on_iter).model
+        for k, s in zip(test, sim.run([model], test)[0]):
+            out[k] = nrmse(sim.logs[k].p_meas, s) if s is not None else 1.0
+    return out
+
+
+def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOptions | None = None) -> Diagnosis:
+    """Forward selection of missing effects: the single-effect search (_search_one), then, while it names
+    one and the residual still stands out of the noise in-sample, the search again with the named effects in
+    the model (their values held, re-validated leave-one-out at each step), up to `max_effects`; finally every
+    named effect's parameters and the uncertain ones refitted jointly over all logs."""
     opt = options or DiagnoseOptions()
+    first = _search_one(config, logs, opt)
+    stages = [first]
+    model_cfg = config
+    while stages[-1].verdict == "explained" and len(stages) < opt.max_effects:
+        d = stages[-1]
+        e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
+        noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
+        if math.sqrt(e_fit2) <= MIN_EXCESS * noise:
+            break   # the model with the named effects fits to the noise: nothing left to explain
+        model_cfg = model_config(model_cfg, d.final_model)
+        named = set(model_cfg.effects)
+        rest = [c for c in (opt.candidates or effect_ids()) if c not in named]
+        if not rest:
+            break
+        nxt = _search_one(model_cfg, logs, replace(opt, candidates=rest, polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
+                                                   refine_top=min(opt.refine_top, NEXT_REFINE_TOP)))
+        if nxt.verdict != "explained":
+            first.decision.setdefault("next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items()
+                                                                                 if k != "rule"}})
+            break
+        stages.append(nxt)
+    return first if len(stages) == 1 else _combine(config, logs, stages, opt)
+
+
+def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosis], opt: DiagnoseOptions) -> Diagnosis:
+    """One Diagnosis of the forward selection: stage 1's ranking, base and windows, every named effect in
+    order, the final model refitted jointly (uncertain + all named effects' parameters) over all logs."""
+    first, last = stages[0], stages[-1]
+    given = list(logs)
+    canon = canonical_order(given)
+    clogs = [given[k] for k in canon]
+    sim = BatchSimulator(config, clogs)
+    unc = uncertain_fit_params(config, opt.uncertain)
+    named = [d.effect for d in stages]
+    params = [p for c in named for p in effect_fit_params(c)] + unc
+    start = last.final_model
+    z0 = np.array([p.unit_coord(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name])
+                   for p in params])
+    all_idx = list(range(len(clogs)))
+    joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)
+    if joint.cost > sum(e ** 2 for e in FitProblem(sim, params, start, all_idx).per_log_nrmse(z0)):
+        joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=0)   # keep the staged values
+    corr = _corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
+    unc_joint = uncertainty(sim, joint, all_idx, corr)
+    fin = sim.run([joint.model])[0]
+    by_name = {lg.name: (lg, s) for lg, s in zip(clogs, fin)}
+    per_log = []
+    for p in first.per_log:
+        lg, s = by_name[p["log"]]
+        per_log.append({**p, "nrmse_after": nrmse(lg.p_meas, s) if s is not None else p["nrmse_after"]})
+    effects = []
+    for d in stages:
+        e = dict(d.effects[0])
+        e["params"] = {**e["params"], **{p.name: p.value(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}}
+        e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
+        effects.append(e)
+    flags = [f for f in first.flags if f["stage"] == "base calibration"]
+    flags += [_flag(f, unc_joint, "final fit", next((c for c in named if f["parameter"].startswith(c + ".")), ""))
+              for f in bound_flags(joint)]
+    decision = dict(first.decision)
+    decision["stages"] = [{k: v for k, v in d.decision.items() if k != "rule"} for d in stages]
+    after = float(np.mean([p["nrmse_after"] for p in per_log]))
+    sims_final = [by_name[lg.name][1] for lg in given]
+    d = Diagnosis(first.effect, "", first.ranking, first.base, first.nrmse_before, first.nrmse_calibrated, after,
+                  per_log, first.windows, first.calibrated, joint.model, flags, first.fit_logs, first.validation_logs,
+                  first.noise_floor, decision, sum(x.n_simulations for x in stages) + sim.n_sims, "explained", effects,
+                  unc_joint, first.sims_nominal, first.sims_calibrated, sims_final)
+    d.stages = [x.ranking for x in stages]
+    sigma = [first.noise_floor[lg.name] for lg in clogs]
+    d.residual = describe_residual(clogs, [s if s is not None else by_name[lg.name][0].p_meas for lg, s in zip(clogs, fin)],
+                                   model_config(config, joint.model).params, sigma, first.windows)
+    d.explanation = explain(d, effects[0]["params"], given)
+    return d
+
+
+def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions) -> Diagnosis:
+    """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above)."""
     logs = list(logs)
     if not logs:
         raise FitError("diagnose needs at least one log")
@@ -327,15 +509,21 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         if c not in known:
             raise FitError(f"unknown candidate effect '{c}' (known: {', '.join(known)})")
     cands = [c for c in cands if c not in config.effects]
+    # the diagnosis works on the logs in a canonical order (by content), so neither its answer nor its
+    # floating-point path depends on the order they were given in; results are mapped back at the end
+    given = list(logs)
+    canon = canonical_order(given)
+    logs = [given[k] for k in canon]
     n = len(logs)
     if opt.validation is not None:
-        val_idx = sorted(set(int(v) for v in opt.validation))
-        if any(v < 0 or v >= n for v in val_idx) or len(val_idx) >= n:
-            raise FitError(f"validation log indices {val_idx} must leave at least one of the {n} logs for fitting")
+        val_given = sorted(set(int(v) for v in opt.validation))
+        if any(v < 0 or v >= n for v in val_given) or len(val_given) >= n:
+            raise FitError(f"validation log indices {val_given} must leave at least one of the {n} logs for fitting")
+        val_idx = sorted(canon.index(v) for v in val_given)
     else:
-        val_idx = [n - 1] if n >= 2 else []
+        val_idx = []
     fit_idx = [k for k in range(n) if k not in val_idx]
-    check_idx = val_idx or fit_idx  # with one log the "validation" is in-sample (reported as such)
+    folds = validation_folds(n, val_idx)
 
     sim = BatchSimulator(config, logs)
     unc = uncertain_fit_params(config, opt.uncertain)
@@ -343,22 +531,16 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     nominal = Model({p.name: getattr(config.params, p.name) for p in unc}, base_effects)
     sigma = [noise_floor(lg.p_meas) for lg in logs]
     noise_n = [s / lg.span for s, lg in zip(sigma, logs)]
-    bar = _Bar(5 + min(opt.polish_top, len(cands)), opt.progress, sim)
+    bar = _Bar(6 + min(opt.polish_top, len(cands)), opt.progress, sim)
     try:
         # ---- 0. nominal ------------------------------------------------------------------------
         nom_sims = sim.run([nominal])[0]
         if any(s is None for s in nom_sims):
             bad = [logs[k].name for k, s in enumerate(nom_sims) if s is None]
             raise FitError(f"the given model does not simulate {', '.join(bad)}")
-        # ---- 1. base calibration on the fit logs, then on all logs ---------------------------
+        # ---- 1. base calibration on the fit logs (all logs unless --validate chose held-out ones) --
         base_fit = calibrate(sim, unc, nominal, fit_idx, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit"))
         bar.tick("base calibrated")
-        base_all = base_fit if not val_idx else calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z,
-                                                          max_nfev=max(3, opt.final_nfev),
-                                                          on_iter=lambda: bar.note("base, all logs"))
-        cal_sims = sim.run([base_all.model])[0]
-        base_val_sims = sim.run([base_fit.model], check_idx)[0]
-        base_val = [nrmse(logs[k].p_meas, s) for k, s in zip(check_idx, base_val_sims)]
         n_fit = sum(logs[k].n for k in fit_idx)
         r_base = FitProblem(sim, unc, nominal, fit_idx).fun(base_fit.z)
         corr = _corr_length(r_base)
@@ -367,9 +549,6 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         def bic(cost: float, k: int) -> float:
             return n_eff * math.log(max(cost, 1e-300) / len(fit_idx)) + k * math.log(n_eff)
 
-        bic_base = bic(base_fit.cost, len(unc))
-        base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, float(np.mean(base_val)), bic_base,
-                              0.0, float(np.mean(base_val)), len(unc))
         bar.tick("base on all logs")
         # ---- 3a. screening -------------------------------------------------------------------
         # every grid point twice: with the base-calibrated uncertain values (which may already compensate
@@ -481,19 +660,6 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
             if alt.cost < base_fit.cost:
                 base_fit, improved = alt, True
-        if improved:
-            base_val_sims = sim.run([base_fit.model], check_idx)[0]
-            base_val = [nrmse(logs[k].p_meas, s) for k, s in zip(check_idx, base_val_sims)]
-            bic_base = bic(base_fit.cost, len(unc))
-            base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, float(np.mean(base_val)),
-                                  bic_base, 0.0, float(np.mean(base_val)), len(unc))
-            if val_idx:
-                alt = calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z, max_nfev=opt.final_nfev)
-                if alt.cost < base_all.cost:
-                    base_all = alt
-            else:
-                base_all = base_fit
-            cal_sims = sim.run([base_all.model])[0]
         # ---- 3d. nested guarantee: at strength 0 an effect IS the base model, so its fit may never be
         # worse than the (possibly re-checked) calibrated base. A candidate that landed worse is polished
         # again from the base's uncertain values with the effect at a small strength; if that still does
@@ -511,51 +677,73 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev + 3,
                             on_iter=lambda c=c: bar.note(f"nested {c}"))
             fitted[c] = res if res.cost < fitted[c].cost else fitted[c]
+        # ---- 1b. the calibrated base on all logs (for the report, the windows and the final answer) --
+        base_all = base_fit if not val_idx else calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z,
+                                                          max_nfev=max(3, opt.final_nfev),
+                                                          on_iter=lambda: bar.note("base, all logs"))
+        cal_sims = sim.run([base_all.model])[0]
         # ---- 2. locate -----------------------------------------------------------------------
         windows: list[Window] = []
         cal_cfg = model_config(config, base_all.model)
         for k, lg in enumerate(logs):
             windows += locate_windows(lg, cal_sims[k], cal_cfg.params, sigma[k])
-        windows.sort(key=lambda w: -w.rms)
+        windows.sort(key=lambda w: (-w.rms, w.log, w.t_start))
         # ---- 4. validation and ranking -------------------------------------------------------
-        names = list(fitted)
-        val_out = sim.run([fitted[c].model for c in names], check_idx) if names else []
+        # in-sample first (BIC on the fit logs), then the held-out figures of the base and of the leading
+        # candidates (and the simpler ones they nest), fold by fold
+        def heldout(res: FitResult, what: str) -> dict[int, float]:
+            return heldout_nrmse(sim, res, folds, fit_idx, opt.loo_nfev, on_iter=lambda: bar.note(f"held out: {what}"))
+
+        base_held = heldout(base_fit, "base")
+        bic_base = bic(base_fit.cost, len(unc))
+        base_val = float(np.mean(list(base_held.values())))
+        base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, base_val, bic_base, 0.0, base_val,
+                              len(unc), heldout_per_log=base_held)
+        by_bic = sorted(fitted, key=lambda c: (bic(fitted[c].cost, len(fitted[c].params)), c))
+        to_validate = list(by_bic[: opt.validate_top])
+        for c in list(to_validate):
+            to_validate += [s for s in get_effect(c).nests if s in fitted and s not in to_validate]
         ranking: list[Candidate] = []
-        for c, sims in zip(names, val_out):
+        for c in by_bic:
             res = fitted[c]
-            vals = [nrmse(logs[k].p_meas, s) if s is not None else 1.0 for k, s in zip(check_idx, sims)]
             k_par = len(res.params)
             b = bic(res.cost, k_par)
             db = b - bic_base
-            v = float(np.mean(vals))
-            score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0))
+            held = heldout(res, c) if c in to_validate else {}
+            v = float(np.mean(list(held.values()))) if held else float("nan")
+            score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0)) if held else float("inf")
             eff_vals = _effect_values(res, c)
             unc_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect is None}
-            ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par))
+            ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par,
+                                     heldout_per_log=held))
         for c in cands:  # screened but not polished (or not simulable): listed for completeness
             if c not in fitted:
                 starts = best_screen.get(c, {})  # {start set: (cost, effect values, uncertain z)}
                 cost, start = min(starts.values(), key=lambda v: v[0])[:2] if starts else (float("nan"), _typical(c))
                 ranking.append(Candidate(c, start, {}, math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
                                          float("nan"), float("nan"), float("nan"), float("inf"), 0, True))
-        ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf")))
+        ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf"), r.effect))
         ranking = _prefer_nested(ranking)
+        bar.tick("validated")
         # ---- decision ----------------------------------------------------------------------------
-        noise_val = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in check_idx])))
-        base_ms = float(np.mean(np.square(base_val)))
+        held_idx = sorted(base_held)
+        noise_val = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in held_idx])))
+        base_ms = float(np.mean(np.square(list(base_held.values()))))
         e_base2 = max(base_ms - noise_val ** 2, 0.0)
         best = ranking[0] if ranking and math.isfinite(ranking[0].score) else None
         noise_fit = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in fit_idx])))
         e_fit2 = float(np.mean([max(e ** 2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
+        how = (f"leave one log out ({len(folds)} folds)" if folds and not val_idx else
+               "held-out (chosen logs)" if val_idx else "in-sample (one log)")
         decision: dict[str, Any] = {"noise_nrmse": noise_val, "base_excess_nrmse": math.sqrt(e_base2),
                                     "noise_fit_nrmse": noise_fit, "base_excess_fit_nrmse": math.sqrt(e_fit2),
-                                    "validation": "held-out" if val_idx else "in-sample (one log)",
+                                    "validation": how,
                                     "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
                                             f"{100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
                                             f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}"}
         chosen = None
         if best is not None:
-            cand_ms = float(np.mean(np.square([best.nrmse_validation])))
+            cand_ms = float(np.mean(np.square(list(best.heldout_per_log.values()))))
             e_c2 = max(cand_ms - noise_val ** 2, 0.0)
             gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
             decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
@@ -568,8 +756,13 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             # in a shift's ramp: seed 21 case_006, dBIC -34 with 20 % held-out gain; seed 22 case_009,
             # dBIC -134 with 18 %). The held-out log must still confirm it: seed 24 case_029, effect-free,
             # reached dBIC -83 with a held-out gain of 0.
+            # an effect whose strength is not distinguishable from its off value is not named
+            best_unc = uncertainty(sim, fitted[best.effect], fit_idx, corr)
+            strength = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
+            distinct = not strength["ci95_reaches_min"]
+            decision.update({"strength_ci95": strength["ci95"], "strength_distinct_from_off": distinct})
             if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
-                    and evidenced(gain, best.dbic)):
+                    and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val) and distinct):
                 chosen = best
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:
@@ -580,43 +773,54 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             final_model = final.model
             final_params = _effect_values(final, c)
             flags_fit = final
+            final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
+            effects = [{"effect": c, "params": final_params, "gain_heldout": decision["gain"],
+                        "delta_bic": chosen.dbic, "nrmse_heldout": chosen.nrmse_validation,
+                        "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")}}]
         else:
             final_model = base_all.model
             final_params = {}
             flags_fit = base_all
+            final_unc, effects = {}, []
+        base_unc = uncertainty(sim, base_all, list(range(n)), corr)
         fin_sims = sim.run([final_model])[0]
+        stands_out = bool(windows) and (math.sqrt(e_base2) > UNEXPLAINED_SIGMA * noise_val
+                                        and math.sqrt(e_fit2) > UNEXPLAINED_SIGMA * noise_fit)
+        verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
+        residual = describe_residual(logs, [s if s is not None else c for s, c in zip(fin_sims, cal_sims)],
+                                     cal_cfg.params, sigma, windows)
+        closest = [] if chosen is not None else _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr)
         bar.tick("final model")
     finally:
         bar.close()
     fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_sims)]
-    flags = []
-    for f in bound_flags(base_all):
-        f["evidence"] = ("calibrated base parameter at its range limit: the base model compensates for "
-                         "physics it lacks (seed 002)")
-        f["stage"] = "base calibration"
-        flags.append(f)
+    flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
     if chosen is not None:
-        for f in bound_flags(flags_fit):
-            if f["parameter"].startswith(chosen.effect + "."):
-                f["evidence"] = "fitted effect parameter at its bound: the effect's form may not match the rig"
-            else:
-                f["evidence"] = "uncertain parameter still at its limit with the effect added"
-            f["stage"] = "final fit"
-            flags.append(f)
+        flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
+    # back to the order the logs were given in
+    back = [canon.index(j) for j in range(n)]   # given position j -> canonical index
     per_log = []
-    for k, lg in enumerate(logs):
-        per_log.append({"log": lg.name, "path": lg.path, "role": "validation" if k in val_idx else "fit",
+    for k in back:
+        lg = logs[k]
+        role = "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
+        per_log.append({"log": lg.name, "path": lg.path, "role": role,
                         "nrmse_before": nrmse(lg.p_meas, nom_sims[k]), "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
                         "nrmse_after": nrmse(lg.p_meas, fin_sims[k]), "noise_floor_Pa": sigma[k],
-                        "noise_nrmse": noise_n[k], "supply_Pa": lg.supply})
+                        "noise_nrmse": noise_n[k], "supply_Pa": lg.supply,
+                        "nrmse_heldout_calibrated": base_held.get(k),
+                        "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k)})
+    nom_sims, cal_sims, fin_sims = ([sims[k] for k in back] for sims in (nom_sims, cal_sims, fin_sims))
     before = float(np.mean([p["nrmse_before"] for p in per_log]))
     calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
     after = float(np.mean([p["nrmse_after"] for p in per_log]))
     calibrated = dict(base_all.values)
-    eff_name = chosen.effect if chosen is not None else "none"
+    eff_name = chosen.effect if chosen is not None else verdict
+    validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
     diag = Diagnosis(eff_name, "", ranking, base_cand, before, calib, after, per_log, windows, calibrated,
-                     final_model, flags, [logs[k].name for k in fit_idx], [logs[k].name for k in val_idx],
-                     {lg.name: s for lg, s in zip(logs, sigma)}, decision, sim.n_sims, nom_sims, cal_sims, fin_sims)
+                     final_model, flags, sorted(logs[k].name for k in fit_idx), validation_logs,
+                     {lg.name: s for lg, s in zip(logs, sigma)}, decision, sim.n_sims,
+                     verdict, effects, final_unc or base_unc, nom_sims, cal_sims, fin_sims,
+                     residual=residual, closest=closest)
     diag.explanation = explain(diag, final_params, logs)
     return diag
 
@@ -633,6 +837,12 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         where = (f"; it shows as {w.shape} in the {' and '.join(phases[:2])} phase"
                  f"{'s' if len(phases[:2]) > 1 else ''} (largest in {w.log} at {w.t_start:.2f}-{w.t_end:.2f} s, "
                  f"{w.rms / 1e5:.2f} bar RMS)")
+    if d.verdict == "unexplained":
+        near = "; ".join(f"{c['effect']} ({', '.join(c['rejected_because'])})" for c in d.closest) or "none fitted"
+        return (f"Unexplained: the calibrated base model misses by more than the noise (NRMSE "
+                f"{100 * d.nrmse_calibrated:.2f} %, noise floor {100 * d.decision['noise_nrmse']:.2f} %), and no "
+                f"catalogue effect removes enough of it on held-out logs. The residual shows "
+                f"{', '.join(d.residual.get('features', []))}{where}. Closest catalogue entries, rejected: {near}.")
     if d.effect == "none":
         s = (f"No candidate effect explains the mismatch beyond the sensor noise: the calibrated base model fits "
              f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
@@ -651,6 +861,14 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
          f"{100 * d.nrmse_calibrated:.2f} % (calibrated base; nominal {100 * d.nrmse_before:.2f} %) to "
          f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
          f"{100 * held.nrmse_validation:.2f} %.")
+    for e in d.effects[1:]:
+        more = get_effect(e["effect"])
+        units_m = {p.name: p.unit for p in more.params}
+        vals_m = ", ".join(f"{k} = {_fmt_value(v, units_m.get(k, ''))}" for k, v in e["params"].items()
+                           if k in {p.name for p in more.params[:2]})
+        s += (f" With it in the model, the search again names the {more.title or e['effect']} ({e['effect']}): "
+              f"fitted {vals_m}, removing {100 * e['gain_heldout']:.0f} % of the remaining held-out error above the "
+              f"noise; the final model holds both, refitted jointly.")
     # a richer candidate that reduces to this one and fitted about as well (the nested rule chose this one)
     richer = next((o for o in d.ranking[1:] if o.effect != "none" and math.isfinite(o.bic)
                    and d.effect in get_effect(o.effect).nests and abs(o.bic - held.bic) < -STRONG_DBIC), None)

@@ -14,6 +14,7 @@ a constant (plant reference output only, no effect model needed):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from .dataset import LogData
 from .metrics import noise_floor
 from .phases import PHASES, command_direction, label_phases
 
-__all__ = ["Window", "locate_windows", "moving_rms"]
+__all__ = ["Window", "locate_windows", "moving_rms", "describe_residual"]
 
 K_NOISE = 3.0          # residual moving RMS must exceed this many noise sigmas ...
 MIN_FRACTION = 0.01    # ... and 1 % of the log's range
@@ -138,3 +139,87 @@ def _mark_hysteresis(windows: list[Window], log: LogData, p_sim: np.ndarray) -> 
             for i in ups + downs:
                 w = windows[i]
                 windows[i] = Window(w.log, w.t_start, w.t_end, w.phase, w.rms, w.mean, "hysteresis", w.lag_s)
+
+
+EDGE_SHARE = 0.7        # "only at edges": this share of the residual power where the model moves fastest
+EDGE_QUANTILE = 0.9     # ... i.e. in the samples above this quantile of |dp_sim/dt|
+STAGE_SHARE = 0.7       # "only in one stage": this share of the excess residual power in one phase
+OSC_SHARE = 0.25        # an oscillation: this share of the residual power within +-20 % of one frequency >= 5 Hz
+FIT_SHARE = 0.2         # an offset / gain error / lag: explains this share of the residual power
+
+
+def describe_residual(logs: Sequence[LogData], sims: Sequence[np.ndarray], params: PlantParams,
+                      sigma: Sequence[float], windows: Sequence[Window]) -> dict:
+    """What the residual (measured - simulated) looks like, over all logs, from the data alone:
+    offset [Pa], gain error (share of the simulated pressure), lag [s] (r ~ -tau dp/dt), the dominant
+    oscillation and its frequency, hysteresis (from the windows), whether it sits only at the edges (where
+    the model moves fastest) or only in one stage (phase), each with the share of the residual power it
+    explains, and a list of the features that stand out."""
+    r_all, p_all, dp_all, lab_all, fast_all, excess = [], [], [], [], [], []
+    osc = []
+    for lg, ps, sg in zip(logs, sims, sigma):
+        r = lg.p_meas - ps
+        dp = np.gradient(ps, lg.t)
+        r_all.append(r)
+        p_all.append(ps)
+        dp_all.append(dp)
+        lab_all.append(label_phases(lg.t, lg.current, ps, params))
+        fast_all.append(np.abs(dp) >= np.quantile(np.abs(dp), EDGE_QUANTILE))
+        excess.append(np.maximum(r * r - sg * sg, 0.0))
+        osc.append(_dominant_frequency(lg.t, r))
+    r, p, dp = np.concatenate(r_all), np.concatenate(p_all), np.concatenate(dp_all)
+    lab, fast, ex = np.concatenate(lab_all), np.concatenate(fast_all), np.concatenate(excess)
+    ss = float(r @ r) or 1.0
+
+    def explained(cols: list[np.ndarray]) -> tuple[np.ndarray, float]:
+        A = np.column_stack(cols)
+        coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+        return coef, 1.0 - float(np.sum((r - A @ coef) ** 2)) / ss
+
+    one = np.ones_like(r)
+    (off,), off_share = explained([one])
+    (gain, _), gain_share = explained([p, one])
+    (tau, _), lag_share = explained([-dp, one])
+    edge_share = float(np.sum(r[fast] ** 2)) / ss
+    ex_total = float(np.sum(ex)) or 1.0
+    stage_power = {PHASES[k]: float(np.sum(ex[lab == k])) / ex_total for k in range(len(PHASES)) if np.any(lab == k)}
+    stage = max(stage_power, key=stage_power.get) if stage_power else None
+    f_osc, osc_share = max(osc, key=lambda x: x[1]) if osc else (0.0, 0.0)
+    out = {"offset_Pa": float(off), "offset_share": off_share, "gain_error": float(gain), "gain_share": gain_share,
+           "lag_s": float(tau), "lag_share": lag_share, "oscillation_Hz": f_osc, "oscillation_share": osc_share,
+           "hysteresis": any(w.shape == "hysteresis" for w in windows), "edge_share": edge_share,
+           "stage_share": stage_power, "rms_Pa": float(np.sqrt(ss / r.size))}
+    features = []
+    if off_share >= FIT_SHARE:
+        features.append(f"offset {off / 1e5:+.3f} bar")
+    if gain_share - off_share >= FIT_SHARE:
+        features.append(f"gain error {100 * gain:+.1f} %")
+    if lag_share >= FIT_SHARE:
+        features.append(f"{'lag' if tau > 0 else 'lead'} {abs(tau) * 1e3:.1f} ms")
+    if osc_share >= OSC_SHARE:
+        features.append(f"oscillation at {f_osc:.0f} Hz")
+    if out["hysteresis"]:
+        features.append("hysteresis")
+    if edge_share >= EDGE_SHARE:
+        features.append("only at the edges")
+    if stage is not None and stage_power[stage] >= STAGE_SHARE:
+        features.append(f"only in the {stage} phase")
+    out["features"] = features or ["no simple shape (mismatch)"]
+    return out
+
+
+def _dominant_frequency(t: np.ndarray, r: np.ndarray, f_min: float = 5.0) -> tuple[float, float]:
+    """(frequency [Hz], share of the residual's power within +-20 % of it) of the largest spectral peak >= f_min."""
+    if r.size < 16:
+        return 0.0, 0.0
+    dt = float(np.median(np.diff(t)))
+    x = (r - np.mean(r)) * np.hanning(r.size)
+    P = np.abs(np.fft.rfft(x)) ** 2
+    f = np.fft.rfftfreq(r.size, dt)
+    total = float(np.sum(P[1:])) or 1.0
+    hi = f >= f_min
+    if not np.any(hi):
+        return 0.0, 0.0
+    k = int(np.flatnonzero(hi)[np.argmax(P[hi])])
+    band = (f >= 0.8 * f[k]) & (f <= 1.2 * f[k])
+    return float(f[k]), float(np.sum(P[band])) / total

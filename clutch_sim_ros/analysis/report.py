@@ -46,6 +46,8 @@ def report_dict(d: Diagnosis, config: ModelConfig, fitted_path: str | None = Non
                             "min": r.min if r else None, "max": r.max if r else None}
     out = {
         "effect": d.effect,
+        "verdict": d.verdict,
+        "effects": d.effects,
         "explanation": d.explanation,
         "ranking": [c.to_dict() for c in d.ranking],
         "base": d.base.to_dict(),
@@ -56,6 +58,9 @@ def report_dict(d: Diagnosis, config: ModelConfig, fitted_path: str | None = Non
         "calibrated": {k: v["value"] for k, v in calibrated.items()},
         "calibrated_parameters": calibrated,
         "flags": d.flags,
+        "uncertainty": d.uncertainty,
+        "residual": d.residual,
+        "closest": d.closest,
         "per_log": d.per_log,
         "fit_logs": d.fit_logs,
         "validation_logs": d.validation_logs,

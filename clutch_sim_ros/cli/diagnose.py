@@ -13,8 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("diagnose", help="find the physics the model leaves out (calibrate, locate, rank effects)",
                        description="Calibrate the uncertain parameters over all logs, locate where the residual "
                                    "stands out of the noise, fit every candidate effect on the fit logs and rank "
-                                   "them on the held-out log (last one given); write REPORT.json and FITTED.yaml.")
-    p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap); the last is held out for validation")
+                                   "the leaders with every log held out in turn (leave one log out, so the answer "
+                                   "does not depend on the order of the logs); write REPORT.json and FITTED.yaml.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap), in any order")
     p.add_argument("--config", help="model YAML (default: bundled nominal plant)")
     p.add_argument("--json", required=True, metavar="REPORT.json", help="diagnosis report")
     p.add_argument("--save-model", required=True, metavar="FITTED.yaml", help="complete fitted model config")
@@ -22,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, help="parallel simulation threads (default: all cores)")
     p.add_argument("--candidates", help="comma-separated effect ids (default: the whole catalogue)")
     p.add_argument("--validate", type=int, action="append", metavar="K",
-                   help="0-based index of a held-out log (repeatable; default: the last log when >= 2 are given)")
+                   help="0-based index of a held-out log (repeatable; default: every log held out in turn)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 

@@ -22,12 +22,14 @@ def short_programme() -> list[tuple[str, np.ndarray, np.ndarray, float]]:
 
 
 def make_logs(config: ModelConfig, out_dir: str, noise_Pa: float = 1500.0, seed: int = 0,
-              programme=None) -> list[str]:
+              programme=None, sensor=None) -> list[str]:
+    """`sensor(t, p)`: what the transducer makes of the true pressure (default: the pressure itself)."""
     rng = np.random.default_rng(seed)
     plant = Plant(config)
     paths = []
     for name, t, cur, sup in programme or short_programme():
         p = plant.simulate(Inputs.make(t, cur, sup)).p_clutch
+        p = sensor(t, p) if sensor is not None else p
         pm = np.round(np.clip(p + rng.normal(0.0, noise_Pa, p.size), 0, 25e5) / LSB) * LSB
         ps = np.round((sup + rng.normal(0.0, noise_Pa, p.size)) / LSB) * LSB
         path = os.path.join(out_dir, f"{name}.csv")
@@ -41,3 +43,16 @@ def perturbed(config: ModelConfig, fractions: dict[str, float]) -> ModelConfig:
     """Uncertain parameters at the given fraction of their range (0 = min, 1 = max)."""
     vals = {n: r.min + fractions[n] * (r.max - r.min) for n, r in config.uncertain.items() if n in fractions}
     return config.with_params(**vals)
+
+
+def resonant_sensor_line(f_hz: float, zeta: float):
+    """A transducer on a stub line with a lightly damped mechanical resonance (second order, unit DC gain):
+    rig-only physics, in no catalogue (the catalogue's sensor lag is first order plus delay and cannot ring)."""
+    from scipy import signal
+
+    def sense(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+        w = 2 * np.pi * f_hz
+        b, a = signal.bilinear([w * w], [1.0, 2 * zeta * w, w * w], fs=1.0 / float(np.median(np.diff(t))))
+        return signal.lfilter(b, a, p - p[0]) + p[0]
+
+    return sense

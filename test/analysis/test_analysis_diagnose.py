@@ -41,7 +41,7 @@ def test_diagnose_names_the_concealed_effect_and_improves_the_heldout_log(dead_t
     top = rep["ranking"][0]
     assert top["effect"] == "dead_time"
     assert top["nrmse_validation"] < 0.5 * rep["base"]["nrmse_validation"]  # held-out log, never fitted
-    assert rep["validation_logs"] == [os.path.basename(logs[-1])]
+    assert rep["validation_logs"] == sorted(os.path.basename(p) for p in logs)  # each held out in turn
     assert rep["nrmse_after"] < 0.5 * rep["nrmse_calibrated"] < rep["nrmse_before"]
     delay = top["params"]["delay_s"]
     assert 0.009 < delay < 0.015
@@ -231,3 +231,79 @@ def test_decision_accepts_small_heldout_gain_only_with_very_strong_insample_evid
     assert not evidenced(0.20, -5.0)          # small gain, ordinary evidence
     assert evidenced(0.20, -34.0)             # small gain confirming very strong evidence
     assert not evidenced(0.05, -134.0)        # the held-out log must still confirm it
+
+
+def test_report_lists_the_named_effects_with_confidence_intervals(dead_time_case):
+    _, rep, *_ = dead_time_case
+    assert rep["verdict"] == "explained"
+    assert rep["effects"][0]["effect"] == rep["effect"] == "dead_time"
+    first = rep["effects"][0]
+    assert {"effect", "params", "uncertainty", "gain_heldout"} <= set(first)
+    assert first["gain_heldout"] >= 0.25
+    delay = first["uncertainty"]["delay_s"]
+    lo, hi = delay["ci95"]
+    assert 0.0 < lo < first["params"]["delay_s"] < hi      # distinguishable from no delay at all
+    assert lo < 0.012 < hi and hi - lo < 0.005              # covers the concealed 12 ms, and is informative
+    assert delay["se"] > 0
+    assert rep["decision"]["strength_distinct_from_off"] is True
+
+
+def test_an_absent_effect_is_not_distinguishable_from_zero(tmp_path):
+    from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
+    from clutch_sim_ros.analysis.calibrate import calibrate, effect_fit_params, uncertain_fit_params, uncertainty
+    from clutch_sim_ros.analysis.dataset import load_logs
+
+    cfg = load_config()
+    logs = load_logs(make_logs(perturbed(cfg, OFF_CENTRE), str(tmp_path), noise_Pa=1500.0, seed=3), cfg.params.p_s_nominal)
+    sim, unc = BatchSimulator(cfg, logs), uncertain_fit_params(cfg)
+    fps = effect_fit_params("leakage")
+    nominal = Model({p.name: getattr(cfg.params, p.name) for p in unc}, {})
+    base = calibrate(sim, unc, nominal, [0, 1, 2], max_nfev=30)        # as the diagnosis: the base first
+    start = Model(dict(base.model.params), {"leakage": {"G_leak": 2e-12}})
+    z0 = np.concatenate([[fps[0].unit_coord(2e-12)], base.z])
+    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=z0, max_nfev=8)
+    u = uncertainty(sim, res, [0, 1, 2], corr_length=3.0)
+    assert u["leakage.G_leak"]["ci95_reaches_min"]           # the data cannot tell it from no leakage
+    assert not u["k_a"]["ci95_reaches_min"] and not u["k_a"]["ci95_reaches_max"]  # a determined parameter
+
+
+def test_a_base_parameter_beyond_its_range_is_flagged_with_evidence(tmp_path):
+    from clutch_sim_ros.analysis.dataset import load_logs
+    from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
+
+    cfg = load_config()
+    rig = perturbed(cfg, {**OFF_CENTRE, "F_0": 1.6})          # spring preload 6 % of its range beyond the max
+    logs = load_logs(make_logs(rig, str(tmp_path), noise_Pa=1500.0, seed=8), cfg.params.p_s_nominal)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=["leakage"], jobs=2, progress=False, polish_top=1, max_effects=1))
+    flag = next(f for f in d.flags if f["parameter"] == "F_0")
+    assert flag["bound"] == "max" and flag["stage"] == "base calibration"
+    assert flag["pushes_beyond_range"] and "beyond the stated range" in flag["evidence"]
+    assert flag["ci95"] is not None
+
+
+def _contract_checker(repo):
+    import importlib.util
+
+    path = os.path.join(repo, "..", "shared", "checks", "report_contract.py")
+    if not os.path.isfile(path):
+        pytest.skip(f"the shared contract checker is not at {os.path.abspath(path)}")
+    spec = importlib.util.spec_from_file_location("report_contract", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_open_world_fields_pass_the_contract_checker(dead_time_case, repo):
+    logs, rep, *_ = dead_time_case
+    checker = _contract_checker(repo)
+    assert {"verdict", "effects", "flags", "effect", "ranking"} <= set(rep)
+    assert checker.problems(rep, logs) == []
+    wrong = dict(rep, verdict="none")                  # the checker does look at the added fields
+    assert checker.problems(wrong, logs)
+
+
+def test_a_small_gain_on_a_residual_that_still_stands_far_out_is_not_an_explanation():
+    from clutch_sim_ros.analysis.diagnose import evidenced
+    assert evidenced(0.20, -34.0, rest_sigma=1.2)       # a weak droop: what is left is near the noise
+    assert not evidenced(0.11, -60.0, rest_sigma=23.0)  # the least bad entry on an out-of-catalogue residual
+    assert evidenced(0.60, -60.0, rest_sigma=23.0)      # a clear gain still names the effect

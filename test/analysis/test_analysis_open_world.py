@@ -1,0 +1,49 @@
+"""Open-world diagnosis (issue 14): two concealed effects named together; physics in no catalogue -> unexplained."""
+import json
+import os
+
+import pytest
+
+from clutch_sim_ros.analysis.dataset import load_logs
+from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
+from clutch_sim_ros.core.params import load_config
+
+from .helpers_analysis import make_logs, perturbed, resonant_sensor_line
+
+OFF_CENTRE = {"k_a": 0.7, "F_0": 0.35, "C_d": 0.6, "c_v": 0.5, "V_dead": 0.4, "k_pack": 0.55}
+
+
+def test_two_concealed_effects_are_both_named_with_their_values(tmp_path):
+    cfg = load_config()
+    truth = perturbed(cfg, OFF_CENTRE).with_effects({"dead_time": {"delay_s": 0.010},
+                                                     "leakage": {"G_leak": 1.5e-11}})
+    logs = load_logs(make_logs(truth, str(tmp_path), noise_Pa=1500.0, seed=12), cfg.params.p_s_nominal)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=["dead_time", "leakage", "entrained_air"], jobs=2,
+                                            progress=False, polish_top=3))
+    assert d.verdict == "explained"
+    named = [e["effect"] for e in d.effects]
+    assert sorted(named) == ["dead_time", "leakage"] and d.effect == named[0]
+    vals = {e["effect"]: e["params"] for e in d.effects}
+    assert 0.008 < vals["dead_time"]["delay_s"] < 0.012
+    assert 0.9e-11 < vals["leakage"]["G_leak"] < 2.2e-11
+    assert set(d.final_model.effects) == {"dead_time", "leakage"}     # the final model holds both
+    for e in d.effects:
+        assert e["gain_heldout"] > 0 and not e["uncertainty"][next(iter(e["uncertainty"]))]["ci95_reaches_min"]
+    assert "leakage" in d.explanation and "dead" in d.explanation
+
+
+def test_physics_in_no_catalogue_is_answered_unexplained_with_a_description(tmp_path):
+    cfg = load_config()
+    rig = perturbed(cfg, OFF_CENTRE)
+    paths = make_logs(rig, str(tmp_path), noise_Pa=1500.0, seed=13, sensor=resonant_sensor_line(40.0, 0.06))
+    logs = load_logs(paths, cfg.params.p_s_nominal)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=["sensor_lag", "dead_time", "line_dynamics"], jobs=2,
+                                            progress=False, polish_top=3))
+    assert d.verdict == "unexplained" and d.effect == "unexplained" and d.effects == []
+    assert d.windows                                                   # where it shows
+    osc = d.residual
+    assert 30.0 < osc["oscillation_Hz"] < 50.0 and any("oscillation" in f for f in osc["features"])
+    assert d.closest and all(c["rejected_because"] for c in d.closest)
+    assert {c["effect"] for c in d.closest} <= {"sensor_lag", "dead_time", "line_dynamics"}
+    assert "Unexplained" in d.explanation and "Hz" in d.explanation
+    assert set(d.final_model.effects) == set()                         # the base model is the answer
