@@ -31,8 +31,8 @@ from ..core.effects import effect_ids, get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
 from .batchsim import BatchSimulator, Model, set_jobs
-from .calibrate import (FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params, uncertain_fit_params,
-                        uncertainty)
+from .calibrate import (FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params,
+                        uncertain_fit_params, uncertainty)
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
 from .metrics import noise_floor, nrmse
@@ -345,7 +345,8 @@ def _flag(f: dict[str, Any], unc: dict[str, dict], stage: str, effect: str | Non
     elif effect is not None:
         what = "uncertain parameter still at its limit with the effect added"
     else:
-        what = "calibrated base parameter at its range limit: the base model compensates for physics it lacks (seed 002)"
+        what = ("calibrated base parameter at its range limit: the base model compensates for physics it lacks "
+                "(seed 002)")
     if beyond:
         what += "; the fit would go beyond the stated range (the cost still falls outwards)"
     return {**f, "stage": stage, "evidence": what, "ci95": u.get("ci95"), "se": u.get("se"),
@@ -436,8 +437,9 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         rest = [c for c in (opt.candidates or effect_ids()) if c not in named]
         if not rest:
             break
-        nxt = _search_one(model_cfg, logs, replace(opt, candidates=rest, polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
-                                                   refine_top=min(opt.refine_top, NEXT_REFINE_TOP)))
+        narrower = replace(opt, candidates=rest, polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
+                           refine_top=min(opt.refine_top, NEXT_REFINE_TOP))
+        nxt = _search_one(model_cfg, logs, narrower)
         if nxt.verdict != "explained":
             first.decision.setdefault("next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items()
                                                                                  if k != "rule"}})
@@ -475,7 +477,8 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     effects = []
     for d in stages:
         e = dict(d.effects[0])
-        e["params"] = {**e["params"], **{p.name: p.value(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}}
+        joint_vals = {p.name: p.value(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}
+        e["params"] = {**e["params"], **joint_vals}
         e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
         effects.append(e)
     flags = [f for f in first.flags if f["stage"] == "base calibration"]
@@ -491,8 +494,8 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
                   unc_joint, first.sims_nominal, first.sims_calibrated, sims_final)
     d.stages = [x.ranking for x in stages]
     sigma = [first.noise_floor[lg.name] for lg in clogs]
-    d.residual = describe_residual(clogs, [s if s is not None else by_name[lg.name][0].p_meas for lg, s in zip(clogs, fin)],
-                                   model_config(config, joint.model).params, sigma, first.windows)
+    fin_ok = [s if s is not None else lg.p_meas for lg, s in zip(clogs, fin)]
+    d.residual = describe_residual(clogs, fin_ok, model_config(config, joint.model).params, sigma, first.windows)
     d.explanation = explain(d, effects[0]["params"], given)
     return d
 
@@ -789,7 +792,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
         residual = describe_residual(logs, [s if s is not None else c for s, c in zip(fin_sims, cal_sims)],
                                      cal_cfg.params, sigma, windows)
-        closest = [] if chosen is not None else _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr)
+        closest = ([] if chosen is not None else
+                   _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr))
         bar.tick("final model")
     finally:
         bar.close()

@@ -23,7 +23,7 @@ from .dataset import load_logs
 from .diagnose import DiagnoseOptions, diagnose
 from .metrics import nrmse
 
-__all__ = ["CaseResult", "run_case", "run_benchmark", "summarise", "format_summary"]
+__all__ = ["CaseResult", "run_case", "run_benchmark", "summarise", "format_summary", "per_kind", "format_kinds"]
 
 
 @dataclass
@@ -44,6 +44,10 @@ class CaseResult:
     decision: dict[str, Any] | None = None
     ranking: list[dict[str, Any]] | None = None
     base_validation: float | None = None
+    kind: str = "single"                      # single | pair | out-of-catalogue | effect-free
+    truth_effects: list[str] | None = None    # the concealed effects (a pair has two)
+    predicted_effects: list[str] | None = None  # every effect the diagnosis named, in order
+    verdict: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -69,18 +73,21 @@ def run_case(case_dir: str, logs: Sequence[str], config: ModelConfig, jobs: int 
                       "decision": {k: v for k, v in d.decision.items() if k != "rule"},
                       "ranking": [{"effect": c.effect, "nrmse_fit": c.nrmse_fit, "nrmse_validation": c.nrmse_validation,
                                    "delta_bic": c.dbic, "score": c.score} for c in d.ranking[:4]],
-                      "base_validation": d.base.nrmse_validation}
+                      "base_validation": d.base.nrmse_validation, "verdict": d.verdict,
+                      "predicted_effects": [e["effect"] for e in d.effects]}
 
 
 def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discovery", n_none: int | None = None,
                   effects: Sequence[str] | None = None, jobs: int | None = None,
-                  on_case: Callable[[CaseResult], None] | None = None) -> list[CaseResult]:
+                  on_case: Callable[[CaseResult], None] | None = None, n_pair: int | None = None,
+                  n_ooc: int | None = None) -> list[CaseResult]:
     """Generate (or reuse) the suite under out_dir/cases and diagnose every case blind."""
     from ..truth import TRUTH_FILE, generate_suite
 
     cases_dir = os.path.join(out_dir, "cases")
     suite_file = os.path.join(cases_dir, "suite.json")
-    key = {"seed": int(seed), "n_per_effect": int(n_per_effect), "n_none": n_none, "effects": list(effects or [])}
+    key = {"seed": int(seed), "n_per_effect": int(n_per_effect), "n_none": n_none, "effects": list(effects or []),
+           "n_pair": n_pair, "n_ooc": n_ooc, "generator": 2}
     key_file = os.path.join(out_dir, "suite_key.json")
     cases: list[tuple[str, list[str]]] = []
     if os.path.isfile(suite_file) and os.path.isfile(key_file) and json.load(open(key_file)) == key:
@@ -91,7 +98,7 @@ def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discover
     else:
         os.makedirs(out_dir, exist_ok=True)
         infos = generate_suite(n_per_effect, seed, cases_dir, n_none=n_none, effects=effects,
-                               jobs=max(1, int(jobs or 1)))
+                               jobs=max(1, int(jobs or 1)), n_pair=n_pair, n_ooc=n_ooc)
         with open(key_file, "w", encoding="utf-8") as fh:
             json.dump(key, fh)
         cases = [(i.case_dir, list(i.logs)) for i in infos]
@@ -102,7 +109,10 @@ def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discover
         # scoring only: the truth is read after the diagnosis has answered
         with open(os.path.join(cdir, TRUTH_FILE), encoding="utf-8") as fh:
             truth = json.load(fh)
-        res = CaseResult(os.path.basename(cdir), truth["effect"], predicted, truth_params=truth.get("params", {}), **fig)
+        kind = truth.get("kind", "effect-free" if truth["effect"] == "none" else "single")
+        concealed = truth.get("effects", [] if truth["effect"] == "none" else [truth["effect"]])
+        res = CaseResult(os.path.basename(cdir), truth["effect"], predicted, truth_params=truth.get("params", {}),
+                         kind=kind, truth_effects=concealed, **fig)
         results.append(res)
         if on_case is not None:
             on_case(res)
@@ -119,7 +129,67 @@ def _programme_order(cdir: str, logs: list[str]) -> list[str]:
     return [os.path.join(cdir, f) for f in order if f in logs] + [os.path.join(cdir, f) for f in rest]
 
 
+def _named(r: CaseResult) -> list[str]:
+    if r.predicted_effects is not None:
+        return list(r.predicted_effects)
+    return [] if r.predicted in ("none", "unexplained") else [r.predicted]
+
+
+def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
+    """The issue-14 figures per case kind: single top-1; pair both / at least one named; out of catalogue
+    no catalogue name (and how often `unexplained`); effect-free false alarms; held-out error improved
+    whenever something was named."""
+    out: dict[str, dict[str, Any]] = {}
+    for kind in ("single", "pair", "out-of-catalogue", "effect-free"):
+        rs = [r for r in results if r.kind == kind]
+        if not rs:
+            continue
+        named = [r for r in rs if _named(r)]
+        row: dict[str, Any] = {"n": len(rs), "named": len(named),
+                               "heldout_improved_when_named": (sum(r.heldout_after < r.heldout_before for r in named),
+                                                               len(named)),
+                               "median_runtime_s": float(np.median([r.runtime_s for r in rs]))}
+        if kind == "single":
+            row["top1"] = sum(r.predicted == r.truth for r in rs)
+        elif kind == "pair":
+            row["both_named"] = sum(set(r.truth_effects or []) <= set(_named(r)) for r in rs)
+            row["at_least_one"] = sum(bool(set(r.truth_effects or []) & set(_named(r))) for r in rs)
+        elif kind == "out-of-catalogue":
+            row["no_catalogue_name"] = sum(not _named(r) for r in rs)
+            row["unexplained"] = sum(r.verdict == "unexplained" for r in rs)
+        else:
+            row["false_alarms"] = sum(r.predicted != "none" for r in rs)
+            row["unexplained"] = sum(r.verdict == "unexplained" for r in rs)
+        out[kind] = row
+    return out
+
+
+TARGETS = {"single": ("top1", 0.95, ">="), "pair": ("both_named", 0.80, ">="),
+           "out-of-catalogue": ("no_catalogue_name", 0.90, ">="), "effect-free": ("false_alarms", 0.05, "<=")}
+
+
+def format_kinds(kinds: dict[str, dict[str, Any]]) -> str:
+    """The per-kind table (markdown), as README and docs/diagnosis.md print it."""
+    lines = ["| kind | cases | measure | result | target | held-out error improved when named | median time |",
+             "|---|---|---|---|---|---|---|"]
+    for kind, row in kinds.items():
+        key, target, op = TARGETS[kind]
+        n = row["n"]
+        measures = [(key, row[key])] + ([("at_least_one", row["at_least_one"])] if kind == "pair" else []) + (
+            [("unexplained", row["unexplained"])] if "unexplained" in row else [])
+        txt = "; ".join(f"{m.replace('_', ' ')} {v}/{n} ({100 * v / n:.0f} %)" for m, v in measures)
+        imp, nn = row["heldout_improved_when_named"]
+        also = " (at least one >= 95 %)" if kind == "pair" else ""
+        lines.append(f"| {kind} | {n} | {key.replace('_', ' ')} | {txt} | {op} {100 * target:.0f} %{also} | "
+                     f"{imp}/{nn} | {row['median_runtime_s']:.0f} s |")
+    return "\n".join(lines)
+
+
 def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
+    kinds = per_kind(results)
+    results = [r for r in results if r.kind in ("single", "effect-free")]   # the confusion matrix: single + none
+    if not results:
+        return {"per_kind": kinds}
     labels = sorted({r.truth for r in results} | {r.predicted for r in results}, key=lambda s: (s == "none", s))
     conf = {t: {p: 0 for p in labels} for t in labels}
     for r in results:
@@ -138,10 +208,13 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
         "median_heldout_before": float(np.median([r.heldout_before for r in eff])) if eff else float("nan"),
         "median_heldout_after": float(np.median([r.heldout_after for r in eff])) if eff else float("nan"),
         "median_runtime_s": float(np.median([r.runtime_s for r in results])) if results else float("nan"),
+        "per_kind": kinds,
     }
 
 
 def format_summary(s: dict[str, Any]) -> str:
+    if "labels" not in s:
+        return format_kinds(s["per_kind"])
     labels = s["labels"]
     short = {lab: lab[:8] for lab in labels}
     w = max(len(lab) for lab in labels) + 2
@@ -150,13 +223,14 @@ def format_summary(s: dict[str, Any]) -> str:
     for t in labels:
         lines.append(f"{t:<{w}s}" + " ".join(f"{s['confusion'][t][p]:>8d}" for p in labels))
     lines += [
-        f"top-1 accuracy on effect cases: {100 * s['top1_accuracy']:.1f} % ({s['n_effect_cases']} cases; target >= 90 %)",
-        f"false-alarm rate on none cases: {100 * s['false_alarm_rate']:.1f} % ({s['n_none_cases']} cases; target <= 10 %)",
+        f"top-1 accuracy on effect cases: {100 * s['top1_accuracy']:.1f} % ({s['n_effect_cases']} cases; target >= 95 %)",
+        f"false-alarm rate on none cases: {100 * s['false_alarm_rate']:.1f} % ({s['n_none_cases']} cases; target <= 5 %)",
         f"overall accuracy: {100 * s['overall_accuracy']:.1f} % of {s['n_cases']} cases",
         f"held-out NRMSE improved (after < calibrated base) in {100 * s['heldout_improved_fraction']:.1f} % of effect "
         f"cases (target >= 90 %)",
         f"median held-out NRMSE on effect cases: nominal {100 * s['median_heldout_nominal']:.2f} %, calibrated base "
         f"(before) {100 * s['median_heldout_before']:.2f} %, diagnosed model (after) {100 * s['median_heldout_after']:.2f} %",
         f"median diagnosis time per case: {s['median_runtime_s']:.1f} s",
+        "", "per kind:", format_kinds(s["per_kind"]),
     ]
     return "\n".join(lines)

@@ -1,16 +1,20 @@
-"""The truth generator: a simulated test rig that writes bench logs with ONE concealed effect (or none).
+"""The truth generator: a simulated test rig that writes bench logs with concealed effects (or none).
 
-Kept apart from the diagnosis on purpose: it imports neither `clutch_sim_ros.core.effects` (the candidate
-plug-ins) nor `clutch_sim_ros.analysis`; its effects are richer physical forms (truth/effects.py)
-integrated by scipy's Radau on its own compiled right-hand side (truth/rig.py).
+Kept apart from the diagnosis on purpose: it imports neither the candidate plug-ins, nor the model's
+kernel, nor `clutch_sim_ros.analysis` (only the config's parameter values, by name); its nominal physics
+has its own forms (truth/physics.py), its effects are richer physical forms (truth/effects.py), integrated
+by scipy's Radau on its own compiled right-hand side (truth/rig.py). A case conceals one catalogue effect,
+a pair 'a+b' (one input-side effect, dead time or deadband, with one in-rig effect), rig-only physics in no
+catalogue (truth/effects.py OUT_OF_CATALOGUE), or nothing.
 
     info = generate_case("leakage", seed=3, out_dir="cases/c3")     # 4 logs + truth.json
     infos = generate_suite(n_per_effect=3, seed=1, out_dir="suite")  # shuffled, opaque case names
 
-Each case: uncertain base parameters drawn uniformly within config/valve_clutch.yaml `uncertain:`, sensor
+Each case: uncertain base parameters drawn uniformly within config/valve_clutch.yaml `uncertain:` (or up to
+half a range beyond either end, `wide_base`), sensor
 noise 0.01-0.03 bar rms, 12-bit quantisation on 0-25 bar, current command at 1 mA, the standard programme
-(step 10 bar, staircase 10 bar, TCU shift 10 bar, step at 8 or 12 bar). The log metadata never names the
-effect; the truth goes to `truth.json` next to the logs.
+(step 10 bar, staircase 10 bar, TCU shift 10 bar, step at 8 or 12 bar). Nothing in a log's metadata
+reveals its case; the truth goes to `truth.json` next to the logs.
 """
 from __future__ import annotations
 
@@ -24,12 +28,12 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core import kernel as K
-from ..core.params import PARAM_INDEX, load_config
+from ..core.params import load_config
 from ..errors import ConfigError
 from ..io.benchlog import write_csv
-from .effects import CODES, DEAD, DEADBAND, TRUTH_EFFECTS
+from .effects import CODES, DEAD, DEADBAND, OUT_OF_CATALOGUE, TRUTH_EFFECTS
 from .programme import standard_programme
+from .physics import INDEX, K_A, rig_parameters
 from .rig import rig_simulate
 
 __all__ = ["CaseInfo", "generate_case", "generate_suite", "EFFECT_IDS", "SENSOR_FULL_SCALE_PA", "SENSOR_BITS",
@@ -71,7 +75,7 @@ def _play(u: np.ndarray, r: float) -> np.ndarray:
 
 def _driver_input(effect: str, d: dict, t: np.ndarray, cmd: np.ndarray, rng: np.random.Generator):
     """The command as the valve driver receives it: (time grid, values), piecewise linear."""
-    code = CODES[effect]
+    code = CODES[effect] if effect else CODES["none"]
     if code == DEAD:
         jitter = rng.uniform(0.0, d["jitter_s"], t.size)
         return t + d["delay_s"] + jitter, cmd.copy()
@@ -90,35 +94,64 @@ def _case_tag(effect: str, seed: int) -> str:
     return hashlib.sha256(f"{effect}:{seed}".encode()).hexdigest()[:10]
 
 
+INPUT_SIDE = ("dead_time", "current_deadband")   # effects on the command, applied before the rig's ODE
+
+
+def _split_pair(effect: str) -> tuple[str, str]:
+    """A concealed pair 'a+b' as (input-side effect, in-rig effect): the rig's ODE holds one effect form,
+    the driver input the other; '' where there is none."""
+    parts = effect.split("+")
+    inp = [p for p in parts if p in INPUT_SIDE]
+    rig = [p for p in parts if p not in INPUT_SIDE]
+    if len(parts) > 2 or len(inp) > 1 or len(rig) > 1 or any(p not in CODES or p == "none" for p in parts):
+        raise ConfigError(f"unknown truth effect '{effect}' (known: none, {', '.join(EFFECT_IDS)}, or a pair "
+                          f"'a+b' of one of {', '.join(INPUT_SIDE)} and one other)")
+    return (inp[0] if inp else ""), (rig[0] if rig else "")
+
+
+WIDE_BASE = 0.5   # a wide-base case draws every uncertain parameter up to half its range beyond either end
+
+
 def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench-R",
-                  tests: Sequence[int] | None = None) -> CaseInfo:
-    """Draw one rig (base parameters, noise, one concealed effect or none), run the programme, write
-    the four logs and truth.json into out_dir; deterministic for (effect, seed).
+                  tests: Sequence[int] | None = None, wide_base: bool = False) -> CaseInfo:
+    """Draw one rig (base parameters, noise, one concealed effect, a concealed pair 'a+b', or none), run the
+    programme, write the four logs and truth.json into out_dir; deterministic for (effect, seed).
 
     `tests` selects programme entries by index (0 step, 1 staircase, 2 shift, 3 step at 8/12 bar) for
     quick runs; every log draws its noise from its own stream, so a subset reproduces the same files."""
     effect = "none" if effect in (None, "none") else effect
-    if effect not in CODES:
-        raise ConfigError(f"unknown truth effect '{effect}' (known: none, {', '.join(EFFECT_IDS)})")
+    inp, in_rig = ("", "") if effect == "none" else _split_pair(effect)
     t_start = time.perf_counter()
     cfg = load_config(None)
-    code = CODES[effect]
+    # one random stream per (seed, effect): a single effect keeps its historical stream
+    code = CODES[effect] if effect in CODES else 100 + 11 * CODES[inp] + CODES[in_rig]
     rng = np.random.default_rng([int(seed), code])
-    P = cfg.params.to_array()
+    P = rig_parameters(cfg.params)
     base = {}
+    outside = []
     for name, rngd in cfg.uncertain.items():
-        base[name] = float(rng.uniform(rngd.min, rngd.max))
-        P[PARAM_INDEX[name]] = base[name]
+        spread = WIDE_BASE * (rngd.max - rngd.min) if wide_base else 0.0
+        base[name] = float(rng.uniform(rngd.min - spread, rngd.max + spread))
+        P[INDEX[name]] = base[name]
+        if not rngd.min <= base[name] <= rngd.max:
+            outside.append(name)
     noise = float(rng.uniform(0.01e5, 0.03e5))
     second_supply = float(rng.choice([8.0e5, 12.0e5]))
-    if effect == "none":
-        eparams, E, form, equiv = {}, np.zeros(8), "nominal plant", {}
-    else:
-        te = TRUTH_EFFECTS[effect]
-        eparams = te.draw(rng, P[K.K_A])
-        E, form, equiv = te.pack(eparams), te.form, te.equivalent(eparams)
+    eparams: dict = {}
+    forms, equiv = [], {}
+    E, rig_code = np.zeros(8), CODES["none"]
+    for eff in (inp, in_rig):
+        if not eff:
+            continue
+        te = TRUTH_EFFECTS[eff]
+        d = te.draw(rng, P[K_A])
+        eparams[eff] = d
+        forms.append(te.form)
+        equiv[eff] = te.equivalent(d)
+        if eff == in_rig:
+            E, rig_code = te.pack(d), CODES[eff]
+    single = effect in CODES and effect != "none"
     os.makedirs(out_dir, exist_ok=True)
-    tag = _case_tag(effect, seed)
     logs = []
     programme = standard_programme(second_supply)
     chosen = range(len(programme)) if tests is None else sorted(set(tests))
@@ -126,18 +159,23 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
         spec = programme[k]
         log_rng = np.random.default_rng([int(seed), code, 100 + k])
         t, cmd = spec.profile()
-        tu, uu = _driver_input(effect, eparams, t, cmd, log_rng)
-        res = rig_simulate(P, code, E, t, tu, uu, spec.supply_Pa)
+        tu, uu = _driver_input(inp, eparams.get(inp, {}), t, cmd, log_rng) if inp else (t.copy(), cmd.copy())
+        res = rig_simulate(P, rig_code, E, t, tu, uu, spec.supply_Pa)
         p_meas = _quantise(res["p_sensed"] + log_rng.normal(0.0, noise, t.size))
         ps_meas = _quantise(spec.supply_Pa + log_rng.normal(0.0, noise, t.size))
         path = os.path.join(out_dir, f"{spec.name}.csv")
+        # nothing in a log may reveal its case: no case tag, only what a real bench would write
         meta = {"rig": rig, "test": spec.label, "sample_rate_Hz": "1000", "p_supply_setpoint_bar": f"{spec.supply_Pa / 1e5:g}",
-                "oil_temp_C": "60", "case": tag, "sensor": "p_clutch 0-25 bar 12 bit"}
+                "oil_temp_C": "60", "sensor": "p_clutch 0-25 bar 12 bit"}
         write_csv(path, {"time_s": t, "current_cmd_A": cmd, "p_supply_Pa": ps_meas, "p_clutch_Pa": p_meas}, meta,
                   formats={"p_supply_Pa": "%.1f", "p_clutch_Pa": "%.1f"})
         logs.append(path)
-    truth = {"effect": effect, "form": form, "params": eparams, "candidate_equivalent": equiv,
-             "base_params": base, "noise_rms_Pa": noise, "seed": int(seed), "case": tag,
+    truth = {"effect": effect, "effects": [e for e in (inp, in_rig) if e] if effect != "none" else [],
+             "form": "; ".join(forms) or "nominal plant",
+             "params": eparams[effect] if single else eparams,
+             "candidate_equivalent": equiv[effect] if single else equiv,
+             "kind": _kind(effect), "base_params": base, "base_outside_ranges": outside, "noise_rms_Pa": noise,
+             "seed": int(seed), "case": _case_tag(effect, seed),
              "logs": [os.path.basename(p) for p in logs], "supply_Pa": [programme[k].supply_Pa for k in chosen]}
     truth_path = os.path.join(out_dir, TRUTH_FILE)
     with open(truth_path, "w", encoding="utf-8") as fh:
@@ -145,31 +183,52 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
     return CaseInfo(out_dir, effect, int(seed), logs, truth_path, time.perf_counter() - t_start, truth)
 
 
+def _kind(effect: str) -> str:
+    """The benchmark's case kinds: single (a catalogue effect), pair, out-of-catalogue, effect-free."""
+    if effect == "none":
+        return "effect-free"
+    if "+" in effect:
+        return "pair"
+    return "out-of-catalogue" if effect in OUT_OF_CATALOGUE else "single"
+
+
 def _one(job: tuple) -> CaseInfo:
-    eff, case_seed, case_dir, tests = job
-    return generate_case(eff, case_seed, case_dir, tests=tests)
+    eff, case_seed, case_dir, tests, wide = job
+    return generate_case(eff, case_seed, case_dir, tests=tests, wide_base=wide)
 
 
 def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | None = None,
                    effects: Sequence[str] | None = None, jobs: int = 1,
-                   tests: Sequence[int] | None = None) -> list[CaseInfo]:
-    """n_per_effect cases of every effect plus n_none (default 2 n_per_effect) effect-free cases, in a
-    seeded random order under opaque names case_000, case_001, ...; writes suite.json (case list only)."""
-    effects = list(EFFECT_IDS if effects is None else effects)
-    for e in effects:
-        if e not in TRUTH_EFFECTS:
-            raise ConfigError(f"unknown truth effect '{e}' (known: {', '.join(EFFECT_IDS)})")
+                   tests: Sequence[int] | None = None, n_pair: int | None = None,
+                   n_ooc: int | None = None) -> list[CaseInfo]:
+    """The benchmark suite, in a seeded random order under opaque names case_000, case_001, ...:
+    n_per_effect cases of every catalogue effect (single), n_pair concealed pairs (default 3 n_per_effect:
+    one input-side effect with one in-rig effect, drawn), n_ooc out-of-catalogue cases (default 2
+    n_per_effect) and n_none effect-free cases (default 2 n_per_effect; every other one with its base
+    parameters drawn partly outside the calibration ranges). Writes suite.json (case list only)."""
+    singles = [e for e in EFFECT_IDS if e not in OUT_OF_CATALOGUE] if effects is None else list(effects)
+    for e in singles:
+        if e not in TRUTH_EFFECTS or e in OUT_OF_CATALOGUE:
+            known = ", ".join(x for x in EFFECT_IDS if x not in OUT_OF_CATALOGUE)
+            raise ConfigError(f"unknown truth effect '{e}' (known: {known})")
     n_none = 2 * n_per_effect if n_none is None else n_none
-    if n_per_effect < 0 or n_none < 0 or n_per_effect * len(effects) + n_none == 0:
+    n_pair = 3 * n_per_effect if n_pair is None else n_pair
+    n_ooc = 2 * n_per_effect if n_ooc is None else n_ooc
+    if min(n_per_effect, n_none, n_pair, n_ooc) < 0 or n_per_effect * len(singles) + n_none + n_pair + n_ooc == 0:
         raise ConfigError(f"need at least one case (n_per_effect = {n_per_effect}, n_none = {n_none})")
     rng = np.random.default_rng(seed)
-    plan = [(e, k) for e in effects for k in range(n_per_effect)] + [("none", k) for k in range(n_none)]
+    in_rig = [e for e in EFFECT_IDS if e not in INPUT_SIDE and e not in OUT_OF_CATALOGUE]
+    pairs = [f"{rng.choice(INPUT_SIDE)}+{rng.choice(in_rig)}" for _ in range(n_pair)]
+    plan = ([(e, k, False) for e in singles for k in range(n_per_effect)]
+            + [(p, k, False) for k, p in enumerate(pairs)]
+            + [(OUT_OF_CATALOGUE[k % len(OUT_OF_CATALOGUE)], k, False) for k in range(n_ooc)]
+            + [("none", k, k % 2 == 1) for k in range(n_none)])
     order = rng.permutation(len(plan))
     jobs_list = []
     for pos, j in enumerate(order):
-        eff, k = plan[j]
+        eff, k, wide = plan[j]
         case_seed = int(seed) * 1000 + k
-        jobs_list.append((eff, case_seed, os.path.join(out_dir, f"case_{pos:03d}"), tests))
+        jobs_list.append((eff, case_seed, os.path.join(out_dir, f"case_{pos:03d}"), tests, wide))
     os.makedirs(out_dir, exist_ok=True)
     if jobs > 1:
         from concurrent.futures import ProcessPoolExecutor

@@ -18,6 +18,8 @@ visible above the 0.01-0.03 bar sensor noise yet realistic for a transmission be
     current_deadband driver hysteresis (play) + deadband with a rounded knee    play + sharp deadband
     sensor_lag       second-order sensor (natural frequency, damping)          first-order lag + delay
     seal_friction    Stribeck seal friction with a lagged friction state       Coulomb, direction state
+    sensor_resonance the transducer on a stub line: a lightly damped            (none: rig-only physics)
+                     Helmholtz resonance, 30-50 Hz, damping ratio 0.04-0.12
 """
 from __future__ import annotations
 
@@ -27,15 +29,18 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["TruthEffect", "TRUTH_EFFECTS", "NE", "CODES", "N_EXTRA"]
+__all__ = ["TruthEffect", "TRUTH_EFFECTS", "NE", "CODES", "N_EXTRA", "OUT_OF_CATALOGUE"]
 
 NE = 8
-NONE, DEAD, COIL, SPOOL, LEAK, SUPPLY, LINE, AIR, DEADBAND, SENSOR, SEAL = range(11)
+NONE, DEAD, COIL, SPOOL, LEAK, SUPPLY, LINE, AIR, DEADBAND, SENSOR, SEAL, RESONANCE = range(12)
 CODES = {"none": NONE, "dead_time": DEAD, "coil_dynamics": COIL, "spool_friction": SPOOL, "leakage": LEAK,
          "supply_sag": SUPPLY, "line_dynamics": LINE, "entrained_air": AIR, "current_deadband": DEADBAND,
-         "sensor_lag": SENSOR, "seal_friction": SEAL}
+         "sensor_lag": SENSOR, "seal_friction": SEAL, "sensor_resonance": RESONANCE}
+# rig-only physics, in no catalogue of the diagnosis (the benchmark's out-of-catalogue kind)
+OUT_OF_CATALOGUE = ("sensor_resonance",)
 # extra ODE states each form adds to the six nominal ones
-N_EXTRA = {NONE: 0, DEAD: 0, COIL: 2, SPOOL: 0, LEAK: 0, SUPPLY: 1, LINE: 4, AIR: 1, DEADBAND: 0, SENSOR: 2, SEAL: 1}
+N_EXTRA = {NONE: 0, DEAD: 0, COIL: 2, SPOOL: 0, LEAK: 0, SUPPLY: 1, LINE: 4, AIR: 1, DEADBAND: 0, SENSOR: 2, SEAL: 1,
+           RESONANCE: 2}
 
 RHO = 850.0
 MU = 0.02          # Pa s, ATF around 60 C
@@ -173,6 +178,11 @@ def _eq_sensor(d):
     return {"latency_sensor_s": 2 * d["zeta"] / (2 * math.pi * d["f_n_Hz"])}
 
 
+# ---- sensor stub-line resonance (out of catalogue) ------------------------------------------
+def _draw_resonance(rng, _ka):
+    return {"f_n_Hz": _u(rng, 30.0, 50.0), "zeta": _u(rng, 0.04, 0.12)}
+
+
 # ---- seal -------------------------------------------------------------------------------------
 def _draw_seal(rng, _ka):
     fc = _u(rng, 12.0, 35.0)
@@ -207,6 +217,8 @@ TRUTH_EFFECTS: dict[str, TruthEffect] = {
                                     lambda d: {"deadband_A": d["deadband_A"],
                                                "hysteresis_half_A": d["hysteresis_half_A"]}),
     "sensor_lag": TruthEffect("sensor_lag", "second-order pressure sensor", _draw_sensor, _pack_sensor, _eq_sensor),
+    "sensor_resonance": TruthEffect("sensor_resonance", "transducer on a stub line: lightly damped Helmholtz "
+                                    "resonance (rig-only physics)", _draw_resonance, _pack_sensor, lambda d: {}),
     "seal_friction": TruthEffect("seal_friction", "Stribeck piston-seal friction with a lagged friction state",
                                  _draw_seal, _pack_seal, lambda d: {"F_seal_N": d["F_coulomb_N"]}),
 }

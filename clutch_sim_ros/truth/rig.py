@@ -1,10 +1,10 @@
 """The rig's physics: the nominal plant equations plus one concealed effect in a richer form, integrated by
 scipy's Radau (a separate model on purpose — not the fast kernel the diagnosis fits).
 
-The right-hand side is compiled with numba and built from the core's scalar physics (core/kernel.py:
-orifice_flow, stage_compliances, clutch_compliance, parameter indices); the clutch node is integrated in
-pressure form (dp_r/dt = Q / C_cl) as in the plant reference. States: the six of the reference, then the
-effect's extra states (truth/effects.py N_EXTRA). The Jacobian is a compiled forward difference.
+The right-hand side is compiled with numba from the rig's own nominal physics (truth/physics.py: its own
+parameter vector, orifice law and clutch-node compliance; nothing of the fitted model's kernel); the clutch
+node is integrated in pressure form (dp_r/dt = Q / C_cl) as in the plant reference. States: the six of the
+reference, then the effect's extra states (truth/effects.py N_EXTRA). The Jacobian is a compiled forward difference.
 """
 from __future__ import annotations
 
@@ -14,34 +14,12 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from ..core import kernel as K
+from . import physics as ph
 from ..errors import SimulationError
-from .effects import AIR, COIL, LEAK, LINE, N_EXTRA, P_ATM, SEAL, SENSOR, SPOOL, SUPPLY
+from .effects import AIR, COIL, LEAK, LINE, N_EXTRA, P_ATM, RESONANCE, SEAL, SENSOR, SPOOL, SUPPLY
 
 __all__ = ["rig_simulate", "rig_rhs", "n_states"]
 
-_AUG0 = np.zeros(K.NAUG)   # the core's hooks stay off: the rig adds its own physics
-
-
-@njit(cache=True, inline="always")
-def _sig(z):
-    if z >= 0.0:
-        return 1.0 / (1.0 + math.exp(-z))
-    e = math.exp(z)
-    return e / (1.0 + e)
-
-
-@njit(cache=True, error_model="numpy")
-def _shifted_compliance(P, p, shift):
-    """C_cl(p) with the stroke and contact thresholds raised by `shift` [Pa], and dV/dshift."""
-    c1, c2, c3, c4, p_pre, p_con = K.stage_compliances(P)
-    ws = P[K.W_S]
-    s1 = _sig((p - P[K.P_FILL]) / ws)
-    s2 = _sig((p - p_pre - shift) / ws)
-    s3 = _sig((p - p_con - shift) / ws)
-    c = c1 + (c2 - c1) * s1 + (c3 - c2) * s2 + (c4 - c3) * s3
-    dv_dshift = -((c3 - c2) * s2 + (c4 - c3) * s3)
-    return c, dv_dshift
 
 
 @njit(cache=True, error_model="numpy")
@@ -59,7 +37,7 @@ def _interp(tu, uu, t):
 
 
 @njit(cache=True, error_model="numpy")
-def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
+def rig_rhs(t, y, P, E, code, tu, uu, ps, f):
     """dy/dt of the rig (nominal plant + effect `code` with parameters E) into f."""
     for k in range(f.shape[0]):
         f[k] = 0.0
@@ -70,7 +48,7 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
     pc = y[3]
     pd = y[4]
     pr = y[5]
-    g = P[K.K_B] + x
+    g = P[ph.K_B] + x
     # ---- coil: magnetic circuit + PI driver (states 6 = coil current, 7 = integrator voltage) ----
     i_drive = u
     if code == COIL:
@@ -78,9 +56,9 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
         ic = y[6]
         z = y[7]
         # L(x) consistent with F_mag = 1/2 i^2 dL/dx = k_a i^2 / (2 (k_b + x)^2)
-        L = L0 + P[K.K_A] * (1.0 / P[K.K_B] - 1.0 / g)
+        L = L0 + P[ph.K_A] * (1.0 / P[ph.K_B] - 1.0 / g)
         L = max(L, 0.3 * L0)
-        dL_dx = P[K.K_A] / (g * g)
+        dL_dx = P[ph.K_A] / (g * g)
         e = u - ic
         vcmd = kp * e + z
         vout = min(max(vcmd, -vbat), vbat)
@@ -91,29 +69,29 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
         else:
             f[7] = ki * e
         i_drive = ic
-    f[0] = (i_drive - i_f) / P[K.TAU_F]
-    fmag = P[K.K_A] * i_f * i_f / (2.0 * g * g)
+    f[0] = (i_drive - i_f) / P[ph.TAU_F]
+    fmag = P[ph.K_A] * i_f * i_f / (2.0 * g * g)
     fhs = 0.0
-    if x > P[K.X_MAX]:
-        fhs = -P[K.K_STOP] * (x - P[K.X_MAX]) - P[K.D_STOP] * v
-    elif x < -P[K.X_MAX]:
-        fhs = -P[K.K_STOP] * (x + P[K.X_MAX]) - P[K.D_STOP] * v
+    if x > P[ph.X_MAX]:
+        fhs = -P[ph.K_STOP] * (x - P[ph.X_MAX]) - P[ph.D_STOP] * v
+    elif x < -P[ph.X_MAX]:
+        fhs = -P[ph.K_STOP] * (x + P[ph.X_MAX]) - P[ph.D_STOP] * v
     ffr = 0.0
     if code == SPOOL:
         fc, fs, vs, cx, ve = E[0], E[1], E[2], E[3], E[4]
         ffr = -(fc + (fs - fc) * math.exp(-(v / vs) ** 2)) * math.tanh(v / ve) - cx * v
     f[1] = v
-    f[2] = (fmag - P[K.A_C] * pc + P[K.A_D] * pd - P[K.F_0] - P[K.K_E] * x - P[K.C_V] * v + fhs + ffr) / P[K.M_V]
+    f[2] = (fmag - P[ph.A_C] * pc + P[ph.A_D] * pd - P[ph.F_0] - P[ph.K_E] * x - P[ph.C_V] * v + fhs + ffr) / P[ph.M_V]
     pn = y[6] if code == LINE else pr        # the chamber the valve regulates
     pss = y[6] if code == SUPPLY else ps     # pressure at the valve's supply port
-    qc = P[K.G_C] * (pn - pc)
-    qd = P[K.G_D] * (pn - pd)
-    f[3] = P[K.BETA] / (P[K.V_C] - P[K.A_C] * x) * (qc + P[K.A_C] * v)
-    f[4] = P[K.BETA] / (P[K.V_D] + P[K.A_D] * x) * (qd - P[K.A_D] * v)
-    a_s = P[K.W] * max(x, 0.0) + P[K.A_LEAK]
-    a_t = P[K.W] * max(-x, 0.0) + P[K.A_LEAK]
-    qs = K.orifice_flow(P, a_s, pss - pn)[0]
-    qt = K.orifice_flow(P, a_t, pn - P[K.P_T])[0]
+    qc = P[ph.G_C] * (pn - pc)
+    qd = P[ph.G_D] * (pn - pd)
+    f[3] = P[ph.BETA] / (P[ph.V_C] - P[ph.A_C] * x) * (qc + P[ph.A_C] * v)
+    f[4] = P[ph.BETA] / (P[ph.V_D] + P[ph.A_D] * x) * (qd - P[ph.A_D] * v)
+    a_s = P[ph.W] * max(x, 0.0) + P[ph.A_LEAK]
+    a_t = P[ph.W] * max(-x, 0.0) + P[ph.A_LEAK]
+    qs = ph.orifice_flow(P, a_s, pss - pn)
+    qt = ph.orifice_flow(P, a_t, pn - P[ph.P_T])
     q_net = qs - qt - qc - qd
     q_cl = q_net
     if code == LINE:
@@ -130,23 +108,23 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
         f[9] = (pm - pr - 0.5 * rt * q2 - 0.5 * r2 * q2 * math.sqrt(q2 * q2 + qe * qe)) / (0.5 * it)
         q_cl = q2
     if code == LEAK:
-        q_cl -= E[0] * (pr - P[K.P_T]) + K.orifice_flow(P, E[1], pr - P[K.P_T])[0]
+        q_cl -= E[0] * (pr - P[ph.P_T]) + ph.orifice_flow(P, E[1], pr - P[ph.P_T])
     if code == SUPPLY:
         rdr, qmax, vg, frac, npol = E[0], E[1], E[2], E[3], E[4]
         q_reg = qmax * math.tanh((ps - pss) / (rdr * qmax))
         pabs = max(pss + P_ATM, 0.05 * P_ATM)
         p0 = frac * (ps + P_ATM)
-        c_acc = vg * (p0 / pabs) ** (1.0 / npol) / (npol * pabs) * _sig((pabs - p0) / (0.02 * p0))
+        c_acc = vg * (p0 / pabs) ** (1.0 / npol) / (npol * pabs) * ph.sigmoid((pabs - p0) / (0.02 * p0))
         f[6] = (q_reg - qs) / (c_acc + 1e-13)
     # ---- clutch node ----
     if code == SEAL:
         fc, fs, vs, cvis, taus, ve = E[0], E[1], E[2], E[3], E[4], E[5]
         F = y[6]
-        vp = q_cl / P[K.A_P]
+        vp = q_cl / P[ph.A_P]
         ft = (fc + (fs - fc) * math.exp(-(vp / vs) ** 2)) * math.tanh(vp / ve) + cvis * vp
         f[6] = (ft - F) / taus
-        c, dv_dsh = _shifted_compliance(P, pr, F / P[K.A_P])
-        f[5] = (q_cl - dv_dsh / P[K.A_P] * f[6]) / c
+        c, dv_dforce = ph.compliance(P, pr, F)
+        f[5] = (q_cl - dv_dforce * f[6]) / c
     elif code == AIR:
         va0, npol, sol, taud = E[0], E[1], E[2], E[3]
         vf = y[6]
@@ -154,30 +132,30 @@ def rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f):
         ratio = (P_ATM / pabs) ** (1.0 / npol)
         v_eq = va0 / (1.0 + sol * max(pr, 0.0) / P_ATM)
         f[6] = (v_eq - vf) / taud
-        c_oil = K.clutch_compliance(P, aug0, pr, 0.0)[0]
+        c_oil = ph.compliance(P, pr, 0.0)[0]
         c_air = vf * ratio / (npol * pabs)
         f[5] = (q_cl + ratio * f[6]) / (c_oil + c_air)
     else:
-        c = K.clutch_compliance(P, aug0, pr, 0.0)[0]
+        c = ph.compliance(P, pr, 0.0)[0]
         f[5] = q_cl / c
-    if code == SENSOR:
+    if code == SENSOR or code == RESONANCE:
         wn, zeta = E[0], E[1]
         f[6] = y[7]
         f[7] = wn * wn * (pr - y[6]) - 2.0 * zeta * wn * y[7]
 
 
 @njit(cache=True, error_model="numpy")
-def rig_jac(t, y, P, E, code, tu, uu, ps, aug0, scale, J):
+def rig_jac(t, y, P, E, code, tu, uu, ps, scale, J):
     """Forward-difference Jacobian of rig_rhs (compiled: n + 1 evaluations cost microseconds)."""
     n = y.shape[0]
     f0 = np.empty(n)
     f1 = np.empty(n)
     yy = y.copy()
-    rig_rhs(t, y, P, E, code, tu, uu, ps, aug0, f0)
+    rig_rhs(t, y, P, E, code, tu, uu, ps, f0)
     for j in range(n):
         h = 1e-7 * max(abs(y[j]), scale[j])
         yy[j] = y[j] + h
-        rig_rhs(t, yy, P, E, code, tu, uu, ps, aug0, f1)
+        rig_rhs(t, yy, P, E, code, tu, uu, ps, f1)
         yy[j] = y[j]
         for i in range(n):
             J[i, j] = (f1[i] - f0[i]) / h
@@ -192,7 +170,8 @@ def _scales(code: int) -> tuple[np.ndarray, np.ndarray]:
     sc = [1e-3, 1e-6, 1e-3, 1e3, 1e3, 1e3]
     at = [1e-6, 1e-9, 1e-6, 1.0, 1.0, 1.0]
     extra = {COIL: ([1e-3, 1.0], [1e-6, 1e-4]), SUPPLY: ([1e3], [1.0]), LINE: ([1e3, 1e-6, 1e3, 1e-6], [1.0, 1e-10, 1.0, 1e-10]),
-             AIR: ([1e-9], [1e-12]), SENSOR: ([1e3, 1e5], [1.0, 100.0]), SEAL: ([1.0], [1e-4])}
+             AIR: ([1e-9], [1e-12]), SENSOR: ([1e3, 1e5], [1.0, 100.0]), SEAL: ([1.0], [1e-4]),
+             RESONANCE: ([1e3, 1e5], [1.0, 100.0])}
     if code in extra:
         sc += extra[code][0]
         at += extra[code][1]
@@ -202,7 +181,7 @@ def _scales(code: int) -> tuple[np.ndarray, np.ndarray]:
 def _rest_state(P: np.ndarray, code: int, E: np.ndarray, u0: float, ps: float) -> np.ndarray:
     y = np.zeros(n_states(code))
     y[0] = u0
-    y[1] = -P[K.X_MAX] - P[K.F_0] / P[K.K_STOP]
+    y[1] = -P[ph.X_MAX] - P[ph.F_0] / P[ph.K_STOP]
     if code == COIL:
         y[6] = u0
         y[7] = E[1] * u0
@@ -230,11 +209,11 @@ def rig_simulate(P: np.ndarray, code: int, E: np.ndarray, t: np.ndarray, tu: np.
     Jbuf = np.zeros((n, n))
 
     def fun(tt, y, tu_, uu_):
-        rig_rhs(tt, y, P, E, code, tu_, uu_, ps, _AUG0, fbuf)
+        rig_rhs(tt, y, P, E, code, tu_, uu_, ps, fbuf)
         return fbuf.copy()
 
     def jac(tt, y, tu_, uu_):
-        rig_jac(tt, y, P, E, code, tu_, uu_, ps, _AUG0, scale, Jbuf)
+        rig_jac(tt, y, P, E, code, tu_, uu_, ps, scale, Jbuf)
         return Jbuf.copy()
 
     u0 = float(uu[0])
@@ -266,5 +245,5 @@ def rig_simulate(P: np.ndarray, code: int, E: np.ndarray, t: np.ndarray, tu: np.
         out[:, idx] = sol.y[:, :idx.size]
         y = sol.y[:, -1]
     p = out[5]
-    sensed = out[6] if code == SENSOR else p
+    sensed = out[6] if code in (SENSOR, RESONANCE) else p
     return {"p_clutch": p, "p_sensed": sensed, "x_spool": out[1], "states": out}

@@ -259,9 +259,9 @@ def test_an_absent_effect_is_not_distinguishable_from_zero(tmp_path):
     fps = effect_fit_params("leakage")
     nominal = Model({p.name: getattr(cfg.params, p.name) for p in unc}, {})
     base = calibrate(sim, unc, nominal, [0, 1, 2], max_nfev=30)        # as the diagnosis: the base first
-    start = Model(dict(base.model.params), {"leakage": {"G_leak": 2e-12}})
-    z0 = np.concatenate([[fps[0].unit_coord(2e-12)], base.z])
-    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=z0, max_nfev=8)
+    start = Model(dict(base.model.params), {"leakage": {"G_leak": 1e-14}})   # nested in the base, as step 6b
+    z0 = np.concatenate([[fps[0].unit_coord(1e-14)], base.z])
+    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=z0, max_nfev=12)
     u = uncertainty(sim, res, [0, 1, 2], corr_length=3.0)
     assert u["leakage.G_leak"]["ci95_reaches_min"]           # the data cannot tell it from no leakage
     assert not u["k_a"]["ci95_reaches_min"] and not u["k_a"]["ci95_reaches_max"]  # a determined parameter

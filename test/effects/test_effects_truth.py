@@ -97,7 +97,7 @@ def test_logs_parse_and_look_like_a_bench(cases):
             assert float(log.metadata["p_supply_setpoint_bar"]) in (8.0, 10.0, 12.0)
             text = open(path, encoding="utf-8").read().lower()
             header = "".join(line for line in text.splitlines(True) if line.startswith("#"))
-            for word in EFFECT_IDS + ("none", "effect", "truth"):
+            for word in EFFECT_IDS + ("none", "effect", "truth", "case"):
                 assert word not in header, f"{path}: metadata reveals '{word}'"
         truth = json.load(open(info.truth_path, encoding="utf-8"))
         assert truth["effect"] == eff
@@ -106,14 +106,20 @@ def test_logs_parse_and_look_like_a_bench(cases):
         rngs = load_config().uncertain
         for name, val in truth["base_params"].items():
             assert rngs[name].min <= val <= rngs[name].max
+        assert truth["base_outside_ranges"] == []
 
 
-def test_no_effect_case_matches_the_nominal_plant_within_noise(cases):
+def test_no_effect_case_is_close_to_but_not_exactly_the_nominal_plant(cases):
+    """The rig has its own equations (truth/physics.py): with the drawn base parameters the model follows it
+    within the noise except at the fast edges, where the rig's own knees put the fill end and the plate
+    contact a sample or two apart."""
     info = cases["none"]
     noise = info.truth["noise_rms_Pa"]
-    for r in _residuals(info):
-        assert _rms(r) < 1.15 * noise + 300.0    # quantisation adds ~lsb/sqrt(12) = 176 Pa
-        assert abs(np.mean(r)) < 0.25 * noise
+    res = _residuals(info)
+    for r in res:
+        assert np.median(np.abs(r)) < 0.9 * noise + 200.0     # Gaussian: 0.67 sigma; quantisation ~176 Pa
+        assert abs(np.mean(r)) < 0.5 * noise
+    assert max(float(np.max(np.abs(r))) for r in res) > 10 * noise   # not the model itself
 
 
 @pytest.mark.parametrize("eff", EFFECT_IDS)
@@ -134,7 +140,7 @@ def test_generation_is_deterministic(cases, tmp_path):
 
 
 def test_suite_layout_hides_the_effect(tmp_path):
-    infos = generate_suite(1, 11, str(tmp_path), n_none=1, effects=["leakage"], tests=[0])
+    infos = generate_suite(1, 11, str(tmp_path), n_none=1, effects=["leakage"], tests=[0], n_pair=0, n_ooc=0)
     assert sorted(i.effect for i in infos) == ["leakage", "none"]
     index = json.load(open(tmp_path / "suite.json", encoding="utf-8"))
     assert index["cases"] == ["case_000", "case_001"]
@@ -146,3 +152,16 @@ def test_suite_layout_hides_the_effect(tmp_path):
 def test_unknown_truth_effect_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="valve_wobble"):
         generate_case("valve_wobble", 1, str(tmp_path))
+
+
+def test_suite_has_the_four_kinds_and_wide_bases_only_where_effect_free(tmp_path):
+    infos = generate_suite(1, 12, str(tmp_path), n_none=2, effects=["leakage"], tests=[0], n_pair=1, n_ooc=1)
+    kinds = sorted(i.truth["kind"] for i in infos)
+    assert kinds == ["effect-free", "effect-free", "out-of-catalogue", "pair", "single"]
+    pair = next(i for i in infos if i.truth["kind"] == "pair")
+    assert len(pair.truth["effects"]) == 2 and "+" in pair.effect and set(pair.truth["params"]) == set(pair.truth["effects"])
+    wide = [i for i in infos if i.truth["base_outside_ranges"]]
+    assert len(wide) == 1 and wide[0].effect == "none"      # every other effect-free case, and only those
+    for i in infos:
+        header = "".join(ln for ln in open(i.logs[0], encoding="utf-8") if ln.startswith("#")).lower()
+        assert "case" not in header and i.truth["case"] not in header
