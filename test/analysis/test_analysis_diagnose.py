@@ -307,3 +307,36 @@ def test_a_small_gain_on_a_residual_that_still_stands_far_out_is_not_an_explanat
     assert evidenced(0.20, -34.0, rest_sigma=1.2)       # a weak droop: what is left is near the noise
     assert not evidenced(0.11, -60.0, rest_sigma=23.0)  # the least bad entry on an out-of-catalogue residual
     assert evidenced(0.60, -60.0, rest_sigma=23.0)      # a clear gain still names the effect
+
+
+def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
+    from clutch_sim_ros.analysis.discovery import CaseResult, per_kind, summarise
+
+    def case(kind, truth, named, before=0.02, after=0.01, verdict=None):
+        concealed = [] if truth == "none" else truth.split("+")
+        pred = named[0] if named else (verdict or "none")
+        return CaseResult("c", truth, pred, "h.csv", 0.05, before, after, 0.0, 0.0, 10.0, "", {}, {}, kind=kind,
+                          truth_effects=concealed, predicted_effects=named,
+                          verdict=verdict or ("explained" if named else "none"))
+
+    res = [case("single", "leakage", ["leakage"]), case("single", "dead_time", ["sensor_lag"]),
+           case("pair", "dead_time+leakage", ["leakage", "dead_time"]), case("pair", "dead_time+leakage", ["leakage"]),
+           case("out-of-catalogue", "sensor_resonance", [], verdict="unexplained"),
+           case("out-of-catalogue", "sensor_resonance", ["line_dynamics"], after=0.03),
+           case("effect-free", "none", []), case("effect-free", "none", [], verdict="unexplained")]
+    k = per_kind(res)
+    assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 1 and k["pair"]["at_least_one"] == 2
+    assert k["out-of-catalogue"]["no_catalogue_name"] == 1 and k["out-of-catalogue"]["unexplained"] == 1
+    assert k["effect-free"]["false_alarms"] == 1                      # an `unexplained` there is an alarm too
+    assert k["out-of-catalogue"]["heldout_improved_when_named"] == (0, 1)
+    assert summarise(res)["n_cases"] == 4                              # the confusion matrix: single + effect-free
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps({"seed": 99, "results": [r.to_dict() for r in res]}))
+    doc = tmp_path / "DOC.md"
+    doc.write_text("a\n<!-- discovery-table -->\nold\n<!-- /discovery-table -->\nb\n")
+    out = subprocess.run([sys.executable, os.path.join(repo, "bench", "discovery_table.py"), str(path), "--write",
+                          str(doc)], capture_output=True, text=True, env=_env(repo))
+    assert out.returncode == 0, out.stderr
+    text = doc.read_text()
+    assert "old" not in text and "| two effects: both named | 1/2 (50 %) | >= 80 % |" in text
+    assert text.startswith("a\n") and text.endswith("b\n")
