@@ -8,15 +8,21 @@
 3. Candidates, coarse to fine: every effect's strength on a grid (others at their typical values, uncertain
    parameters at the base calibration), all in one parallel batch; then a short bounded least-squares
    polish of effect + uncertain parameters from the best grid point, for the promising candidates.
-4. Ranking by out-of-sample evidence: each fitted candidate is simulated on the held-out log(s) it never
-   saw. score = NRMSE_validation * exp(dBIC_fit / (2 N_eff)), dBIC against the calibrated base on the fit
+0. The logs are put in a canonical order (by content), so the answer does not depend on their order.
+4. Ranking by out-of-sample evidence: the base and the leading candidates are validated leave one log out
+   (refitted without each log in turn, simulated on it). score = NRMSE_validation * exp(dBIC_fit / (2 N_eff)), dBIC against the calibrated base on the fit
    logs with N_eff the number of independent residual samples (residual correlation length accounted for):
    held-out error, times the penalised in-sample gain. Among nested candidates (Effect.nests: a sensor lag
    with no lag share is a dead time) the simpler leads unless the richer one's BIC is lower by > 10. The
    answer is `none` unless the best candidate removes a clear part of the base model's error *above the
    noise floor* on the held-out data (less of it when the in-sample evidence is very strong).
-5. Uncertain parameters that the base calibration drives to a bound are flagged (seed 002's lesson: a fit
-   that needs C_d at its limit is compensating for physics the model lacks).
+   The named strength's 95 % interval (Jacobian at the fit, residual correlation accounted for) must not
+   reach its off value. Nothing named while the error stands well out of the noise: `unexplained`, with a
+   description of the residual and the closest entries and why each was rejected.
+5. Forward selection: with a named effect in the model, the search again (up to three effects), then
+   every named effect refitted jointly.
+6. Uncertain parameters that the base calibration drives to a bound are flagged (seed 002's lesson: a fit
+   that needs C_d at its limit is compensating for physics the model lacks), with the evidence.
 """
 from __future__ import annotations
 
@@ -463,9 +469,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     z0 = np.array([p.unit_coord(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name])
                    for p in params])
     all_idx = list(range(len(clogs)))
-    joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)
-    if joint.cost > sum(e ** 2 for e in FitProblem(sim, params, start, all_idx).per_log_nrmse(z0)):
-        joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=0)   # keep the staged values
+    joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)   # never worse than z0
     corr = _corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]

@@ -87,7 +87,8 @@ def write_report_json(path: str, report: dict[str, Any]) -> None:
 
 def save_fitted(path: str, d: Diagnosis, config: ModelConfig) -> ModelConfig:
     cfg = model_config(config, d.final_model)
-    head = (f"Fitted by clutch-sim diagnose: effect = {d.effect}\n"
+    head = (f"Fitted by clutch-sim diagnose: verdict {d.verdict}, effects = "
+            f"{', '.join(e['effect'] for e in d.effects) or d.effect}\n"
             f"NRMSE nominal {100 * d.nrmse_before:.3f} %, calibrated {100 * d.nrmse_calibrated:.3f} %, "
             f"fitted {100 * d.nrmse_after:.3f} %\n"
             f"logs: {', '.join(p['log'] for p in d.per_log)}")
@@ -107,9 +108,9 @@ def write_html_report(out_dir: str, d: Diagnosis, config: ModelConfig, logs: Seq
         seg = segments(label_phases(lg.t, lg.current, d.sims_final[k], fitted.params))
         png = os.path.join(out_dir, f"{k:02d}_{os.path.splitext(lg.name)[0]}.png")
         sims = {"nominal (before)": d.sims_nominal[k]}
-        if d.effect != "none":
+        if d.verdict == "explained":
             sims["calibrated base"] = d.sims_calibrated[k]
-            sims[f"fitted + {d.effect} (after)"] = d.sims_final[k]
+            sims[f"fitted + {' + '.join(e['effect'] for e in d.effects)} (after)"] = d.sims_final[k]
         else:
             sims["calibrated base (after)"] = d.sims_final[k]
         pl = d.per_log[k]
@@ -133,7 +134,7 @@ def write_html_report(out_dir: str, d: Diagnosis, config: ModelConfig, logs: Seq
     doc = f"""<!doctype html><html><head><meta charset="utf-8"><title>clutch-sim diagnosis</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}
 td,th{{border:1px solid #bbb;padding:3px 8px;font-size:13px}}img{{max-width:100%}}</style></head><body>
-<h1>Diagnosis: {e(d.effect)}</h1><p>{e(d.explanation)}</p>
+<h1>Diagnosis: {e(', '.join(x['effect'] for x in d.effects) or d.verdict)}</h1><p>{e(d.explanation)}</p>
 <p>NRMSE (mean over logs): nominal {_pct(d.nrmse_before)}, calibrated base {_pct(d.nrmse_calibrated)},
 fitted {_pct(d.nrmse_after)}. Fit logs: {e(', '.join(d.fit_logs))}; held out: {e(', '.join(d.validation_logs) or '-')}.</p>
 <h2>Ranking</h2><table><tr><th>effect</th><th>params</th><th>NRMSE fit</th><th>NRMSE validation</th>

@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
     rep = report_dict(d, cfg, fitted_path=args.save_model, runtime_s=time.perf_counter() - t0)
     write_report_json(args.json, rep)
     files = write_html_report(args.report, d, cfg, logs) if args.report else []
-    print(f"effect: {d.effect}")
+    print(f"verdict: {d.verdict}; effect{'s' if len(d.effects) > 1 else ''}: "
+          f"{', '.join(e['effect'] for e in d.effects) or d.effect}")
     print(f"explanation: {d.explanation}")
     print(f"NRMSE before {100 * d.nrmse_before:.2f} % -> calibrated {100 * d.nrmse_calibrated:.2f} % -> after "
           f"{100 * d.nrmse_after:.2f} %  ({d.n_simulations} simulations, {time.perf_counter() - t0:.1f} s)")
