@@ -36,7 +36,8 @@ def table(runs: list[dict]) -> str:
     for run in runs:
         res = [CaseResult(**r) for r in run["results"]]
         everything += res
-        cols.append((f"seed {run['seed']}", per_kind(res)))
+        partial = "" if run.get("complete", True) else f" (partial: {len(res)} cases)"
+        cols.append((f"seed {run['seed']}{partial}", per_kind(res)))
     if len(runs) > 1:
         cols.append(("all", per_kind(everything)))
     head = "| measure | " + " | ".join(c for c, _ in cols) + " | target |"

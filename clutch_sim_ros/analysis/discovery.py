@@ -116,10 +116,18 @@ def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discover
         results.append(res)
         if on_case is not None:
             on_case(res)
-    with open(os.path.join(out_dir, "results.json"), "w", encoding="utf-8") as fh:
-        json.dump({"seed": seed, "n_per_effect": n_per_effect, "results": [r.to_dict() for r in results],
-                   "summary": summarise(results)}, fh, indent=2, default=float)
+        _write_results(out_dir, seed, n_per_effect, results, complete=len(results) == len(cases))
     return results
+
+
+def _write_results(out_dir: str, seed: int, n_per_effect: int, results: Sequence[CaseResult], complete: bool) -> None:
+    """results.json after every case (a long run that is stopped keeps what it did; `complete` says if all)."""
+    path = os.path.join(out_dir, "results.json")
+    with open(f"{path}.tmp", "w", encoding="utf-8") as fh:
+        json.dump({"seed": seed, "n_per_effect": n_per_effect, "complete": complete,
+                   "results": [r.to_dict() for r in results], "summary": summarise(results)}, fh, indent=2,
+                  default=float)
+    os.replace(f"{path}.tmp", path)
 
 
 def _programme_order(cdir: str, logs: list[str]) -> list[str]:
