@@ -11,10 +11,13 @@ fi
 # shellcheck disable=SC1091
 . "$VENV/bin/activate"
 stamp="$VENV/.clutch_sim_installed"
-want="$(cat "$HERE/requirements.txt" "$HERE/requirements-test.txt" "$HERE/setup.py" | sha1sum | cut -c1-16)"
+# the versions the suite passed with (constraints.txt); CLUTCH_SIM_UNPINNED=1 takes the newest releases instead
+pins=(-c "$HERE/constraints.txt")
+[ "${CLUTCH_SIM_UNPINNED:-0}" = "1" ] && pins=()
+want="$(cat "$HERE/requirements.txt" "$HERE/requirements-test.txt" "$HERE/setup.py" "$HERE/constraints.txt" | sha1sum | cut -c1-16)${pins:+p}"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   python -m pip install -q --upgrade pip
-  python -m pip install -q -r "$HERE/requirements.txt" -r "$HERE/requirements-test.txt"
+  python -m pip install -q -r "$HERE/requirements.txt" -r "$HERE/requirements-test.txt" "${pins[@]}"
   echo "$want" > "$stamp"
 fi
 # the package itself (non-editable, so data_files land in share/ for get_package_share_directory);

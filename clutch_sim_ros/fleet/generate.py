@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.params import PARAM_INDEX, load_config
-from ..core.profiles import shift_profile, step_profile
+from ..core.params import load_config
+from ..plants.valve_clutch.profiles import shift_profile, step_profile
 from ..errors import ConfigError
 from ..io.benchlog import write_csv
 from ..truth import SENSOR_BITS, SENSOR_FULL_SCALE_PA
 from ..truth.effects import CODES, TRUTH_EFFECTS
+from ..truth.physics import rig_parameters
 from ..truth.rig import rig_simulate
 
 __all__ = ["DRIFT_EFFECT", "LOG_DIR", "RIGS", "TRUTH_NAME", "FleetInfo", "generate_fleet"]
@@ -103,9 +104,7 @@ def plan_units(units: int, seed: int, share: float = BAD_LOT_SHARE) -> list[dict
 def write_unit(unit: dict, log_dir: str) -> list[str]:
     """Run the unit's end-of-line tests on the rig model and write its logs."""
     cfg = load_config(None)
-    P = cfg.params.to_array()
-    for name, v in unit["base_params"].items():
-        P[PARAM_INDEX[name]] = v
+    P = rig_parameters(cfg.params.replace(**unit["base_params"]))
     effect = unit["effect"]
     code = CODES[effect]
     E = TRUTH_EFFECTS[effect].pack(unit["params"]) if effect != "none" else np.zeros(8)

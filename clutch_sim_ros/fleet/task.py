@@ -32,7 +32,7 @@ def warm_up() -> float:
     from ..analysis.dataset import log_data
     from ..core.params import load_config
     from ..core.plant import Inputs, Plant
-    from ..core.profiles import step_profile
+    from ..plants.valve_clutch.profiles import step_profile
 
     set_jobs(1)
     cfg = load_config()
