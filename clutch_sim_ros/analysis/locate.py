@@ -183,8 +183,9 @@ def describe_residual(logs: Sequence[LogData], sims: Sequence[np.ndarray], param
     (tau, _), lag_share = explained([-dp, one])
     edge_share = float(np.sum(r[fast] ** 2)) / ss
     ex_total = float(np.sum(ex)) or 1.0
-    stage_power = {PHASES[k]: float(np.sum(ex[lab == k])) / ex_total for k in range(len(PHASES)) if np.any(lab == k)}
-    stage = max(stage_power, key=stage_power.get) if stage_power else None
+    names = names_of(params)
+    stage_power = {names[k]: float(np.sum(ex[lab == k])) / ex_total for k in range(len(names)) if np.any(lab == k)}
+    stage = max(stage_power, key=stage_power.__getitem__) if stage_power else None
     f_osc, osc_share = max(osc, key=lambda x: x[1]) if osc else (0.0, 0.0)
     out = {"offset_Pa": float(off), "offset_share": off_share, "gain_error": float(gain), "gain_share": gain_share,
            "lag_s": float(tau), "lag_share": lag_share, "oscillation_Hz": f_osc, "oscillation_share": osc_share,
