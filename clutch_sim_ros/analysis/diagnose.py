@@ -29,7 +29,8 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Sequence
+from functools import partial
+from typing import Any, Callable, Sequence, TypeGuard, cast
 
 import numpy as np
 
@@ -37,8 +38,16 @@ from ..core.effects import effect_ids, get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
 from .batchsim import BatchSimulator, Model, set_jobs
-from .calibrate import (FitParam, FitResult, FitProblem, bound_flags, calibrate, effect_fit_params,
-                        uncertain_fit_params, uncertainty)
+from .calibrate import (
+    FitParam,
+    FitProblem,
+    FitResult,
+    bound_flags,
+    calibrate,
+    effect_fit_params,
+    uncertain_fit_params,
+    uncertainty,
+)
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
 from .metrics import noise_floor, nrmse
@@ -192,7 +201,7 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
     # (directions the fit logs do not determine are left alone: their pseudo-inverse is noise)
     corr_models, corr_owner = [], []
     for m, (c, si), sims in zip(models, owners, screen):
-        if si != 0 or any(s is None for s in sims):
+        if si != 0 or not _complete(sims):
             continue
         r = np.concatenate([(logs[k].p_meas - s) / (logs[k].span * math.sqrt(logs[k].n)) for k, s in zip(fit_idx, sims)])
         dz = -(Vt[keep].T @ ((U[:, keep].T @ r) / sv[keep]))
@@ -201,7 +210,7 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
         corr_owner.append((c, zu, m))
     best: dict[str, tuple[float, np.ndarray, Model]] = {}
     for (c, zu, m), sims in zip(corr_owner, sim.run(corr_models, fit_idx) if corr_models else []):
-        if any(s is None for s in sims):
+        if not _complete(sims):
             continue
         cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
         if c not in best or cost < best[c][0]:
@@ -215,6 +224,11 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
 
 SCAN_COARSE = np.linspace(-0.10, 0.10, 21)   # strength scan: +-10 % in 1 % steps, then ...
 SCAN_FINE = np.linspace(-0.01, 0.01, 21)     # ... +-1 % in 0.1 % steps around the best
+
+
+def _complete(sims: Sequence[np.ndarray | None]) -> TypeGuard[Sequence[np.ndarray]]:
+    """Every log simulated (BatchSimulator.run gives None for a log the model cannot simulate)."""
+    return all(s is not None for s in sims)
 
 
 def _effect_values(res: FitResult, effect_id: str) -> dict[str, float]:
@@ -491,7 +505,8 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     decision = dict(first.decision)
     decision["stages"] = [{k: v for k, v in d.decision.items() if k != "rule"} for d in stages]
     after = float(np.mean([p["nrmse_after"] for p in per_log]))
-    sims_final = [by_name[lg.name][1] for lg in given]
+    # (the joint fit is never worse than its start, the last stage's final model, which simulated every log)
+    sims_final = cast(list[np.ndarray], [by_name[lg.name][1] for lg in given])
     d = Diagnosis(first.effect, "", first.ranking, first.base, first.nrmse_before, first.nrmse_calibrated, after,
                   per_log, first.windows, first.calibrated, joint.model, flags, first.fit_logs, first.validation_logs,
                   first.noise_floor, decision, sum(x.n_simulations for x in stages) + sim.n_sims, "explained", effects,
@@ -541,7 +556,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
     bar = _Bar(6 + min(opt.polish_top, len(cands)), opt.progress, sim)
     try:
         # ---- 0. nominal ------------------------------------------------------------------------
-        nom_sims = sim.run([nominal])[0]
+        nom_sims = cast(list[np.ndarray], sim.run([nominal])[0])   # (a log it cannot simulate is an error here)
         if any(s is None for s in nom_sims):
             bad = [logs[k].name for k, s in enumerate(nom_sims) if s is None]
             raise FitError(f"the given model does not simulate {', '.join(bad)}")
@@ -578,7 +593,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # best grid point per (candidate, start set): (cost, effect values, uncertain z)
         best_screen: dict[str, dict[int, tuple[float, dict[str, float], np.ndarray]]] = {}
         for m, (c, si), sims in zip(screen_models, owners, screen):
-            if any(s is None for s in sims):
+            if not _complete(sims):
                 continue
             cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
             cur = best_screen.setdefault(c, {})
@@ -593,8 +608,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # at the best corrected point the uncertain values are refitted with the effect held fixed.
         profile = _profile_starts(sim, unc, nominal, base_fit, fit_idx, logs, screen_models, owners, screen,
                                   opt.profile_nfev, on_iter=lambda: bar.note("profile starts")) if screen_models else {}
-        for c, start in profile.items():
-            best_screen.setdefault(c, {})[len(unc_sets)] = start
+        for c, prof in profile.items():
+            best_screen.setdefault(c, {})[len(unc_sets)] = prof
         bar.tick("screened")
         # ---- 3b. polish from the best two starts of every candidate, then refine the leading few --
         order = sorted(best_screen, key=lambda c: min(v[0] for v in best_screen[c].values()))
@@ -607,7 +622,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fixed = Model(dict(base_fit.model.params), fixed_eff)
                 z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(zu))
                 res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
-                                on_iter=lambda c=c: bar.note(f"polish {c}"))
+                                on_iter=partial(bar.note, f"polish {c}"))
                 if c not in fitted or res.cost < fitted[c].cost:
                     fitted[c] = res
             bar.tick(f"polished {c}")
@@ -619,29 +634,29 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             res = fitted[c]
             n_eff_par = len(res.params) - len(unc)
             cont = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
-                             on_iter=lambda c=c: bar.note(f"refine {c}"))
+                             on_iter=partial(bar.note, f"refine {c}"))
             fresh = calibrate(sim, res.params, Model(dict(base_fit.model.params), res.model.effects), fit_idx,
                               z0=np.concatenate([res.z[:n_eff_par], base_fit.z]), max_nfev=opt.refine_nfev,
-                              on_iter=lambda c=c: bar.note(f"refine {c}"))
+                              on_iter=partial(bar.note, f"refine {c}"))
             fitted[c] = min((cont, fresh, res), key=lambda r: r.cost)
             fitted[c] = _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx,
-                                       on_iter=lambda c=c: bar.note(f"scan {c}"))
+                                       on_iter=partial(bar.note, f"scan {c}"))
         # nested candidates (Effect.nests) start afresh from the richer candidate's fit reduced to them (a
         # sensor lag fitted with no lag share IS a dead time of its latency): the simpler one's own polish
         # may have ended in a worse valley, and the nested comparison in the ranking needs its best fit
         for c in list(fitted):
-            eff = get_effect(c)
-            for simpler in eff.nests:
+            effect = get_effect(c)
+            for simpler in effect.nests:
                 if simpler not in fps_of:
                     continue
                 res = fitted[c]
-                vals = eff.reduce_to(simpler, _effect_values(res, c))
+                vals = effect.reduce_to(simpler, _effect_values(res, c))
                 fps = fps_of[simpler]
                 eff_y = dict(base_effects)
                 eff_y[simpler] = {**_typical(simpler), **vals}
                 z0 = np.array([p.unit_coord(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc):]))
                 red = calibrate(sim, fps + unc, Model(dict(base_fit.model.params), eff_y), fit_idx, z0=z0,
-                                max_nfev=opt.polish_nfev, on_iter=lambda s=simpler: bar.note(f"nested {s}"))
+                                max_nfev=opt.polish_nfev, on_iter=partial(bar.note, f"nested {simpler}"))
                 if simpler not in fitted or red.cost < fitted[simpler].cost:
                     fitted[simpler] = red
         bar.tick("refined")
@@ -652,7 +667,6 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # refitted at each. Dropping the effect at once leaves the uncertain values compensating for it
         # (seed 2 case_003: without its 2.6 mA deadband a candidate's uncertain values fit at 1.08 %, the
         # base at 0.46 %) and the base never reaches the basin the candidate's extra freedom found.
-        improved = False
         for c in sorted(fitted, key=lambda c: fitted[c].cost)[:2]:
             res = fitted[c]
             zu = res.z[len(res.params) - len(unc):]
@@ -666,7 +680,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 zu = leg.z
             alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
             if alt.cost < base_fit.cost:
-                base_fit, improved = alt, True
+                base_fit = alt
         # ---- 3d. nested guarantee: at strength 0 an effect IS the base model, so its fit may never be
         # worse than the (possibly re-checked) calibrated base. A candidate that landed worse is polished
         # again from the base's uncertain values with the effect at a small strength; if that still does
@@ -682,13 +696,13 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             fixed = Model(dict(base_fit.model.params), fixed_eff)
             z0 = np.array([p.unit_coord(small[p.name]) for p in fps] + list(base_fit.z))
             res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev + 3,
-                            on_iter=lambda c=c: bar.note(f"nested {c}"))
+                            on_iter=partial(bar.note, f"nested {c}"))
             fitted[c] = res if res.cost < fitted[c].cost else fitted[c]
         # ---- 1b. the calibrated base on all logs (for the report, the windows and the final answer) --
         base_all = base_fit if not val_idx else calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z,
                                                           max_nfev=max(3, opt.final_nfev),
                                                           on_iter=lambda: bar.note("base, all logs"))
-        cal_sims = sim.run([base_all.model])[0]
+        cal_sims = cast(list[np.ndarray], sim.run([base_all.model])[0])   # (calibrated on these logs: simulates them)
         # ---- 2. locate -----------------------------------------------------------------------
         windows: list[Window] = []
         cal_cfg = model_config(config, base_all.model)
@@ -765,9 +779,9 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             # reached dBIC -83 with a held-out gain of 0.
             # an effect whose strength is not distinguishable from its off value is not named
             best_unc = uncertainty(sim, fitted[best.effect], fit_idx, corr)
-            strength = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
-            distinct = not strength["ci95_reaches_min"]
-            decision.update({"strength_ci95": strength["ci95"], "strength_distinct_from_off": distinct})
+            strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
+            distinct = not strength_unc["ci95_reaches_min"]
+            decision.update({"strength_ci95": strength_unc["ci95"], "strength_distinct_from_off": distinct})
             if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
                     and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val) and distinct):
                 chosen = best
@@ -790,18 +804,18 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             flags_fit = base_all
             final_unc, effects = {}, []
         base_unc = uncertainty(sim, base_all, list(range(n)), corr)
-        fin_sims = sim.run([final_model])[0]
+        fin_raw = sim.run([final_model])[0]
         stands_out = bool(windows) and (math.sqrt(e_base2) > UNEXPLAINED_SIGMA * noise_val
                                         and math.sqrt(e_fit2) > UNEXPLAINED_SIGMA * noise_fit)
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
-        residual = describe_residual(logs, [s if s is not None else c for s, c in zip(fin_sims, cal_sims)],
+        residual = describe_residual(logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)],
                                      cal_cfg.params, sigma, windows)
         closest = ([] if chosen is not None else
                    _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr))
         bar.tick("final model")
     finally:
         bar.close()
-    fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_sims)]
+    fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
     flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
     if chosen is not None:
         flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
