@@ -18,11 +18,11 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 from types import SimpleNamespace
+from typing import Any
 
 import yaml
 from mcap.data_stream import RecordBuilder
-from mcap.records import (Channel, ChunkIndex, DataEnd, Header, MessageIndex, Metadata, MetadataIndex, Schema,
-                          Statistics)
+from mcap.records import Channel, ChunkIndex, DataEnd, Header, MessageIndex, Metadata, MetadataIndex, Schema, Statistics
 
 from ..errors import CodecError
 from .mcap_file import MCAP_MAGIC, find_mcap_file
@@ -60,7 +60,7 @@ class RecoveryReport:
     indexes_rebuilt: int = 0
 
     def summary_line(self) -> str:
-        span = 0.0 if self.t_first_ns is None else (self.t_last_ns - self.t_first_ns) / 1e9
+        span = 0.0 if self.t_first_ns is None or self.t_last_ns is None else (self.t_last_ns - self.t_first_ns) / 1e9
         parts = [f"recovered {self.messages} messages on {len(self.per_topic)} topics ({span:.3f} s) "
                  f"from {self.chunks_ok} complete chunks"]
         if self.complete:
@@ -117,6 +117,9 @@ class _Chunk:
 
 
 class _State:
+    bag_info: dict[str, Any]   # set by _write
+    file_name: str             # set by recover before _write (absent while scanning)
+
     def __init__(self, report: RecoveryReport):
         self.report = report
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
