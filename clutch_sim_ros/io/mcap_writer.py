@@ -18,6 +18,7 @@ import os
 import shutil
 import threading
 import time
+from types import SimpleNamespace
 from typing import Any, Mapping, Sequence
 
 import yaml
@@ -277,7 +278,7 @@ class BagWriter:
             self.close()
 
 
-def bag_metadata(file_name: str, topics: Sequence[_Topic], start_ns: int, duration_ns: int) -> dict[str, Any]:
+def bag_metadata(file_name: str, topics: Sequence[_Topic | SimpleNamespace], start_ns: int, duration_ns: int) -> dict[str, Any]:
     """rosbag2 `rosbag2_bagfile_information` (metadata v9) for one MCAP file."""
     count = sum(t.count for t in topics)
     return {
