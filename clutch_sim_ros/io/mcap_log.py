@@ -234,8 +234,8 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
                                                                            "current_cmd_A")
     for req in required:
         if req != time_col and req not in raw:
-            cm = mp.columns.get(req)
-            where = " or ".join(cm.topics) if cm else mp.extra_prefix + req
+            req_cm = mp.columns.get(req)
+            where = " or ".join(req_cm.topics) if req_cm else mp.extra_prefix + req
             raise CodecError(f"{fpath}: missing required column '{req}' (no messages on {where}; "
                              f"topics present: {', '.join(sorted(per_topic)) or 'none'})")
     if base_col not in raw:
