@@ -24,7 +24,7 @@ import sys
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, cast
 
 import cantools
 import cantools.autosar
@@ -124,13 +124,20 @@ def counter_delta(received: int, last: int) -> int:
     return (received - last) & 0xF
 
 
+def _decode_numbers(msg: cantools.database.can.Message, data: bytes) -> Mapping[str, float]:
+    """msg.decode without choices: every value a number (cantools types it as any decode result)."""
+    return cast(Mapping[str, float], msg.decode(bytes(data), decode_choices=False, scaling=True))
+
+
 class TcuBus:
     """The TCU bus database: cantools messages + E2E config; encode/decode in SI units."""
 
     def __init__(self, dbc_path: str | None = None):
         self.path = dbc_path or default_dbc_path()
         try:
-            self.db = cantools.database.load_file(self.path, database_format="dbc", strict=True)
+            # (a "dbc" file loads as a CAN database, never the diagnostics one of load_file's union)
+            self.db = cast(cantools.database.can.Database,
+                           cantools.database.load_file(self.path, database_format="dbc", strict=True))
         except FileNotFoundError:
             raise ConfigError(f"{self.path}: DBC file not found") from None
         except Exception as exc:  # cantools raises parser-specific errors; give one clear line
@@ -232,7 +239,7 @@ class TcuBus:
         """Decode to SI (enums as their integer value). No E2E checks: use `check_frame` for received data."""
         msg = self.by_name[name]
         try:
-            raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+            raw = _decode_numbers(msg, data)
         except Exception as exc:
             raise CodecError(f"{name}: cannot decode {bytes(data).hex()}: {exc}") from None
         return {s.name: float(raw[s.name]) * UNIT_TO_SI.get(s.unit or "", 1.0) for s in msg.signals}
@@ -240,7 +247,7 @@ class TcuBus:
     def in_range(self, name: str, data: bytes) -> bool:
         """All signals inside their DBC [min, max] and enum signals on a defined value."""
         msg = self.by_name[name]
-        return self._raw_in_range(msg, msg.decode(bytes(data), decode_choices=False, scaling=True))
+        return self._raw_in_range(msg, _decode_numbers(msg, data))
 
     @staticmethod
     def _raw_in_range(msg, raw: Mapping[str, float]) -> bool:
@@ -258,7 +265,7 @@ class TcuBus:
     def decode_checked(self, name: str, data: bytes) -> dict[str, float] | None:
         """Decode once; SI values if every signal is inside its DBC range, else None."""
         msg = self.by_name[name]
-        raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+        raw = _decode_numbers(msg, data)
         if not self._raw_in_range(msg, raw):
             return None
         return {s.name: float(raw[s.name]) * UNIT_TO_SI.get(s.unit or "", 1.0) for s in msg.signals}
@@ -322,7 +329,7 @@ class E2EReceiver:
               is_error_frame: bool = False) -> RxResult:
         msg = None if is_extended_id else self.bus.by_id.get(frame_id)
         key = msg.name if msg is not None else None
-        res, new_last = check_frame(self.bus, frame_id, data, self.last_counter.get(key), accept=self.accept,
+        res, new_last = check_frame(self.bus, frame_id, data, self.last_counter.get(key) if key is not None else None, accept=self.accept,
                                     is_extended_id=is_extended_id, is_remote_frame=is_remote_frame,
                                     is_error_frame=is_error_frame, max_delta_counter=self.max_delta_counter)
         if key in self.last_counter:
