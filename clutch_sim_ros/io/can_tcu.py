@@ -15,14 +15,23 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import Iterable
+from typing import Iterable, cast
 
 import can
 from can.broadcastmanager import ThreadBasedCyclicSendTask
 
 from ..errors import CodecError, ConfigError
-from .can_codec import (MSG_CMD, MSG_DRIVER, MSG_PRESSURE, MSG_STATUS, DriverMode, E2EReceiver, E2ESender,
-                        Qualifier, TcuBus)
+from .can_codec import (
+    MSG_CMD,
+    MSG_DRIVER,
+    MSG_PRESSURE,
+    MSG_STATUS,
+    DriverMode,
+    E2EReceiver,
+    E2ESender,
+    Qualifier,
+    TcuBus,
+)
 from .can_transport import BusFactory, CanTransport
 
 __all__ = ["CanTcuTransport"]
@@ -99,7 +108,8 @@ class CanTcuTransport:
             return
         if self._task is None:
             msg = can.Message(arbitration_id=self._frame_id, is_extended_id=False, data=bytearray(8))
-            self._task = ThreadBasedCyclicSendTask(_SendProxy(self.transport), threading.Lock(), msg, self.cycle_s,
+            # (the task only calls bus.send: the proxy stands in for a BusABC)
+            self._task = ThreadBasedCyclicSendTask(cast(can.BusABC, _SendProxy(self.transport)), threading.Lock(), msg, self.cycle_s,
                                                    on_error=lambda exc: True, modifier_callback=self._stamp)
 
     # ---- valve -> TCU -------------------------------------------------------------------------
@@ -108,7 +118,7 @@ class CanTcuTransport:
         self.transport.maintain()
         for msg in self.transport.receive_pending():
             res = self.receiver.check_message(msg)
-            if not res.accepted:
+            if not res.accepted or res.values is None:   # (accepted frames always carry values)
                 continue
             v = res.values
             if res.name == MSG_PRESSURE:
