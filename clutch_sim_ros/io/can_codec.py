@@ -382,7 +382,7 @@ _CAN_ERR_RESTARTED = 0x100
 _CRTL_RX_WARNING, _CRTL_TX_WARNING, _CRTL_RX_PASSIVE, _CRTL_TX_PASSIVE, _CRTL_ACTIVE = 0x04, 0x08, 0x10, 0x20, 0x40
 
 
-def classify_error_frame(arbitration_id: int, data: bytes) -> set[str]:
+def classify_error_frame(arbitration_id: int, data: bytes | bytearray) -> set[str]:
     """Names of the conditions a SocketCAN error frame reports: bus_off, error_passive, error_warning,
     bus_error, restarted, error_active (why: the bridge counts them and reconnects on bus-off)."""
     data = bytes(data) + bytes(8)
