@@ -39,7 +39,7 @@ class Inputs:
     values: Mapping[str, np.ndarray]
 
     @classmethod
-    def of(cls, t: Sequence[float], **signals: float | Sequence[float]) -> "Inputs":
+    def of(cls, t: Sequence[float] | np.ndarray, **signals: float | Sequence[float] | np.ndarray) -> "Inputs":
         tt = np.ascontiguousarray(t, dtype=np.float64)
         if tt.ndim != 1:
             raise ValueError("`t` must be a 1-D array")
@@ -270,7 +270,7 @@ class Stepper:
         self._args = (plant.fns, plant.P, plant.aug, self.y)
         self._solver = (plant.nsub, plant.max_halvings, plant.tol, plant.maxit)
 
-    def step(self, u: Sequence[float] | float, supply: float | None = None, dt: float | None = None) -> None:
+    def step(self, u: Sequence[float] | np.ndarray | float, supply: float | None = None, dt: float | None = None) -> None:
         """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
 
         `step(u, dt)`: `u` is the input vector in the plant's input order; the wet clutch's
