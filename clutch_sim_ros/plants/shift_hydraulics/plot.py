@@ -12,7 +12,8 @@ def find_shifts(t: np.ndarray, pressures: dict[str, np.ndarray], line: np.ndarra
                 window: float = 1.5) -> list[tuple[str, str, float]]:
     """(off-going, on-coming, time) of each shift: a clutch crossing half the line pressure downwards paired
     with another crossing it upwards within `window` seconds."""
-    ups, downs = [], []
+    ups: list[tuple[float, str]] = []
+    downs: list[tuple[float, str]] = []
     for c, p in pressures.items():
         above = p > 0.5 * line
         for k in np.nonzero(np.diff(above.astype(np.int8)))[0]:
@@ -35,7 +36,7 @@ def plot_shift(result, path: str) -> None:
     t = np.asarray(result.t)
     line = np.asarray(result["p_line"])
     pressures = {c: np.asarray(result[f"p_{c}"]) for c in CLUTCHES}
-    pairs = []
+    pairs: list[tuple[str, ...]] = []
     for off, on, _ in find_shifts(t, pressures, line):
         if (off, on) not in pairs:
             pairs.append((off, on))
