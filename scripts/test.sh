@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Run the whole test suite on a fresh machine: sets up .venv, installs, runs pytest on both cores.
 . "$(dirname "$0")/env.sh"
+# the habits tools keep (issue 12): lint and type-check the library layers first, stop on the first failure
+python -m ruff check clutch_sim_ros/core clutch_sim_ros/plants clutch_sim_ros/io clutch_sim_ros/analysis
+python -m mypy clutch_sim_ros/core clutch_sim_ros/plants clutch_sim_ros/io clutch_sim_ros/analysis
 # the fleet report test opens the HTML in a real browser: headless Chromium from the Debian packages,
 # installed once (idempotent); without root or the archive the browser test skips and says why
 if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
