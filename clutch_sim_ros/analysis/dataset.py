@@ -101,8 +101,9 @@ def plant_log_data(plant: PlantModel, path: str, t: np.ndarray, inputs: Mapping[
     names = [s.name for s in plant.measured_outputs() if s.name in meas]
     judged = output or (names[0] if names else "")
     if judged not in meas:
-        want = ", ".join(s.column for s in plant.measured_outputs())
-        raise CodecError(f"{path}: no measured output column of plant {plant.id} (expected one of {want})")
+        want = " or ".join(f"{s.doc.replace(' ', '-')} column ({s.column} or {s.name}_<unit>)"
+                           for s in plant.measured_outputs())
+        raise CodecError(f"{path}: no {want}: plant {plant.id} is judged on its measured outputs")
     p = meas[judged]
     if p.shape != t.shape:
         raise CodecError(f"{path}: time, input and measured columns differ in length")

@@ -90,6 +90,10 @@ def _corr_length(r: np.ndarray) -> float:
     return float(min(r.size // 4, 400))
 
 
+#: the diagnosis' answers that name no catalogue effect
+NO_EFFECT = ("none", "unexplained")
+
+
 def effect_stderr(config, logs, d, uncertain) -> dict[str, float]:
     """Gauss-Newton standard errors of the named effect's fitted parameters on all logs of the set, with
     the uncertain parameters free too; inflated by the residual correlation length (1 kHz residuals are not
@@ -97,7 +101,7 @@ def effect_stderr(config, logs, d, uncertain) -> dict[str, float]:
     from ..analysis.batchsim import BatchSimulator
     from ..analysis.calibrate import FitProblem, effect_fit_params, uncertain_fit_params
 
-    if d.effect == "none":
+    if d.effect in NO_EFFECT:
         return {}
     params = effect_fit_params(d.effect) + uncertain_fit_params(config, uncertain)
     values = {**d.final_model.params, **d.final_model.effects[d.effect]}
@@ -141,12 +145,12 @@ def diagnose_set(s: LogSet, group_by: str = "unit", preset_name: str = "fleet-fa
         where = traceback.extract_tb(exc.__traceback__)[-1]
         return error_row(s, group_by, preset_name, f"internal error {type(exc).__name__}: {exc} "
                          f"({os.path.basename(where.filename)}:{where.lineno})", time.perf_counter() - t0)
-    params = dict(d.final_model.effects.get(d.effect, {})) if d.effect != "none" else {}
+    params = dict(d.final_model.effects.get(d.effect, {})) if d.effect not in NO_EFFECT else {}
     strength_name = next(iter(stderr), None)
     runner = next((c.effect for c in d.ranking if c.effect != d.effect), None)
     row = _base_row(s, group_by, preset_name)
     row.update({
-        "verdict": "effect" if d.effect != "none" else "none", "effect": d.effect, "runner_up": runner,
+        "verdict": "effect" if d.effect not in NO_EFFECT else d.effect, "effect": d.effect, "runner_up": runner,
         "explanation": d.explanation, "effect_params": json.dumps(params),
         "effect_params_stderr": json.dumps(stderr), "strength_param": strength_name,
         "strength": params.get(strength_name) if strength_name else None,

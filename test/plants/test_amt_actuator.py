@@ -118,13 +118,13 @@ def test_jacobian_matches_finite_differences():
     Jd = np.zeros_like(J)
     steps = np.array([1e-8, 1e-10, 1e-7, 1e-11, 1.0, 1.0, 1e-10, 1e-7])
     for y in states:
-        I.rhs_eval(*plant.fns, plant.P, aug, 0.0123, y, u, f0, J, D, ws)
+        I.rhs_eval(plant.fns, plant.P, aug, 0.0123, y, u, f0, J, D, ws)
         for c in range(n):
             yp, ym = y.copy(), y.copy()
             yp[c] += steps[c]
             ym[c] -= steps[c]
-            I.rhs_eval(*plant.fns, plant.P, aug, 0.0123, yp, u, fp, Jd, D, ws)
-            I.rhs_eval(*plant.fns, plant.P, aug, 0.0123, ym, u, fm, Jd, D, ws)
+            I.rhs_eval(plant.fns, plant.P, aug, 0.0123, yp, u, fp, Jd, D, ws)
+            I.rhs_eval(plant.fns, plant.P, aug, 0.0123, ym, u, fm, Jd, D, ws)
             fd = (fp[:n] - fm[:n]) / (2 * steps[c])
             scale = np.abs(fd) + np.abs(J[:n, c]) + 1e-6 * (np.abs(f0[:n]) / abs(y[c] if y[c] else 1.0) + 1.0)
             assert np.all(np.abs(fd - J[:n, c]) <= 1e-4 * scale + 1e-9), (c, fd, J[:n, c])

@@ -160,7 +160,7 @@ def test_analytic_jacobian_matches_finite_differences(plant, switched):
     D = np.zeros(k.nd)
     ws = np.zeros(max(k.nws, 1))
     act = np.zeros(k.nx, dtype=np.int64)
-    na = I.derive_eval(*pl.fns, pl.P, pl.aug, D, ws, act)
+    na = I.derive_eval(pl.fns, pl.P, pl.aug, D, ws, act)
     act = act[:na]
     isc = np.zeros(64)
     rng = np.random.default_rng(7)
@@ -169,8 +169,8 @@ def test_analytic_jacobian_matches_finite_differences(plant, switched):
         y = y0 + rng.normal(size=y0.size) * _SPREAD
         f = np.zeros(64)
         J = np.zeros((64, 64))
-        I.rhs_eval(*pl.fns, pl.P, pl.aug, 0.013, y, uu, f, J, D, ws)
-        I.rhs_eval(*pl.fns, pl.P, pl.aug, 0.013, y, uu, f, J, D, ws)
+        I.rhs_eval(pl.fns, pl.P, pl.aug, 0.013, y, uu, f, J, D, ws)
+        I.rhs_eval(pl.fns, pl.P, pl.aug, 0.013, y, uu, f, J, D, ws)
         Ja = J[np.ix_(act, act)].copy()
         fd = np.zeros_like(Ja)
         for b, j in enumerate(act):
@@ -181,8 +181,8 @@ def test_analytic_jacobian_matches_finite_differences(plant, switched):
             ym[j] -= h
             fp = np.zeros(64)
             fm = np.zeros(64)
-            I.rhs_eval(*pl.fns, pl.P, pl.aug, 0.013, yp, uu, fp, J, D, ws)
-            I.rhs_eval(*pl.fns, pl.P, pl.aug, 0.013, ym, uu, fm, J, D, ws)
+            I.rhs_eval(pl.fns, pl.P, pl.aug, 0.013, yp, uu, fp, J, D, ws)
+            I.rhs_eval(pl.fns, pl.P, pl.aug, 0.013, ym, uu, fm, J, D, ws)
             fd[:, b] = (fp[act] - fm[act]) / (2 * h)
         scale = np.abs(fd).max(axis=1, keepdims=True) + 1e-12
         err = np.abs(Ja - fd) / scale
