@@ -37,11 +37,21 @@ def static_threshold(params: Mapping[str, float], p_supply: float | None = None)
 
 
 def label_phases(t, current, p_cyl, x_piston, params) -> np.ndarray:
-    """Phase index (into PHASES) per sample from the command, the cylinder pressure and the piston travel."""
+    """Phase index (into PHASES) per sample from the command, the cylinder pressure and the piston travel.
+
+    Without the piston travel (the diagnosis judges the pressure alone) the free travel is where the pressure
+    stays below what the release-bearing preload spring needs, F_ret0 / A_p.
+    """
     t = np.asarray(t, dtype=np.float64)
     cur = np.asarray(current, dtype=np.float64)
-    dp = np.gradient(np.asarray(p_cyl, dtype=np.float64), t)
-    vs = np.gradient(np.asarray(x_piston, dtype=np.float64), t)
+    p = np.asarray(p_cyl, dtype=np.float64)
+    dp = np.gradient(p, t)
+    if x_piston is None:
+        vs = np.zeros(t.size)
+        free = p < float(params["F_ret0"]) / float(params["A_p"])
+    else:
+        vs = np.gradient(np.asarray(x_piston, dtype=np.float64), t)
+        free = np.asarray(x_piston) < float(params["s_free"])
     dcur = np.diff(cur, prepend=cur[0])
     direction = np.zeros(cur.size)
     last = 0.0
@@ -49,7 +59,6 @@ def label_phases(t, current, p_cyl, x_piston, params) -> np.ndarray:
         last = 1.0 if dcur[k] > 1e-6 else (-1.0 if dcur[k] < -1e-6 else last)
         direction[k] = last
     on = cur > CURRENT_OFF
-    free = np.asarray(x_piston) < float(params["s_free"])
     moving = (np.abs(dp) >= RATE_HOLD) | (np.abs(vs) >= SPEED_HOLD)
     lab = np.full(t.size, HOLD, dtype=np.int64)
     lab[on & free & (direction > 0)] = FILL
@@ -123,7 +132,7 @@ class AmtActuator(PlantModel):
         return ""
 
     def label_phases(self, t, inputs, outputs, params):
-        return label_phases(t, inputs["current_cmd"], outputs["p_cyl"], outputs["x_piston"], params)
+        return label_phases(t, inputs["current_cmd"], outputs["p_cyl"], outputs.get("x_piston"), params)
 
 
 def plot_traces(t, inputs: Mapping[str, np.ndarray], outputs: Mapping[str, np.ndarray], path: str,
