@@ -59,4 +59,5 @@ bench_replay:
     drive_plant: false
     start_delay_s: 0.0
     wait_for_subscribers: 0
+    wait_for_bench_subscribers: 0  # hold the first sample until this many bench-pressure readers match
     frame_id: bench

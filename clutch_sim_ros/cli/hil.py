@@ -249,7 +249,8 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
             tcu.update(transport="can", can_interface=interface, can_channel=channel, can_cycle_s=0.01)
         children.start("controller_node", "tcu_controller", params_file, tcu)
     replay_params = {"use_sim_time": sim, "log_path": os.path.abspath(log_path or ""), "drive_plant": True,
-                     "rate": 1.0 if sim else float(args.rate), "loop": True}
+                     "rate": 1.0 if sim else float(args.rate), "loop": True,
+                     "wait_for_bench_subscribers": 1}  # this command's monitor: it pairs plant and bench
     if log_path is not None and sim:
         children.start("replay_node", "bench_replay", params_file, replay_params)
 

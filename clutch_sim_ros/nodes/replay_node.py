@@ -29,6 +29,8 @@ from ..io.benchlog import read_log
 from ._common import (COMMAND_QOS, REPLAY_COMMAND_QOS, SENSOR_QOS, check_overrides, declare, fluid_pressure,
                       run_main, running, time_msg)
 
+BENCH_READER_SETTLE_S = 1.0  # wall time for matched readers to match the writer too
+
 __all__ = ["BenchReplayNode", "main"]
 
 
@@ -49,6 +51,10 @@ class BenchReplayNode(Node):
         self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "wall clock: wait (up to 30 s) "
                                             f"until this many subscribers of {topics.BENCH_CURRENT_CMD} match",
                                             lo=0, hi=100, read_only=True)
+        self.wait_for_bench_subscribers = declare(
+            self, "wait_for_bench_subscribers", 0, f"sim time and wall clock: hold the first sample (up to 30 s) "
+            f"until this many subscribers of {topics.BENCH_PRESSURE} match (a monitor that pairs plant and bench)",
+            lo=0, hi=100, read_only=True)
         self.frame_id = declare(self, "frame_id", "bench", "header.frame_id of the pressure messages",
                                 read_only=True)
         check_overrides(self)
@@ -73,6 +79,7 @@ class BenchReplayNode(Node):
         self._t0_sim: float | None = None
         self._t0_ns = 0            # the clock's ns at log time 0 of this pass: bench stamps carry the log's time
         self._last_clock: float | None = None
+        self._ready = self.wait_for_bench_subscribers == 0  # sim time: /clock is answered once the readers match
         self._clock_step = float(self.t[1] - self.t[0]) / self.rate if self.n > 1 else 1e-3
         if self.sim_time:
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, SENSOR_QOS)
@@ -106,6 +113,8 @@ class BenchReplayNode(Node):
 
     # ---- sim time: driven by /clock -----------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
+        if not self._ready:
+            return  # a lock-stepped plant waits for its command, so holding back loses nothing
         now = msg.clock.sec + msg.clock.nanosec * 1e-9
         if self._t0_sim is None or (self.loop and self.k == 0 and self.passes and now < self._t0_sim):
             self._t0_sim = now
@@ -139,6 +148,7 @@ class BenchReplayNode(Node):
         if executor is None:
             ex.add_node(self)
         try:
+            self._wait_for_bench_readers(ex)
             if self.sim_time:
                 while running(self) and not self.finished:
                     ex.spin_once(timeout_sec=0.1)
@@ -158,6 +168,24 @@ class BenchReplayNode(Node):
         finally:
             if executor is None:
                 ex.shutdown()
+
+    def _wait_for_bench_readers(self, ex) -> None:
+        """Hold the first sample until the bench-pressure readers match, then let them match us back: the writer
+        sees a reader before that reader has matched the writer, and best-effort samples sent in between are
+        dropped (fresh-clone CI under load: a monitor missed the first 300 bench samples)."""
+        if self.wait_for_bench_subscribers == 0 or self.pub_p is None:
+            self._ready = True
+            return
+        deadline = time.monotonic() + 30.0
+        while running(self) and self.pub_p.get_subscription_count() < self.wait_for_bench_subscribers:
+            if time.monotonic() > deadline:
+                self.get_logger().warning("wait_for_bench_subscribers: timed out after 30 s, playing anyway")
+                break
+            ex.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + BENCH_READER_SETTLE_S
+        while running(self) and time.monotonic() < settle:
+            ex.spin_once(timeout_sec=0.05)
+        self._ready = True
 
     def _linger(self, ex) -> None:
         """Let the last samples leave before the process exits (reliable: until acknowledged)."""
