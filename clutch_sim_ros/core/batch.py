@@ -88,7 +88,7 @@ def run_jobs(model: PlantModel, plants: Sequence[Plant | None], P_rows: np.ndarr
     Pb = np.ascontiguousarray([P_rows[a] for a, _ in jobs], dtype=np.float64)
     augb = np.ascontiguousarray([aug_rows[a] for a, _ in jobs], dtype=np.float64)
     U_all = np.ascontiguousarray(np.concatenate(u_parts).reshape(-1, nin))
-    I.simulate_batch_kernel(k.table, Pb, augb,
+    k.entries.simulate_batch_kernel(k.table, Pb, augb,
                             np.concatenate(t_parts), U_all, offsets, np.arange(nj, dtype=np.int64), k.nx, k.nout,
                             k.nd, k.nws, int(solver.substeps), int(solver.max_halvings), float(solver.newton_tol),
                             int(solver.newton_max_iter), sel, out_sel, status)

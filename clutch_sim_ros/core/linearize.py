@@ -56,7 +56,7 @@ def linearize_plant(plant: Plant, u: Mapping[str, float] | Sequence[float]) -> P
     D = np.zeros(max(k.nd, 1))
     ws = np.zeros(max(k.nws, 1))
     act = np.zeros(k.nx, dtype=np.int64)
-    na = I.derive_eval(plant.fns, plant.P, plant.aug, D, ws, act)
+    na = plant.entries.derive_eval(plant.fns, plant.P, plant.aug, D, ws, act)
     act = act[:na]
     w = max(k.nx, I.MIN_STACK)
     f = np.zeros(w)
@@ -65,11 +65,11 @@ def linearize_plant(plant: Plant, u: Mapping[str, float] | Sequence[float]) -> P
     meas = [j for j, s in enumerate(model.outputs) if s.measured]
 
     def rhs(y: np.ndarray, uu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        I.rhs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, f[:k.nx], J, D, ws)
         return f[act].copy(), J[np.ix_(act, act)].copy()
 
     def outputs(y: np.ndarray, uu: np.ndarray) -> np.ndarray:
-        I.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, out, 0, D, ws)
+        plant.entries.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, out, 0, D, ws)
         return out[meas, 0].copy()
 
     _, A = rhs(y_eq, u0)

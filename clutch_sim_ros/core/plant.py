@@ -143,6 +143,7 @@ class Plant:
         self.nsub, self.max_halvings, self.tol, self.maxit = s.substeps, s.max_halvings, s.newton_tol, s.newton_max_iter
         k = self.kernel
         self.fns = k.table  # the plant functions as the integrator's address table
+        self.entries = k.entries  # the integrator's entry points for this plant (specialised or generic)
         self._cmd = [(j, s) for j, s in enumerate(self.model.inputs) if s.role == "command"]
         self._meas = [(j, s) for j, s in enumerate(self.model.outputs) if s.measured]
 
@@ -183,7 +184,7 @@ class Plant:
         k = self.kernel
         out = np.zeros((k.nout, t.size))
         yf = np.zeros(k.nx)
-        st, idx = I.simulate_kernel(self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
+        st, idx = self.entries.simulate_kernel(self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
                                     self.maxit, out, yf, np.zeros(max(k.nd, 1)), np.zeros(max(k.nws, 1)))
         if st != I.OK:
             raise SimulationError(self.failure_text(st, float(t[max(idx, 0)]), yf))
@@ -205,7 +206,7 @@ class Plant:
         buf = I.Buffers(k.nx, u_vec.size, self.P.size, self.aug.size, k.nd, k.nws)
         y = np.zeros(k.nx)
         mat, vec, key, D, ws, act, piv = buf.astuple()
-        st = I.equilibrate_kernel(self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
+        st = self.entries.equilibrate_kernel(self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
         if st != I.OK:
             raise SimulationError(self.failure_text(st, 0.0, y))
         return y
@@ -258,10 +259,10 @@ class Stepper:
         self._u_eff = self._u.copy()                                                   # effective, next step
         self._bufs = self._buf.astuple()
         mat, vec, key, D, ws, act, piv = self._bufs
-        st = I.equilibrate_kernel(plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
+        st = plant.entries.equilibrate_kernel(plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
         if st != I.OK:
             raise SimulationError(plant.failure_text(st, 0.0, self.y))
-        I.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
+        plant.entries.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
         # what the sensors report: the outputs themselves unless a sensor-side effect acts on one
         self.sensed = self.out[:, 0].copy() if self._streams.outp else self.out[:, 0]
         self._streams.outputs(self.sensed, reset=True)
@@ -269,6 +270,7 @@ class Stepper:
         self._pc = self._index.get("p_clutch", 0)
         self._args = (plant.fns, plant.P, plant.aug, self.y)
         self._solver = (plant.nsub, plant.max_halvings, plant.tol, plant.maxit)
+        self._step_kernel = plant.entries.step_kernel
 
     def step(self, u: Sequence[float] | np.ndarray | float, supply: float | None = None, dt: float | None = None) -> None:
         """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
@@ -287,8 +289,8 @@ class Stepper:
         fns, P, aug, y = self._args
         nsub, mh, tol, maxit = self._solver
         mat, vec, key, D, ws, act, piv = self._bufs
-        st = I.step_kernel(fns, P, aug, y, self.t, dt, self._u, u1, nsub, mh, tol, maxit, mat, vec, key, D, ws, act,
-                           piv, self.out)
+        st = self._step_kernel(fns, P, aug, y, self.t, dt, self._u, u1, nsub, mh, tol, maxit, mat, vec, key, D, ws,
+                               act, piv, self.out)
         if st != I.OK:
             raise SimulationError(self.plant.failure_text(st, self.t, self.y))
         self.t += dt

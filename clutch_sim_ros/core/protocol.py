@@ -107,6 +107,7 @@ class PlantKernel:
     rest: Any
     check: Any
     table: Any = None   # the functions' addresses (integrator.function_table), filled in when the plant loads
+    entries: Any = None  # the integrator entry points for this plant (core/specialise.py), filled in likewise
 
     @property
     def functions(self) -> tuple[Any, ...]:
@@ -132,6 +133,8 @@ class PlantModel:
     sim_columns: ClassVar[tuple[str, ...]] = ()  # outputs `clutch-sim simulate` writes (empty: all)
     derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {}  # derived quantities by name
 
+    specialise: ClassVar[bool] = False          # compile the integrator with this plant's functions bound
+    #   (direct, inlinable calls: ~20 % faster, one extra cold compile of ~40 s; core/specialise.py)
     _kernel: PlantKernel | None = None
 
     # ---- kernel ------------------------------------------------------------------------------
@@ -140,10 +143,13 @@ class PlantModel:
         if self._kernel is None:
             from dataclasses import replace
 
+            from . import integrator
             from .integrator import function_table
+            from .specialise import entry_points
 
             k = self._load_kernel()
-            type(self)._kernel = replace(k, table=function_table(k.functions))
+            entries = entry_points(self.id, k.functions) if self.specialise else None
+            type(self)._kernel = replace(k, table=function_table(k.functions), entries=entries or integrator)
         assert self._kernel is not None
         return self._kernel
 

@@ -36,7 +36,7 @@ def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: 
     D = np.zeros(max(k.nd, 1))
     ws = np.zeros(max(k.nws, 1))
     act = np.zeros(k.nx, dtype=np.int64)
-    na = I.derive_eval(plant.fns, plant.P, plant.aug, D, ws, act)
+    na = plant.entries.derive_eval(plant.fns, plant.P, plant.aug, D, ws, act)
     act = act[:na]
     y_full = plant.steady_state(U[0])
     f = np.zeros(max(k.nx, I.MIN_STACK))
@@ -55,16 +55,16 @@ def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: 
         return y_full
 
     def fun(tt, z):
-        I.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
         return f[act].copy()
 
     def jac(tt, z):
-        I.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
         return J[np.ix_(act, act)].copy()
 
     out = np.zeros((k.nout, t.size))
     z = y_full[act].copy()
-    I.outputs_eval(plant.fns, plant.P, plant.aug, t[0], full(z), U[0], out, 0, D, ws)
+    plant.entries.outputs_eval(plant.fns, plant.P, plant.aug, t[0], full(z), U[0], out, 0, D, ws)
     d2 = np.sum(np.abs(np.diff(U, 2, axis=0)) / (np.max(np.abs(U), axis=0) + 1e-300), axis=1)
     brk = np.unique(np.concatenate(([0], np.nonzero(d2 > 1e-12)[0] + 1, [t.size - 1])))
     nfev = 0
@@ -73,7 +73,7 @@ def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: 
         if not sol.success:
             raise SimulationError(f"reference solver failed between t = {t[a]:.4f} and {t[b]:.4f} s: {sol.message}")
         for c, kk in enumerate(range(a, b + 1)):
-            I.outputs_eval(plant.fns, plant.P, plant.aug, t[kk], full(sol.y[:, c]), U[kk], out, kk, D, ws)
+            plant.entries.outputs_eval(plant.fns, plant.P, plant.aug, t[kk], full(sol.y[:, c]), U[kk], out, kk, D, ws)
         z = sol.y[:, -1]
         nfev += sol.nfev
     res: dict[str, np.ndarray] = {"t": t, "nfev": np.array(nfev)}

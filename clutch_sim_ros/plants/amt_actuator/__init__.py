@@ -69,6 +69,7 @@ def label_phases(t, current, p_cyl, x_piston, params) -> np.ndarray:
 
 
 class AmtActuator(PlantModel):
+    specialise = True  # bundled plant: the integrator compiled with its functions bound (core/specialise.py)
     id = "amt_actuator"
     title = "AMT clutch actuator: pressure control valve + clutch release cylinder"
     seed = "seed 004 (Modelica AMT model, §2.1.1 and §2.2)"

@@ -56,6 +56,7 @@ def _outputs() -> tuple[Signal, ...]:
 
 
 class ShiftHydraulics(PlantModel):
+    specialise = True  # bundled plant: the integrator compiled with its functions bound (core/specialise.py)
     id = "shift_hydraulics"
     title = "shift hydraulics of a clutch-to-clutch automatic transmission (4 PWM solenoids, line regulator)"
     seed = "seed 002 (Watechagit & Srinivasan, SAE 2001)"

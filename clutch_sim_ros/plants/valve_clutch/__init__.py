@@ -85,6 +85,7 @@ HOOKS = (
 
 
 class ValveClutch(PlantModel):
+    specialise = True  # bundled plant: the integrator compiled with its functions bound (core/specialise.py)
     id = "valve_clutch"
     title = "solenoid pressure-reducing valve + wet clutch"
     seed = "seeds 000/001/003, shared/plant-reference.md"
