@@ -128,18 +128,54 @@ R_F, R_Y1, R_Y2, R_BASE, R_K1, R_R, R_ISC, R_YT, R_YSAVE, R_UA, R_UB, R_SA, R_SL
 MIN_STACK = 64
 
 
-class Buffers:
-    """Scratch arrays of one integration (a simulation or a real-time stepper), sized for one plant."""
+# the stepper's memory header: iw[0:14] the function table, then these offsets/sizes into w (see Buffers)
+(H_P, H_NP, H_AUG, H_NAUG, H_Y, H_NX, H_U0, H_U1, H_NIN, H_MAT, H_W, H_VEC, H_KEY, H_NKEY, H_D, H_ND, H_WS, H_NWS,
+ H_OUT, H_NOUT, H_ACT, H_PIV, H_NSUB, H_MH, H_MAXIT, H_TOL) = range(14, 40)
+H_END = 40
 
-    def __init__(self, nx: int, nin: int, npar: int, naug: int, nd: int, nws: int):
+
+class Buffers:
+    """All memory of one integration (a simulation or a real-time stepper) in one float64 and one int64 array.
+
+    The attributes are views into them. A call from Python into compiled code costs ~60 ns per array argument
+    (unboxing), so the real-time step takes just (iw, w, t0, dt): `step_kernel` re-slices the views
+    from the header in iw. `fill(...)` copies the parameters, hooks and solver settings in.
+    """
+
+    def __init__(self, nx: int, nin: int, npar: int, naug: int, nd: int, nws: int, nout: int = 1):
         w = max(nx, MIN_STACK, nin, 4)
-        self.mat = np.zeros((2, w, w))
-        self.vec = np.zeros((NVEC, w))
-        self.key = np.zeros(npar + naug + 1)
-        self.D = np.zeros(max(nd, 1))
-        self.ws = np.zeros(max(nws, 1))
-        self.act = np.zeros(max(nx, 1), dtype=np.int64)
-        self.piv = np.zeros(max(nx, 1), dtype=np.int64)
+        sizes = {H_P: npar, H_AUG: naug, H_Y: nx, H_U0: nin, H_U1: nin, H_MAT: 2 * w * w, H_VEC: NVEC * w,
+                 H_KEY: npar + naug + 1, H_D: max(nd, 1), H_WS: max(nws, 1), H_OUT: nout}
+        self.iw = np.zeros(H_END + 2 * max(nx, 1), dtype=np.int64)
+        offset = 1  # w[0] holds the Newton tolerance
+        for h, n in sizes.items():
+            self.iw[h] = offset
+            offset += n
+        self.w = np.zeros(offset)
+        iw = self.iw
+        iw[H_NP], iw[H_NAUG], iw[H_NX], iw[H_NIN], iw[H_W], iw[H_NKEY] = npar, naug, nx, nin, w, npar + naug + 1
+        iw[H_ND], iw[H_NWS], iw[H_NOUT] = max(nd, 1), max(nws, 1), nout
+        iw[H_ACT], iw[H_PIV] = H_END, H_END + max(nx, 1)
+        view = self._view
+        self.P, self.aug, self.y = view(H_P, npar), view(H_AUG, naug), view(H_Y, nx)
+        self.u0, self.u1 = view(H_U0, nin), view(H_U1, nin)
+        self.mat = view(H_MAT, 2 * w * w).reshape(2, w, w)
+        self.vec = view(H_VEC, NVEC * w).reshape(NVEC, w)
+        self.key, self.D, self.ws = view(H_KEY, npar + naug + 1), view(H_D, max(nd, 1)), view(H_WS, max(nws, 1))
+        self.out = view(H_OUT, nout).reshape(nout, 1)
+        self.act = self.iw[H_END:H_END + max(nx, 1)]
+        self.piv = self.iw[H_END + max(nx, 1):]
+
+    def _view(self, h: int, n: int) -> np.ndarray:
+        return self.w[self.iw[h]:self.iw[h] + n]
+
+    def fill(self, table: np.ndarray, P: np.ndarray, aug: np.ndarray, nsub: int, max_halvings: int, tol: float,
+             maxit: int) -> None:
+        self.iw[:2 * len(FN_ORDER)] = table
+        self.P[:] = P
+        self.aug[:] = aug
+        self.iw[H_NSUB], self.iw[H_MH], self.iw[H_MAXIT] = nsub, max_halvings, maxit
+        self.w[0] = tol
 
     def astuple(self):
         return self.mat, self.vec, self.key, self.D, self.ws, self.act, self.piv
@@ -610,18 +646,39 @@ def simulate_batch_kernel(fa, Pb, augb, t_all, U_all, offsets,
                 out_sel[j, s, k] = out[sel[s], k]
 
 
-@njit(types.int64(_I, _V, _V, _V, _F, _F, _V, _V, _I8, _I8, _F, _I8, _T3, _M, _V, _V, _V, _I, _I, _M),
-      cache=True, error_model="numpy")
-def step_kernel(fa, P, aug, y, t0, dt, u0, u1, nsub, max_halvings,
-                tol, maxit, mat, vec, key, D, ws, act, piv, out):
-    """Real-time step for the nodes: advance one interval in place, write the outputs into out[:, 0]."""
+@njit(inline="always")
+def _stepper_views(iw, w):
+    P = w[iw[H_P]:iw[H_P] + iw[H_NP]]
+    aug = w[iw[H_AUG]:iw[H_AUG] + iw[H_NAUG]]
+    y = w[iw[H_Y]:iw[H_Y] + iw[H_NX]]
+    u0 = w[iw[H_U0]:iw[H_U0] + iw[H_NIN]]
+    u1 = w[iw[H_U1]:iw[H_U1] + iw[H_NIN]]
+    n = iw[H_W]
+    mat = w[iw[H_MAT]:iw[H_MAT] + 2 * n * n].reshape((2, n, n))
+    vec = w[iw[H_VEC]:iw[H_VEC] + NVEC * n].reshape((NVEC, n))
+    key = w[iw[H_KEY]:iw[H_KEY] + iw[H_NKEY]]
+    D = w[iw[H_D]:iw[H_D] + iw[H_ND]]
+    ws = w[iw[H_WS]:iw[H_WS] + iw[H_NWS]]
+    out = w[iw[H_OUT]:iw[H_OUT] + iw[H_NOUT]].reshape((iw[H_NOUT], 1))
+    act = iw[iw[H_ACT]:iw[H_ACT] + iw[H_NX]]
+    piv = iw[iw[H_PIV]:iw[H_PIV] + iw[H_NX]]
+    return P, aug, y, u0, u1, mat, vec, key, D, ws, out, act, piv
+
+
+@njit(types.int64(_I, _V, _F, _F), cache=True, error_model="numpy")
+def step_kernel(fa, w, t0, dt):
+    """The real-time step on one Buffers memory (fa = Buffers.iw, whose head is the function table): advance
+    y from t0 by dt with the inputs ramped from u0 to u1, write the outputs, then u0 = u1."""
     derive, rhs, outputs, scales, active, rest, check = _functions(fa)
+    P, aug, y, u0, u1, mat, vec, key, D, ws, out, act, piv = _stepper_views(fa, w)
     _derived(derive, P, aug, key, D, ws)
     na = active(P, aug, act)
-    st = _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws,
-                  tol, maxit)
+    st = _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, fa[H_NSUB], fa[H_MH], mat, vec, act, na, piv, ws,
+                  w[0], fa[H_MAXIT])
     if st == OK:
         outputs(P, D, aug, t0 + dt, y, u1, out, 0, ws)
+        for i in range(u0.shape[0]):
+            u0[i] = u1[i]
     return st
 
 

@@ -203,7 +203,7 @@ class Plant:
         """The state at rest for constant inputs u (by name, or in the plant's input order)."""
         u_vec = self._input_vector(u)
         k = self.kernel
-        buf = I.Buffers(k.nx, u_vec.size, self.P.size, self.aug.size, k.nd, k.nws)
+        buf = I.Buffers(k.nx, u_vec.size, self.P.size, self.aug.size, k.nd, k.nws, k.nout)
         y = np.zeros(k.nx)
         mat, vec, key, D, ws, act, piv = buf.astuple()
         st = self.entries.equilibrate_kernel(self.fns, self.P, self.aug, y, u_vec, mat, vec, key, D, ws, act, piv)
@@ -249,28 +249,33 @@ class Stepper:
         k = plant.kernel
         self.plant = plant
         self.model = plant.model
-        self.y = np.zeros(k.nx)
-        self._buf = I.Buffers(k.nx, len(self.model.inputs), plant.P.size, plant.aug.size, k.nd, k.nws)
-        self.out = np.zeros((k.nout, 1))
+        # all memory in one Buffers (two arrays: a compiled call costs per array argument); y, out and the
+        # input rows are views into it. The parameters are a snapshot of the plant's at this point.
+        mem = self._mem = I.Buffers(k.nx, len(self.model.inputs), plant.P.size, plant.aug.size, k.nd, k.nws, k.nout)
+        mem.fill(plant.fns, plant.P, plant.aug, plant.nsub, plant.max_halvings, plant.tol, plant.maxit)
+        self.y = mem.y
+        self.out = mem.out
         self.t = 0.0
         self._streams = _Streams(plant)
-        self._u = self._streams.inputs(np.array(u0, dtype=np.float64), reset=True)   # effective, previous step
-        self._u_new = self._u.copy()                                                   # commanded, next step
-        self._u_eff = self._u.copy()                                                   # effective, next step
-        self._bufs = self._buf.astuple()
-        mat, vec, key, D, ws, act, piv = self._bufs
-        st = plant.entries.equilibrate_kernel(plant.fns, plant.P, plant.aug, self.y, self._u, mat, vec, key, D, ws, act, piv)
+        mem.u0[:] = self._streams.inputs(np.array(u0, dtype=np.float64), reset=True)  # effective, previous step
+        self._u = mem.u0
+        # the commanded inputs of the next step: written straight into the kernel's next row unless an
+        # input-side stream sits between command and plant
+        self._u_new = mem.u0.copy() if self._streams.inp else mem.u1
+        self._u_new[:] = mem.u0
+        mat, vec, key, D, ws, act, piv = mem.astuple()
+        st = plant.entries.equilibrate_kernel(plant.fns, mem.P, mem.aug, self.y, mem.u0, mat, vec, key, D, ws, act,
+                                              piv)
         if st != I.OK:
             raise SimulationError(plant.failure_text(st, 0.0, self.y))
-        plant.entries.outputs_eval(plant.fns, plant.P, plant.aug, 0.0, self.y, self._u, self.out, 0, np.zeros_like(D), ws)
+        plant.entries.outputs_eval(plant.fns, mem.P, mem.aug, 0.0, self.y, mem.u0, self.out, 0, np.zeros_like(D), ws)
         # what the sensors report: the outputs themselves unless a sensor-side effect acts on one
         self.sensed = self.out[:, 0].copy() if self._streams.outp else self.out[:, 0]
         self._streams.outputs(self.sensed, reset=True)
         self._index = self.model.output_index()
         self._pc = self._index.get("p_clutch", 0)
-        self._args = (plant.fns, plant.P, plant.aug, self.y)
-        self._solver = (plant.nsub, plant.max_halvings, plant.tol, plant.maxit)
         self._step_kernel = plant.entries.step_kernel
+        self._iw, self._w = mem.iw, mem.w
 
     def step(self, u: Sequence[float] | np.ndarray | float, supply: float | None = None, dt: float | None = None) -> None:
         """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
@@ -285,19 +290,12 @@ class Stepper:
         else:
             un[0] = u
             un[1] = supply
-        u1 = self._streams.step_inputs(un, self._u_eff, dt)
-        fns, P, aug, y = self._args
-        nsub, mh, tol, maxit = self._solver
-        mat, vec, key, D, ws, act, piv = self._bufs
-        st = self._step_kernel(fns, P, aug, y, self.t, dt, self._u, u1, nsub, mh, tol, maxit, mat, vec, key, D, ws,
-                               act, piv, self.out)
+        if self._streams.inp:
+            self._streams.step_inputs(un, self._mem.u1, dt)
+        st = self._step_kernel(self._iw, self._w, self.t, dt)  # on success the kernel sets u0 = u1
         if st != I.OK:
             raise SimulationError(self.plant.failure_text(st, self.t, self.y))
         self.t += dt
-        if u1 is un:  # no input-side streams: the commanded vector becomes the previous one (no copy)
-            self._u, self._u_new = un, self._u
-        else:
-            self._u, self._u_eff = u1, self._u
         if self._streams.outp:
             self.sensed[:] = self.out[:, 0]
             self._streams.outputs(self.sensed, dt=dt)

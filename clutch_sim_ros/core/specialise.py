@@ -89,7 +89,7 @@ def _dependency_files(refs) -> list[str]:
     root = __package__.split(".")[0]
     for mod_name, _ in refs:
         mod = sys.modules[mod_name]
-        files.add(os.path.abspath(mod.__file__))
+        files.add(os.path.abspath(str(mod.__file__)))
         for value in vars(mod).values():
             dep = value if isinstance(value, ModuleType) else sys.modules.get(getattr(value, "__module__", "") or "")
             path = getattr(dep, "__file__", None)

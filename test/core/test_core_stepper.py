@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.core.plant import Inputs, Plant
+from clutch_sim_ros.plants.valve_clutch import kernel as K
 from clutch_sim_ros.plants.valve_clutch.profiles import shift_profile
 
 
@@ -30,15 +30,17 @@ def test_stepper_picks_up_changed_parameters():
     cfg = load_config()
     a = Plant(cfg)
     b = Plant(cfg.with_params(F_0=cfg.params.F_0 * 1.05))
-    sa, sb = a.stepper(0.63, 1e6), b.stepper(0.63, 1e6)
-    # share one work array between the two parameter sets: results must still follow each set
-    sb._buf = sa._buf
+    s = a.stepper(0.63, 1e6)
     for _ in range(50):
-        sa.step(0.63, 1e6, 1e-3)
-        sb.step(0.63, 1e6, 1e-3)
-    assert sb.p_clutch < sa.p_clutch - 0.1e5  # more preload -> lower pressure
-    ref_b = Plant(cfg.with_params(F_0=cfg.params.F_0 * 1.05)).stepper(0.63, 1e6)
-    assert abs(ref_b.p_clutch - sb.p_clutch) < 1e-3
+        s.step(0.63, 1e6, 1e-3)
+    p_a = s.p_clutch
+    # the same memory (its derived constants cached for a's vector) with b's parameters: must follow b
+    s._mem.P[:] = b.P  # noqa: SLF001 - the stepper's parameter snapshot
+    for _ in range(1500):
+        s.step(0.63, 1e6, 1e-3)
+    assert s.p_clutch < p_a - 0.1e5  # more preload -> lower pressure
+    ref_b = b.stepper(0.63, 1e6)
+    assert abs(ref_b.p_clutch - s.p_clutch) < 1.0
 
 
 def test_substeps_converge_to_the_same_answer():
