@@ -2,7 +2,7 @@
 """Timing probe run by bench/plant_speed.py --compare-rev in one source tree (the given one first on sys.path).
 
 Works with the code before the plant-protocol port (core/profiles.py) and after it (plants/valve_clutch):
-prints one JSON line {simulate_s: [...], step_us: [...]} for 10 s at 1 kHz (shift + staircase, twice).
+prints one JSON line {simulate_s: [...], simulate_cpu_s: [...], step_us: [...]} for 10 s at 1 kHz (shift + staircase, twice).
 """
 from __future__ import annotations
 
@@ -30,10 +30,12 @@ inp = Inputs.make(t, cur, 1.0e6)
 plant = Plant(load_config())
 plant.simulate(inp)
 sim = []
+sim_cpu = []  # thread CPU time: what the host's steal and other jobs do not add
 for _ in range(repeats):
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.thread_time()
     plant.simulate(inp)
     sim.append(time.perf_counter() - w0)
+    sim_cpu.append(time.thread_time() - c0)
 stp = plant.stepper(float(cur[0]), 1.0e6)
 step = stp.step
 for k in range(1, 500):
@@ -47,4 +49,4 @@ for k in range(1, cur.size):
     a = clock()
     step(uk, 1.0e6, 1e-3)
     dts[k - 1] = clock() - a
-print(json.dumps({"simulate_s": sim, "step_us": (dts * 1e-3).tolist()}))
+print(json.dumps({"simulate_s": sim, "simulate_cpu_s": sim_cpu, "step_us": (dts * 1e-3).tolist()}))

@@ -183,7 +183,9 @@ def compare_revisions(rev: str, rounds: int, repeats: int) -> int:
     probe = os.path.join(HERE, "_plant_timing.py")
     try:
         trees = {f"{rev} (before)": other, "working tree (after)": root}
-        results: dict[str, dict[str, list[float]]] = {k: {"simulate_s": [], "step_us": []} for k in trees}
+        results: dict[str, dict[str, list[float]]] = {k: {"simulate_s": [], "simulate_cpu_s": [], "step_us": []}
+                                                      for k in trees}
+        per_round: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}  # (simulate, step) medians
         print(f"load average before: {os.getloadavg()[0]:.2f}; warming the numba caches of both trees ...")
         for name, tree in trees.items():  # populate each tree's numba cache (a cold compile is not timed)
             subprocess.run([sys.executable, probe, tree, "1"], check=True, capture_output=True, cwd=tree)
@@ -194,6 +196,7 @@ def compare_revisions(rev: str, rounds: int, repeats: int) -> int:
                 data = json.loads(out)
                 for k in results[name]:
                     results[name][k] += data[k]
+                per_round[name].append((float(np.median(data["simulate_s"])), float(np.median(data["step_us"]))))
         med = {n: (float(np.median(v["simulate_s"])), float(np.median(v["step_us"])),
                    float(np.percentile(v["step_us"], 99))) for n, v in results.items()}
         print(f"load average after: {os.getloadavg()[0]:.2f}")
@@ -203,6 +206,15 @@ def compare_revisions(rev: str, rounds: int, repeats: int) -> int:
         (b_sim, b_st, _), (a_sim, a_st, _) = med.values()
         print(f"after / before: simulate {a_sim / b_sim:.3f}, Stepper.step median {a_st / b_st:.3f} "
               f"({rounds} alternating rounds x {repeats} repeats per tree)")
+        b_cpu, a_cpu = (float(np.median(v["simulate_cpu_s"])) for v in results.values())
+        print(f"simulate thread CPU time: before {1e3 * b_cpu:.2f} ms, after {1e3 * a_cpu:.2f} ms, "
+              f"after / before {a_cpu / b_cpu:.3f}")
+        (b_rounds, a_rounds) = per_round.values()
+        sim_r = [a[0] / b[0] for a, b in zip(a_rounds, b_rounds)]
+        step_r = [a[1] / b[1] for a, b in zip(a_rounds, b_rounds)]
+        print(f"per round (adjacent runs): simulate after/before median {np.median(sim_r):.3f} "
+              f"[{min(sim_r):.3f}..{max(sim_r):.3f}], Stepper.step {np.median(step_r):.3f} "
+              f"[{min(step_r):.3f}..{max(step_r):.3f}]")
     finally:
         subprocess.run(["git", "-C", root, "worktree", "remove", "--force", other], capture_output=True)
     return 0

@@ -17,8 +17,14 @@ Types (all from PyPI-installable interface packages), SI units:
 | /bench/supply_pressure    | sensor_msgs/FluidPressure         | Pa    | sensor data  |
 | /diagnostics              | diagnostic_msgs/DiagnosticArray   | -     | reliable, 10 |
 | /clock                    | rosgraph_msgs/Clock               | s     | reliable, 10 |
+
+Any other plant of the plant protocol: `/<namespace>/<signal topic or name>` for each input and output, the
+state vector on `/<namespace>/state` and the applied commands on `/<namespace>/<input>_applied` (the wet
+clutch's names above are exactly that for its namespace `clutch`).
 """
 from __future__ import annotations
+
+from typing import Any
 
 CURRENT_CMD = "/clutch/current_cmd"
 SUPPLY_CMD = "/clutch/supply_cmd"
@@ -35,3 +41,22 @@ BENCH_PRESSURE = "/bench/pressure"
 BENCH_SUPPLY_PRESSURE = "/bench/supply_pressure"
 DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
+
+
+def namespace_of(model: Any, override: str = "") -> str:
+    """The topic namespace of a plant ('/clutch' for the wet clutch): `override`, else the plant's own."""
+    ns = (override or getattr(model, "namespace", "") or model.id).strip("/")
+    return "/" + ns
+
+
+def plant_topic(ns: str, signal: Any) -> str:
+    """The topic of a plant input or output signal under the namespace `ns`."""
+    return f"{ns.rstrip('/')}/{(signal.topic or signal.name).strip('/')}"
+
+
+def applied_topic(ns: str, signal: Any) -> str:
+    """Where the plant node publishes a command input as applied (after the watchdog): current_cmd ->
+    current_applied."""
+    base = (signal.topic or signal.name).strip("/")
+    base = base[:-4] if base.endswith("_cmd") else base
+    return f"{ns.rstrip('/')}/{base}_applied"

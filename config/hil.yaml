@@ -7,6 +7,9 @@
 valve_plant:
   ros__parameters:
     config_path: ""              # model YAML; "" = bundled config/valve_clutch.yaml
+    plant: ""                    # plant id when config_path is empty ("" = valve_clutch)
+    namespace: ""                # topic namespace ("" = the plant's own: clutch, amt, shift)
+    initial_inputs: ""           # start at rest for these inputs: "name=value,..." (SI; "" = rest values)
     rate_hz: 1000.0              # plant step rate [Hz]
     supply_Pa: 0.0               # initial supply [Pa]; 0 = model's p_s_nominal (10 bar)
     watchdog_timeout_s: 0.05     # no command for 50 ms -> 0 A safe state
@@ -59,5 +62,9 @@ bench_replay:
     drive_plant: false
     start_delay_s: 0.0
     wait_for_subscribers: 0
-    wait_for_bench_subscribers: 0  # hold the first sample until this many bench-pressure readers match
+    wait_for_bench_subscribers: 0
+    plant: ""                    # plant whose signals the log carries ("" = the config's / valve_clutch)
+    config_path: ""
+    profile: ""                  # instead of a log: one of the plant's input programmes
+    namespace: ""  # hold the first sample until this many bench-pressure readers match
     frame_id: bench

@@ -20,13 +20,9 @@ from ..core.plant import Inputs
 from ..core.protocol import PlantModel
 from ..errors import CodecError
 from ..io.benchlog import BenchLog, read_log
+from ..io.plant_log import log_inputs, measured_outputs, required_columns
 
 __all__ = ["LogData", "load_logs", "log_data", "plant_log_data", "log_inputs", "required_columns"]
-
-
-def required_columns(plant: PlantModel) -> tuple[str, ...]:
-    """The columns a bench log must have to drive `plant`: time and its command inputs."""
-    return ("time_s",) + tuple(s.column for s in plant.command_inputs())
 
 
 @dataclass(frozen=True)
@@ -127,40 +123,10 @@ def log_data(path: str, t: np.ndarray, current: np.ndarray, supply: float, p_mea
                           {"p_clutch": p})
 
 
-def log_inputs(plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str,
-               overrides: Mapping[str, float] | None = None) -> dict[str, np.ndarray | float]:
-    """A log's inputs for `plant`: command columns as logged, conditions as set points (median, metadata, default)."""
-    inputs: dict[str, np.ndarray | float] = {}
-    for sig in plant.inputs:
-        if overrides and sig.name in overrides:
-            inputs[sig.name] = float(overrides[sig.name])
-        elif sig.column in log.columns:
-            col = log.columns[sig.column]
-            inputs[sig.name] = float(np.median(col)) if sig.role == "condition" else col
-        elif sig.role == "condition":
-            inputs[sig.name] = _setpoint(log, sig.name, sig.unit, plant.default_input(sig, params), path)
-        else:
-            raise CodecError(f"{path}: missing column '{sig.column}' (input {sig.name} of plant {plant.id}, "
-                             f"or the same quantity in another unit)")
-    return inputs
-
-
 def _from_bench(plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str) -> LogData:
     inputs = log_inputs(plant, log, params, path)
-    measured = {s.name: log.columns[s.column] for s in plant.measured_outputs() if s.column in log.columns}
+    measured = measured_outputs(plant, log)
     return plant_log_data(plant, path, log.t, inputs, measured)
-
-
-def _setpoint(log: BenchLog, name: str, unit: str, default: float, path: str) -> float:
-    """A condition's set point from the metadata (`<name>_setpoint_<unit>`, bar accepted for Pa), else default."""
-    keys = [(f"{name}_setpoint_{unit}", 1.0)] + ([(f"{name}_setpoint_bar", 1e5)] if unit == "Pa" else [])
-    for key, fac in keys:
-        if key in log.metadata:
-            try:
-                return float(log.metadata[key]) * fac
-            except ValueError:
-                raise CodecError(f"{path}: metadata '{key}' is not a number: {log.metadata[key]!r}") from None
-    return float(default)
 
 
 def load_logs(paths: Sequence[str], config: ModelConfig | float | None = None) -> list[LogData]:

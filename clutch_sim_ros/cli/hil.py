@@ -2,6 +2,7 @@
 
     clutch-sim hil --sim-time --duration 3 --scenario shift
     clutch-sim hil --scenario replay bags/step_630mA.csv --out hil_out
+    clutch-sim hil --plant shift_hydraulics --sim-time --scenario profile upshift_123 --duration 3.5
 
 The nodes are started as `python -m clutch_sim_ros.nodes.<node> --ros-args --params-file config/hil.yaml ...`
 (the same parameter file `launch/clutch_hil.launch.py` uses); a monitor node in this process records the
@@ -31,13 +32,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Start valve_plant, tcu_controller and/or bench_replay as separate processes over "
                                    "DDS (loopback only), run a scenario, print a summary and shut everything down.")
     p.add_argument("--config", help="model YAML for the plant (default: bundled config/valve_clutch.yaml)")
+    p.add_argument("--plant", help="plant id (default: the model YAML's, else valve_clutch); other plants than the "
+                                   "wet clutch run the scenarios 'replay LOG' and 'profile NAME'")
     p.add_argument("--params", help="ROS parameter file (default: config/hil.yaml)")
     p.add_argument("--duration", type=float, default=3.0, help="scenario length [s] (sim or wall time; default 3)")
     p.add_argument("--sim-time", action="store_true",
                    help="sim time: the plant publishes /clock and lock-steps to its input (deterministic)")
     p.add_argument("--scenario", nargs="+", default=["shift"], metavar="NAME",
                    help="'shift' (TCU shift to --target-bar), 'can' (the same shift with the TCU on the CAN bus "
-                        "--can-bus, through can_bridge; wall clock) or 'replay LOG' (the log drives the plant)")
+                        "--can-bus, through can_bridge; wall clock), 'replay LOG' (the log drives the plant) or "
+                        "'profile NAME' (one of the plant's input programmes drives it, e.g. upshift_123)")
     p.add_argument("--can-bus", default="socketcan:vcan0", metavar="INTERFACE:CHANNEL",
                    help="scenario can: the python-can bus of the TCU and the bridge (default socketcan:vcan0; "
                         "udp_multicast:239.74.163.2 crosses processes without a CAN kernel, but sends multicast: "
@@ -130,8 +134,14 @@ class _Children:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.params import load_config
     from ..errors import ConfigError
 
+    if args.config and not os.path.isfile(args.config):
+        raise ConfigError(f"{args.config}: model config not found")
+    cfg = load_config(args.config, plant=args.plant)
+    if cfg.plant_id != "valve_clutch" or args.scenario[0] == "profile":
+        return _run_any_plant(args, cfg)
     scen = args.scenario
     if scen[0] in ("shift", "can") and len(scen) == 1:
         log_path = None
@@ -160,10 +170,15 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
+    return _with_node_processes(args, lambda children: _run_scenario(args, log_path, params_file, children))
+
+
+def _with_node_processes(args: argparse.Namespace, scenario) -> int:
+    """Run `scenario(children)` with Ctrl-C and SIGTERM as KeyboardInterrupt; every child is stopped after."""
     tmp = None
     if args.out:
-        os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
         log_dir = os.path.join(args.out, "logs")
+        os.makedirs(log_dir, exist_ok=True)
     else:
         tmp = tempfile.TemporaryDirectory(prefix="clutch_hil_")
         log_dir = tmp.name
@@ -179,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     old = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
            signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
     try:
-        return _run_scenario(args, log_path, params_file, children)
+        return scenario(children)
     finally:
         children.stop()
         for sig, handler in old.items():
@@ -375,3 +390,201 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     if interrupted:
         return 130
     return 0 if ok else 1
+
+
+def _run_any_plant(args: argparse.Namespace, cfg) -> int:
+    """Any plant: the plant node and a replay node that plays a log or a plant profile onto the plant's input
+    topics; a monitor records every measured output. In sim time the trace is compared with `Plant.simulate`
+    of the same inputs (lock-stepped, so they must agree)."""
+    from ..errors import ConfigError
+
+    model = cfg.plant
+    scen = args.scenario
+    if len(scen) != 2 or scen[0] not in ("replay", "profile"):
+        raise ConfigError(f"plant {model.id}: --scenario must be 'replay LOG' or 'profile NAME' (the TCU controller "
+                          f"and the CAN bridge serve the wet clutch only), got {' '.join(scen)!r}")
+    if scen[0] == "profile" and scen[1] not in model.profiles:
+        raise ConfigError(f"plant {model.id} has no profile {scen[1]!r} (profiles: {', '.join(model.profiles)})")
+    if scen[0] == "replay":
+        from ..analysis.dataset import load_logs
+
+        load_logs([scen[1]], cfg)  # a bad log fails here, in one line, before anything starts
+    if not (0.05 <= args.duration <= 3600):
+        raise ConfigError(f"--duration must be within 0.05..3600 s, got {args.duration}")
+    params_file = args.params or default_params_file()
+    if not os.path.isfile(params_file):
+        raise ConfigError(f"{params_file}: parameter file not found")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    return _with_node_processes(args, lambda children: _any_plant_scenario(args, cfg, params_file, children))
+
+
+def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, children: _Children) -> int:
+    import numpy as np
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import FluidPressure
+    from std_msgs.msg import Float64
+
+    from .. import topics
+    from ..io.benchlog import write_csv
+
+    model = cfg.plant
+    sim = bool(args.sim_time)
+    ns = topics.namespace_of(model)
+    measured = [s for s in model.outputs if s.measured]
+    plant_params: dict[str, object] = {"use_sim_time": sim, "plant": model.id, "wait_for_subscribers": 1}
+    if args.config:
+        plant_params["config_path"] = os.path.abspath(args.config)
+    if sim:
+        plant_params.update(lockstep=True, duration_s=float(args.duration))
+    replay = {"use_sim_time": sim, "plant": model.id, "drive_plant": True, "loop": True,
+              "rate": 1.0 if sim else float(args.rate)}
+    if args.config:
+        replay["config_path"] = os.path.abspath(args.config)
+    if args.scenario[0] == "profile":
+        replay["profile"] = args.scenario[1]
+        t0, values = model.profiles[args.scenario[1]](None, 1000.0)
+        u0 = {name: float(np.asarray(v, dtype=float).ravel()[0]) for name, v in values.items()}
+    else:
+        from ..io.benchlog import read_log
+        from ..io.plant_log import log_inputs, required_columns
+
+        replay["log_path"] = os.path.abspath(args.scenario[1])
+        log = read_log(args.scenario[1], required=required_columns(model))
+        u0 = {name: float(np.asarray(v, dtype=float).ravel()[0])
+              for name, v in log_inputs(model, log, cfg.params, args.scenario[1]).items()}
+    # the plant starts at rest for the programme's first inputs, as Plant.simulate does
+    plant_params["initial_inputs"] = ",".join(f"{k}={v!r}" for k, v in u0.items())
+    children.start("plant_node", "valve_plant", params_file, plant_params)
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    from rclpy.parameter import Parameter
+
+    # in sim time the monitor's clock follows /clock: it stamps the outputs that have no header (positions)
+    node = rclpy.create_node("hil_monitor", context=ctx,
+                             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, sim)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    traces: dict[str, tuple[list[float], list[float]]] = {s.name: ([], []) for s in measured}
+    for sig in measured:
+        ts, vs = traces[sig.name]
+        if sig.unit == "Pa":
+            def on_p(msg, ts=ts, vs=vs):
+                ts.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                vs.append(msg.fluid_pressure)
+            node.create_subscription(FluidPressure, topics.plant_topic(ns, sig), on_p, deep)
+        else:
+            clock = node.get_clock()
+
+            def on_v(msg, ts=ts, vs=vs, clock=clock):
+                ts.append(clock.now().nanoseconds * 1e-9)
+                vs.append(msg.data)
+            node.create_subscription(Float64, topics.plant_topic(ns, sig), on_v, deep)
+    first = traces[measured[0].name]
+    print(f"hil: plant {model.id} under {ns}, {'sim time (lockstep)' if sim else 'wall clock'}, scenario "
+          f"{' '.join(args.scenario)}, {args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}",
+          flush=True)
+    ctrl_c: list[bool] = []
+    previous = signal.signal(signal.SIGINT, lambda *_: ctrl_c.append(True))
+    failure = None
+    try:
+        t_start = time.monotonic()
+        t_first = None
+        while not ctrl_c:
+            ex.spin_once(timeout_sec=0.02)
+            failure = children.failed()
+            if failure:
+                break
+            if "replay_node" not in children.procs and (
+                    sim or children.procs["plant_node"].poll() is None and time.monotonic() - t_start > 0.5):
+                if sim or node.count_publishers(topics.plant_topic(ns, measured[0])) > 0:
+                    children.start("replay_node", "bench_replay", params_file, replay)
+            if t_first is None:
+                if first[0]:
+                    t_first = time.monotonic()
+                elif time.monotonic() - t_start > START_TIMEOUT_S:
+                    failure = f"no {measured[0].name} within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
+                    break
+                continue
+            if sim:
+                if children.procs["plant_node"].poll() is not None or first[0][-1] >= args.duration - 1e-9:
+                    t_end = time.monotonic() + 0.5
+                    while time.monotonic() < t_end:
+                        ex.spin_once(timeout_sec=0.02)
+                    break
+            elif time.monotonic() - t_first >= args.duration:
+                break
+    except KeyboardInterrupt:
+        ctrl_c.append(True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    if failure:
+        print(f"hil: error: {failure}", file=sys.stderr)
+        return 1
+    if not first[0]:
+        print("hil: no samples received", file=sys.stderr)
+        return 130 if ctrl_c else 1
+    lines = []
+    columns: dict[str, np.ndarray] = {}
+    t_ref = None
+    for sig in measured:
+        ts, vs = traces[sig.name]
+        if not ts:
+            lines.append(f"{sig.name}: no samples")
+            continue
+        t, k = np.unique(np.asarray(ts), return_index=True)
+        v = np.asarray(vs)[k]
+        scale, unit = (1e-5, "bar") if sig.unit == "Pa" else (1.0, sig.unit)
+        # Float64 outputs carry no stamp: counted as received, stamped with the monitor's (sim) clock on arrival
+        count = t.size if sig.unit == "Pa" else len(vs)
+        lines.append(f"{sig.name}: {count} samples over {t[-1] - t[0]:.3f} s, {v.min() * scale:.3f}..{v.max() * scale:.3f} "
+                     f"{unit}, final {v[-1] * scale:.3f} {unit}")
+        if t_ref is None:
+            t_ref = t
+        columns[sig.column] = np.interp(t_ref, t, v)
+    if sim and args.scenario[0] == "profile" and t_ref is not None:
+        lines.append(_offline_agreement(cfg, args.scenario[1], t_ref, traces, measured))
+    if ctrl_c:
+        lines.append("interrupted (Ctrl-C): nodes shut down")
+    for ln in lines:
+        print(ln)
+    if args.out and t_ref is not None:
+        write_csv(os.path.join(args.out, "hil_outputs.csv"), {"time_s": t_ref - t_ref[0], **columns},
+                  {"generator": "clutch-sim hil", "plant": model.id, "scenario": " ".join(args.scenario),
+                   "clock": "sim" if sim else "wall"})
+        with open(os.path.join(args.out, "summary.txt"), "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+        print(f"wrote {os.path.join(args.out, 'hil_outputs.csv')} and summary.txt")
+    return 130 if ctrl_c else 0
+
+
+def _offline_agreement(cfg, profile: str, t_live, traces, measured) -> str:
+    """Sim time: the live trace of each measured pressure against Plant.simulate of the same profile."""
+    import numpy as np
+
+    from ..analysis.metrics import nrmse
+    from ..core.plant import Inputs, Plant
+
+    t, values = cfg.plant.profiles[profile](None, 1000.0)
+    sim = Plant(cfg).simulate(Inputs.of(t, **values))
+    worst = 0.0
+    parts = []
+    for sig in measured:
+        ts, vs = traces[sig.name]
+        if not ts or sig.unit != "Pa":
+            continue
+        tl, k = np.unique(np.asarray(ts), return_index=True)
+        keep = tl <= t[-1] + 1e-9
+        ref = np.interp(tl[keep], t - t[0], sim[sig.name])
+        e = nrmse(ref, np.asarray(vs)[k][keep]) if np.ptp(ref) > 0 else float(np.max(np.abs(ref - np.asarray(vs)[k][keep])))
+        worst = max(worst, e)
+        parts.append(f"{sig.name} {100 * e:.4f} %")
+    return f"live vs offline Plant.simulate of the profile (NRMSE): {', '.join(parts)}; worst {100 * worst:.4f} %"

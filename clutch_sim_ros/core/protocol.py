@@ -132,6 +132,8 @@ class PlantModel:
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = {}
     sim_columns: ClassVar[tuple[str, ...]] = ()  # outputs `clutch-sim simulate` writes (empty: all)
     derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {}  # derived quantities by name
+    state_outputs: ClassVar[tuple[str, ...] | None] = None  # outputs in the nodes' state vector (None: every
+    #   output that is neither measured nor has a topic of its own)
 
     specialise: ClassVar[bool] = False          # compile the integrator with this plant's functions bound
     #   (direct, inlinable calls: ~20 % faster, one extra cold compile of ~40 s; core/specialise.py)
@@ -176,6 +178,13 @@ class PlantModel:
     @classmethod
     def output_index(cls) -> dict[str, int]:
         return {s.name: k for k, s in enumerate(cls.outputs)}
+
+    @classmethod
+    def state_output_names(cls) -> tuple[str, ...]:
+        """The outputs the nodes publish together as the plant's state vector."""
+        if cls.state_outputs is not None:
+            return cls.state_outputs
+        return tuple(s.name for s in cls.outputs if not s.measured and not s.topic)
 
     @classmethod
     def measured_outputs(cls) -> tuple[Signal, ...]:

@@ -315,7 +315,12 @@ class CanBridgeNode(Node):
         if self.rx_mode not in ("notifier", "poll"):
             raise ConfigError(f"node {self.get_name()}: parameter 'rx_mode' must be notifier or poll, "
                               f"got {self.rx_mode!r}")
-        params = load_config(config_path or None).params
+        config = load_config(config_path or None)
+        if config.plant_id != "valve_clutch":
+            raise ConfigError(f"node {self.get_name()}: the TCU bus (DBC config/can/tcu_bus.dbc) has frames for the wet "
+                              f"clutch only (VLV_Command, VLV_Pressure, VLV_Status); plant {config.plant_id!r} "
+                              f"from {config_path} has none: run its nodes without the CAN bridge")
+        params = config.params
         self.core = BridgeCore(TcuBus(dbc or None), cmd_cycle_s=cmd_cycle or None,
                                cmd_timeout_cycles=timeout_cycles or None,
                                tx_cycles_s={k: v for k, v in cycles.items() if v > 0},

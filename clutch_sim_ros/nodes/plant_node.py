@@ -1,8 +1,14 @@
-"""`valve_plant`: the valve + clutch plant as a ROS 2 node (a thin adapter over `core.plant.Stepper`).
+"""`valve_plant`: any plant of the plant protocol as a ROS 2 node (a thin adapter over `core.plant.Stepper`).
 
-Publishes clutch / reduced / supply pressure (sensor_msgs/FluidPressure, Pa, stamped), the state vector
-(topics.STATE_FIELDS) and the applied current (after the watchdog); subscribes the solenoid current command
-and optionally the supply-pressure command.
+The plant comes from the model YAML (`config_path`, its `plant:` key) or the `plant` parameter; its topics from
+its declared signals under `/<namespace>` (the `namespace` parameter, default the plant's own: `clutch` for
+the wet clutch, `amt`, `shift`), each at `/<namespace>/<signal topic or name>` (topics.plant_topic):
+* subscribes one std_msgs/Float64 per input (the wet clutch: /clutch/current_cmd [A], /clutch/supply_cmd [Pa]);
+* publishes every measured output each step (sensor_msgs/FluidPressure for pressures, std_msgs/Float64
+  otherwise: the wet clutch's /clutch/pressure), the other outputs with a topic and the state vector
+  (`PlantModel.state_outputs`, Float64MultiArray on /<namespace>/state) every `aux_publish_every` steps, and
+  the applied command inputs (after the watchdog) on /<namespace>/<input>_applied (the wet clutch:
+  /clutch/current_applied).
 
 Time:
 * wall clock (default): a dedicated loop with `time.perf_counter` deadlines steps the plant at `rate_hz`
@@ -12,8 +18,9 @@ Time:
   own time. With `lockstep: true` it advances one step per received current command (the TCU answers each
   pressure sample once), so a closed loop is deterministic; with `lockstep: false` it runs as fast as it can.
 
-Watchdog: no command for `watchdog_timeout_s` -> safe state (0 A), ERROR on /diagnostics, recovery on the
-next command.
+Watchdog: no command for `watchdog_timeout_s` -> safe state (every command input at its rest value: the wet
+clutch 0 A, the shift plant's solenoids de-energised), ERROR on /diagnostics, recovery on the next command.
+Sim time with lockstep: one step once every command input has a new value.
 """
 from __future__ import annotations
 
@@ -30,7 +37,6 @@ from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .. import topics
-from ..plants.valve_clutch import kernel as K
 from ..core.params import load_config
 from ..core.plant import Plant
 from ..errors import ConfigError
@@ -41,7 +47,7 @@ from ._common import (CLOCK_QOS, COMMAND_QOS, DIAG_QOS, ERROR, LEVEL_NAMES, OK, 
 
 __all__ = ["ValvePlantNode", "main"]
 
-SAFE_CURRENT_A = 0.0
+SAFE_CURRENT_A = 0.0  # the wet clutch's rest command (every plant: its command inputs' rest values)
 SUBSCRIBER_SETTLE_S = 1.0  # wall time to let matched readers also match the writer before the first step
 STALL_TOPIC = "/clutch/test/stall"  # stall_injection only
 STEAL_SAMPLE_EVERY = 100  # steps between two reads of /proc/stat (the start of a stall's steal window)
@@ -145,6 +151,12 @@ class ValvePlantNode(Node):
 
     def __init__(self, node_name: str = "valve_plant", **kwargs):
         super().__init__(node_name, **kwargs)
+        self.plant_id = declare(self, "plant", "", "plant id when config_path is empty (default: valve_clutch)",
+                                read_only=True)
+        self.initial_inputs = declare(self, "initial_inputs", "", "start at rest for these inputs, 'name=value,...' "
+                                      "(SI; empty = every input at its rest value)", read_only=True)
+        self.namespace = declare(self, "namespace", "", "topic namespace; empty = the plant's own (clutch, amt, "
+                                 "shift)", read_only=True)
         self.config_path = declare(self, "config_path", "", "model YAML; empty = bundled config/valve_clutch.yaml",
                                    read_only=True)
         self.rate_hz = declare(self, "rate_hz", 1000.0, "plant step rate [Hz] (step dt = 1/rate)", lo=10.0,
@@ -191,7 +203,7 @@ class ValvePlantNode(Node):
                                     "([-1] = no pinning)", read_only=True)
         self.frame_id = declare(self, "frame_id", "clutch", "header.frame_id of the pressure messages")
         self.wait_for_subscribers = declare(self, "wait_for_subscribers", 0, "before the first step, wait (up to "
-                                            f"60 s) until this many subscribers of {topics.PRESSURE} match, "
+                                            f"60 s) until this many subscribers of the first measured output (the wet clutch: {topics.PRESSURE}) match, "
                                             "then 1 s for them to match back", lo=0, hi=100, read_only=True)
         check_overrides(self)
         if self.stall_policy not in ("catch_up", "freeze"):
@@ -202,21 +214,35 @@ class ValvePlantNode(Node):
                               f"got {self.executor_kind!r}")
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
 
-        self.plant = Plant(load_config(self.config_path or None))
-        self.supply_Pa = float(supply) if supply > 0 else float(self.plant.config.params.p_s_nominal)
+        self.plant = Plant(load_config(self.config_path or None, plant=self.plant_id or None))
+        model = self.model = self.plant.model
+        self.ns = topics.namespace_of(model, self.namespace)
+        idx = model.input_index()
+        self._rest_u = self.plant._input_vector(None)  # noqa: SLF001 - the inputs' rest values / conditions
+        if supply > 0 and "p_supply" in idx:
+            self._rest_u[idx["p_supply"]] = float(supply)
+        self._command_inputs = [j for j, sig in enumerate(model.inputs) if sig.role == "command"]
+        self._cmd_u = self._rest_u.copy()      # as commanded (conditions: as last received)
+        for name, value in self._parse_initial(idx).items():
+            self._cmd_u[idx[name]] = value
+            if model.inputs[idx[name]].role != "command":
+                self._rest_u[idx[name]] = value
+        self._safe_u = self._rest_u.copy()     # the watchdog's safe state: commands at rest, conditions as received
+        self._applied_u = self._safe_u
+        self._pending = set(self._command_inputs)  # lockstep: command inputs not yet received for the next step
+        self._i_supply = idx.get("p_supply")
+        self.supply_Pa = float(self._rest_u[self._i_supply]) if self._i_supply is not None else math.nan
         self.dt = 1.0 / self.rate_hz
-        self.plant.stepper(SAFE_CURRENT_A, self.supply_Pa).step(SAFE_CURRENT_A, self.supply_Pa, self.dt)  # warm-up
-        self.stepper = self.plant.stepper(SAFE_CURRENT_A, self.supply_Pa)
+        self.plant.stepper(self._cmd_u).step(self._cmd_u, self.dt)  # warm-up
+        self.stepper = self.plant.stepper(self._cmd_u)
         self.step_index = 0
 
-        self._cmd_A = SAFE_CURRENT_A
         self._cmd_count = 0
         self._new_cmd = False
         self._last_cmd_wall = -math.inf
         self._last_cmd_sim = -math.inf
         self._tripped = True          # safe state until the first command
         self._trip_count = 0
-        self._applied_A = SAFE_CURRENT_A
         self._stop = False
         self._sim_ns = 0
         # header stamp of the step: sim time, or the step's deadline on the system clock (wall)
@@ -224,54 +250,92 @@ class ValvePlantNode(Node):
         self.stalls = _Stalls()
         self.physics_lag_s = 0.0
 
-        self.pub_p = self.create_publisher(FluidPressure, topics.PRESSURE, SENSOR_QOS)
-        self.pub_pr = self.create_publisher(FluidPressure, topics.REDUCED_PRESSURE, SENSOR_QOS)
-        self.pub_ps = self.create_publisher(FluidPressure, topics.SUPPLY_PRESSURE, SENSOR_QOS)
-        self.pub_state = self.create_publisher(Float64MultiArray, topics.STATE, SENSOR_QOS)
-        self.pub_applied = self.create_publisher(Float64, topics.CURRENT_APPLIED, SENSOR_QOS)
+        self._stamp_msg = TimeMsg()
+        self._primary = [self._output_publisher(j) for j, sig in enumerate(model.outputs) if sig.measured]
+        self._aux = [self._output_publisher(j) for j, sig in enumerate(model.outputs) if sig.topic and not sig.measured]
+        oi = model.output_index()
+        self._state_idx = [oi[name] for name in model.state_output_names()]
+        self.pub_state = self.create_publisher(Float64MultiArray, f"{self.ns}/state", SENSOR_QOS) \
+            if self._state_idx else None
+        self._applied = [(j, self.create_publisher(Float64, topics.applied_topic(self.ns, model.inputs[j]), SENSOR_QOS),
+                          Float64()) for j in self._command_inputs]
         self.pub_diag = self.create_publisher(type(diagnostic_array(time_msg(0), "", "", OK, "", {})),
                                               topics.DIAGNOSTICS, DIAG_QOS)
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, CLOCK_QOS) if self.sim_time else None
-        self.create_subscription(Float64, topics.CURRENT_CMD, self._on_current, COMMAND_QOS)
-        self.create_subscription(Float64, topics.SUPPLY_CMD, self._on_supply, COMMAND_QOS)
+        for j, sig in enumerate(model.inputs):
+            self.create_subscription(Float64, topics.plant_topic(self.ns, sig), self._input_callback(j), COMMAND_QOS)
         if self.stall_injection:
-            self.create_subscription(Float64, STALL_TOPIC, lambda msg: time.sleep(max(float(msg.data), 0.0)),
+            self.create_subscription(Float64, f"{self.ns}/test/stall", lambda msg: time.sleep(max(float(msg.data), 0.0)),
                                      COMMAND_QOS)
         if self.sim_time:
             # the plant *is* the clock: drop rclpy's /clock subscription and set the node clock itself
             self._time_source.detach_node()
         self.stats = _Stats(int(self.rate_hz / self.diag_rate) * 4 + 16, keep_all=bool(self.timing_log))
         # preallocated: a step fills these in place (no message built per tick)
-        self._stamp_msg = TimeMsg()
-        self._p_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
-        self._pr_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
-        self._ps_msg = fluid_pressure(self._stamp_msg, 0.0, self.frame_id)
-        self._applied_msg = Float64()
         self._clock_msg = Clock()
         self._state_msg = Float64MultiArray()
-        self._state_msg.data = [0.0] * len(topics.STATE_FIELDS)
+        self._state_msg.data = [0.0] * len(self._state_idx)
         self.get_logger().info(
-            f"plant {'sim time (' + ('lockstep' if self.lockstep else 'free-running') + ')' if self.sim_time else 'wall clock'}"
-            f" at {self.rate_hz:g} Hz, supply {self.supply_Pa / 1e5:.2f} bar, watchdog {self.watchdog_s * 1e3:g} ms")
+            f"plant {model.id} under {self.ns}: "
+            f"{'sim time (' + ('lockstep' if self.lockstep else 'free-running') + ')' if self.sim_time else 'wall clock'}"
+            f" at {self.rate_hz:g} Hz, watchdog {self.watchdog_s * 1e3:g} ms, safe state {self._safe_text()}")
 
     # ---- callbacks --------------------------------------------------------------------------
-    def _on_current(self, msg: Float64) -> None:
-        value = float(msg.data)
-        if not math.isfinite(value):
-            self.get_logger().warning(f"ignored non-finite current command {value}")
-            return
-        self._cmd_A = value
-        self._cmd_count += 1
-        self._new_cmd = True
-        self._last_cmd_wall = time.perf_counter()
-        self._last_cmd_sim = self.stepper.t
+    def output_publishers(self) -> list:
+        """The publishers of the plant's outputs (measured, auxiliary, the state vector)."""
+        pubs = [pub for _, pub, _ in self._primary + self._aux]
+        return pubs + ([self.pub_state] if self.pub_state is not None else [])
 
-    def _on_supply(self, msg: Float64) -> None:
-        value = float(msg.data)
-        if math.isfinite(value) and value >= 0.0:
-            self.supply_Pa = value
-        else:
-            self.get_logger().warning(f"ignored invalid supply command {value}")
+    def _parse_initial(self, idx) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for item in filter(None, (x.strip() for x in self.initial_inputs.split(","))):
+            name, _, value = item.partition("=")
+            name = name.strip()
+            try:
+                if name not in idx:
+                    raise ValueError
+                out[name] = float(value)
+            except ValueError:
+                raise ConfigError(f"node {self.get_name()}: parameter 'initial_inputs': {item!r} is not "
+                                  f"NAME=VALUE with NAME one of {', '.join(idx)}") from None
+        return out
+
+    def _output_publisher(self, j: int):
+        sig = self.model.outputs[j]
+        topic = topics.plant_topic(self.ns, sig)
+        if sig.unit == "Pa":
+            return j, self.create_publisher(FluidPressure, topic, SENSOR_QOS), fluid_pressure(self._stamp_msg, 0.0,
+                                                                                            self.frame_id)
+        return j, self.create_publisher(Float64, topic, SENSOR_QOS), Float64()
+
+    def _safe_text(self) -> str:
+        return ", ".join(f"{self.model.inputs[j].name} {self._safe_u[j]:g} {self.model.inputs[j].unit}"
+                         for j in self._command_inputs)
+
+    def _input_callback(self, j: int):
+        sig = self.model.inputs[j]
+        command = sig.role == "command"
+
+        def on_input(msg: Float64) -> None:
+            value = float(msg.data)
+            if not math.isfinite(value) or (not command and sig.unit == "Pa" and value < 0.0):
+                self.get_logger().warning(f"ignored invalid {sig.name} command {value}")
+                return
+            self._cmd_u[j] = value
+            if not command:  # a condition (supply pressure, pump speed) holds in the safe state too
+                self._safe_u[j] = value
+                if j == self._i_supply:
+                    self.supply_Pa = value
+                return
+            self._cmd_count += 1
+            self._pending.discard(j)
+            if not self._pending:
+                self._pending.update(self._command_inputs)
+                self._new_cmd = True
+            self._last_cmd_wall = time.perf_counter()
+            self._last_cmd_sim = self.stepper.t
+
+        return on_input
 
     # ---- one step ---------------------------------------------------------------------------
     def _command_age(self, now: float | None) -> float:
@@ -286,17 +350,17 @@ class ValvePlantNode(Node):
             self._tripped = tripped
             if tripped:
                 self._trip_count += 1
-                self.get_logger().warning(f"command watchdog: no current command for {age * 1e3:.1f} ms "
-                                          f"-> safe state {SAFE_CURRENT_A} A")
+                self.get_logger().warning(f"command watchdog: no command for {age * 1e3:.1f} ms "
+                                          f"-> safe state {self._safe_text()}")
             else:
                 self.get_logger().info("command watchdog: commands back, leaving the safe state")
             self.publish_diagnostics()
-        return SAFE_CURRENT_A if tripped else self._cmd_A
+        return self._safe_u if tripped else self._cmd_u
 
     def step(self, now: float | None = None) -> None:
         """Advance the plant by one dt with the command the watchdog allows at wall time `now` (perf_counter)."""
-        self._applied_A = self._watchdog(now)
-        self.stepper.step(self._applied_A, self.supply_Pa, self.dt)
+        self._applied_u = self._watchdog(now)
+        self.stepper.step(self._applied_u, self.dt)
         self.step_index += 1
         if self.sim_time:
             self._sim_ns = self._stamp_ns = int(round(self.stepper.t * 1e9))
@@ -315,34 +379,39 @@ class ValvePlantNode(Node):
             self._clock_msg.clock = stamp
             self.pub_clock.publish(self._clock_msg)
             self._time_source.clock_callback(self._clock_msg)
-        s = self.stepper
-        # what closes the loop first (pressure, and the current that produced it), the rest after
-        self._p_msg.header.stamp = stamp
-        self._p_msg.fluid_pressure = s.output(K.OUT_P_CLUTCH)
-        self.pub_p.publish(self._p_msg)
-        self._applied_msg.data = float(self._applied_A)
-        self.pub_applied.publish(self._applied_msg)
+        out = self.stepper.sensed
+        # what closes the loop first (the measured outputs, and the command that produced them), the rest after
+        self._publish_values(self._primary, out, stamp)
+        applied = self._applied_u
+        for j, pub, msg in self._applied:
+            msg.data = float(applied[j])
+            pub.publish(msg)
         if not aux:
             return
-        self._pr_msg.header.stamp = stamp
-        self._pr_msg.fluid_pressure = s.output(K.OUT_P_REDUCED)
-        self.pub_pr.publish(self._pr_msg)
-        self._ps_msg.header.stamp = stamp
-        self._ps_msg.fluid_pressure = s.output(K.OUT_PSUP)
-        self.pub_ps.publish(self._ps_msg)
-        self._state_msg.data = [s.output(K.OUT_X), s.output(K.OUT_XP), s.output(K.OUT_Q), s.output(K.OUT_I),
-                                s.output(K.OUT_V)]
-        self.pub_state.publish(self._state_msg)
+        self._publish_values(self._aux, out, stamp)
+        if self.pub_state is not None:
+            self._state_msg.data = [float(out[j]) for j in self._state_idx]
+            self.pub_state.publish(self._state_msg)
+
+    @staticmethod
+    def _publish_values(publishers, out, stamp) -> None:
+        for j, pub, msg in publishers:
+            if isinstance(msg, FluidPressure):
+                msg.header.stamp = stamp
+                msg.fluid_pressure = float(out[j])
+            else:
+                msg.data = float(out[j])
+            pub.publish(msg)
 
     def publish_diagnostics(self) -> None:
         w = self.stats.window()
         level, msg = OK, "running"
         if self._tripped:
             if self._cmd_count == 0:
-                level, msg = WARN, "waiting for the first current command (safe state 0 A)"
+                level, msg = WARN, f"waiting for the first command (safe state {self._safe_text()})"
             else:
                 level, msg = ERROR, (f"command watchdog expired (no command for > {self.watchdog_s * 1e3:g} ms): "
-                                     f"safe state {SAFE_CURRENT_A} A")
+                                     f"safe state {self._safe_text()}")
         elif not self.sim_time and self.stalls.lost_steps:
             level, msg = WARN, (f"physics time {self.physics_lag_s * 1e3:.1f} ms behind the wall clock: "
                                 f"{self.stalls.lost_steps} steps not integrated in {self.stalls.count} stalls "
@@ -351,10 +420,16 @@ class ValvePlantNode(Node):
                 self.stats.total_misses > 1e-3 * self.stats.total_steps:
             level, msg = WARN, "deadline misses above 0.1 %"
         values = {"mode": "sim" if self.sim_time else "wall", "rate_hz": self.rate_hz, "t_plant_s": self.stepper.t,
-                  "steps": self.step_index, "commands": self._cmd_count, "applied_current_A": self._applied_A,
+                  "plant": self.model.id, "steps": self.step_index, "commands": self._cmd_count,
                   "watchdog_tripped": self._tripped, "watchdog_trips": self._trip_count,
-                  "deadline_misses": self.stats.total_misses, "p_clutch_Pa": self.stepper.p_clutch,
-                  "level_name": LEVEL_NAMES[level]}
+                  "deadline_misses": self.stats.total_misses, "level_name": LEVEL_NAMES[level]}
+        for j in self._command_inputs:
+            sig = self.model.inputs[j]
+            key = "applied_current_A" if sig.name == "current_cmd" else f"applied_{sig.name}_{sig.unit}"
+            values[key] = float(self._applied_u[j])
+        for j, _, _ in self._primary:
+            sig = self.model.outputs[j]
+            values[f"{sig.name}_{sig.unit}"] = float(self.stepper.sensed[j])
         if not self.sim_time:
             values.update(self.stalls.values(), physics_lag_s=self.physics_lag_s, stall_policy=self.stall_policy)
         values.update(w)
@@ -385,7 +460,7 @@ class ValvePlantNode(Node):
         ex = executor or self.make_executor()
         try:
             deadline = time.monotonic() + 60.0
-            while self.pub_p.get_subscription_count() < self.wait_for_subscribers and not self._done():
+            while self._primary[0][1].get_subscription_count() < self.wait_for_subscribers and not self._done():
                 if time.monotonic() > deadline:
                     self.get_logger().warning("wait_for_subscribers: timed out after 60 s, starting anyway")
                     break

@@ -10,6 +10,11 @@ each clock tick publishes the samples due by then and — with `drive_plant` —
 (the latest due sample, held), which is what a lock-stepped plant needs.
 `loop: true` starts over at the end; otherwise the node exits (code 0) after the last sample.
 A bad log is a one-line error and exit code 2.
+
+Any other plant (`plant` or `config_path` with its `plant:` key): the log's columns (or, with `profile`, one of
+the plant's named input programmes, e.g. the shift plant's `upshift_123`) are read for that plant's signals;
+`drive_plant` publishes every input on its topic under the plant's namespace (topics.plant_topic; conditions
+at their set points) and each measured output the log has goes to `/bench/<namespace>/<topic>`.
 """
 from __future__ import annotations
 
@@ -57,7 +62,18 @@ class BenchReplayNode(Node):
             lo=0, hi=100, read_only=True)
         self.frame_id = declare(self, "frame_id", "bench", "header.frame_id of the pressure messages",
                                 read_only=True)
+        self.plant_id = declare(self, "plant", "", "plant whose signals the log carries (empty: the config's, "
+                                "default valve_clutch)", read_only=True)
+        self.config_path = declare(self, "config_path", "", "model YAML naming the plant (optional)", read_only=True)
+        self.profile = declare(self, "profile", "", "instead of a log: the plant's named input programme",
+                               read_only=True)
+        self.namespace = declare(self, "namespace", "", "topic namespace; empty = the plant's own", read_only=True)
         check_overrides(self)
+        self.U: np.ndarray | None = None  # the generic path's input matrix (None: the wet clutch's own path)
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        if self.plant_id not in ("", "valve_clutch") or self.config_path or self.profile:
+            self._init_generic()
+            return
         if not self.log_path:
             raise ConfigError(f"node {self.get_name()}: parameter 'log_path' is required")
         log = read_log(self.log_path)
@@ -66,13 +82,57 @@ class BenchReplayNode(Node):
         self.p = log.p_clutch
         self.ps = log.p_supply
         self.n = int(self.t.size)
-        self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.pub_cmd = self.create_publisher(Float64, topics.BENCH_CURRENT_CMD, REPLAY_COMMAND_QOS)
         self.pub_p = self.create_publisher(FluidPressure, topics.BENCH_PRESSURE, SENSOR_QOS) \
             if self.p is not None else None
         self.pub_ps = self.create_publisher(FluidPressure, topics.BENCH_SUPPLY_PRESSURE, SENSOR_QOS) \
             if self.ps is not None else None
         self.pub_drive = self.create_publisher(Float64, topics.CURRENT_CMD, COMMAND_QOS) if self.drive_plant else None
+        self._init_timing()
+
+    def _init_generic(self) -> None:
+        from ..core.params import load_config
+        from ..core.plant import Inputs
+        from ..io.plant_log import log_inputs, measured_outputs, required_columns
+
+        cfg = load_config(self.config_path or None, plant=self.plant_id or None)
+        model = cfg.plant
+        ns = topics.namespace_of(model, self.namespace)
+        measured: dict[str, np.ndarray] = {}
+        if self.profile:
+            if self.profile not in model.profiles:
+                raise ConfigError(f"node {self.get_name()}: plant {model.id} has no profile {self.profile!r} "
+                                  f"(profiles: {', '.join(model.profiles) or 'none'})")
+            t, values = model.profiles[self.profile](None, 1000.0)
+            inputs = Inputs.of(t, **values)
+            self.log_path = self.log_path or f"profile {self.profile} of {model.id}"
+        elif self.log_path:
+            log = read_log(self.log_path, required=required_columns(model))
+            inputs = Inputs.of(log.t, **log_inputs(model, log, cfg.params, self.log_path))
+            measured = measured_outputs(model, log)
+        else:
+            raise ConfigError(f"node {self.get_name()}: parameter 'log_path' or 'profile' is required")
+        self.t = inputs.t - inputs.t[0]
+        self.U = np.ascontiguousarray(inputs.matrix(model, cfg.params))
+        self.n = int(self.t.size)
+        self.cmd = self.U[:, 0]
+        self.p = self.ps = None
+        self._bench = []
+        for sig in model.outputs:
+            if sig.name in measured:
+                kind = FluidPressure if sig.unit == "Pa" else Float64
+                pub = self.create_publisher(kind, f"/bench{ns}/{(sig.topic or sig.name).strip('/')}", SENSOR_QOS)
+                self._bench.append((np.asarray(measured[sig.name], dtype=np.float64), pub, kind is FluidPressure))
+        self.pub_cmd = self.create_publisher(Float64, f"/bench{ns}/{model.inputs[0].topic or model.inputs[0].name}",
+                                             REPLAY_COMMAND_QOS)
+        self.pub_p = self._bench[0][1] if self._bench and self._bench[0][2] else None
+        self.pub_ps = None
+        self._drive = [(j, self.create_publisher(Float64, topics.plant_topic(ns, sig), COMMAND_QOS))
+                       for j, sig in enumerate(model.inputs)] if self.drive_plant else []
+        self.pub_drive = self._drive[0][1] if self._drive else None
+        self._init_timing()
+
+    def _init_timing(self) -> None:
         self.k = 0
         self.passes = 0
         self.finished = False
@@ -90,6 +150,15 @@ class BenchReplayNode(Node):
         """Sample k, its pressures stamped with its log time on the node clock (start of the pass + t_k / rate),
         so a monitor pairs them with the plant by the log's time, not by arrival."""
         stamp = time_msg(self._t0_ns + int(round(self.t[k] / self.rate * 1e9)))
+        if self.U is not None:
+            self.pub_cmd.publish(Float64(data=float(self.U[k, 0])))
+            for values, pub, pressure in self._bench:
+                pub.publish(fluid_pressure(stamp, float(values[k]), self.frame_id) if pressure
+                            else Float64(data=float(values[k])))
+            if drive:
+                for j, pub in self._drive:
+                    pub.publish(Float64(data=float(self.U[k, j])))
+            return
         self.pub_cmd.publish(Float64(data=float(self.cmd[k])))
         if self.pub_p is not None:
             self.pub_p.publish(fluid_pressure(stamp, float(self.p[k]), self.frame_id))
@@ -138,6 +207,10 @@ class BenchReplayNode(Node):
             # the plant's next step ends one clock step from now: the log's command at that instant (linear
             # between samples, as the offline simulation takes it), so the live trace is the offline one
             t_end = (now + self._clock_step - self._t0_sim) * self.rate
+            if self.U is not None:
+                for j, pub in self._drive:
+                    pub.publish(Float64(data=float(np.interp(t_end, self.t, self.U[:, j]))))
+                return
             self.pub_drive.publish(Float64(data=float(np.interp(t_end, self.t, self.cmd))))
 
     # ---- wall clock ---------------------------------------------------------------------------

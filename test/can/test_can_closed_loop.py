@@ -59,9 +59,8 @@ def can_loop_trace(ros, cycle_s: float) -> tuple[list[float], CanBridgeNode, Can
     plant = ros.add(ValvePlantNode(parameter_overrides=params(use_sim_time=True, rate_hz=1.0 / PLANT_DT)))
     tcu = CanTcuTransport("virtual", ch, 500000, False, cycle_s, periodic=False)
     ex = ros.executor
-    spin_until(ex, lambda: bridge.pub_cmd.get_subscription_count() >= 1 and plant.pub_p.get_subscription_count() >= 1
-               and plant.pub_pr.get_subscription_count() >= 1 and plant.pub_ps.get_subscription_count() >= 1
-               and plant.pub_state.get_subscription_count() >= 1)
+    spin_until(ex, lambda: bridge.pub_cmd.get_subscription_count() >= 1
+               and all(pub.get_subscription_count() >= 1 for pub in plant.output_publishers()))
     ctrl = ShiftController()
     ctrl.request(TARGET_PA, T_SHIFT)
     n_sub = int(round(cycle_s / PLANT_DT))

@@ -46,9 +46,9 @@ def _states() -> tuple[StateSpec, ...]:
 
 
 def _outputs() -> tuple[Signal, ...]:
-    out = [Signal(f"p_{c}", "Pa", f"{c} clutch pressure", measured=True, topic=f"{c}/pressure") for c in K.CLUTCHES]
+    out = [Signal(f"p_{c}", "Pa", f"{c} clutch pressure", measured=True, topic=f"clutch_{c.lower()}/pressure") for c in K.CLUTCHES]
     out.append(Signal("p_line", "Pa", "line pressure", measured=True, topic="line_pressure"))
-    out += [Signal(f"p_cmd_{c}", "Pa", f"{c} command pressure", topic=f"{c}/command_pressure") for c in K.CLUTCHES]
+    out += [Signal(f"p_cmd_{c}", "Pa", f"{c} command pressure", topic=f"clutch_{c.lower()}/command_pressure") for c in K.CLUTCHES]
     out += [Signal(f"x_clutch_{c}", "m", f"{c} clutch piston position") for c in K.CLUTCHES]
     out += [Signal(f"x_acc_{c}", "m", f"{c} accumulator piston position") for c in K.CLUTCHES]
     out += [Signal(f"i_sol_{c}", "A", f"{c} solenoid current (cycle mean when averaged)") for c in K.CLUTCHES]
@@ -64,7 +64,7 @@ class ShiftHydraulics(PlantModel):
     states: ClassVar[tuple[StateSpec, ...]] = _states()
     inputs: ClassVar[tuple[Signal, ...]] = tuple(
         Signal(f"duty_{c}", "1", f"{c} solenoid PWM duty cycle (0 = off: normally open, full pressure)",
-               role="command", topic=f"{c}/duty") for c in K.CLUTCHES) + (
+               role="command", topic=f"clutch_{c.lower()}/duty") for c in K.CLUTCHES) + (
         Signal("n_pump", "rad/s", "pump (engine) speed", role="condition", default_param="n_pump_nominal",
                topic="pump_speed"),)
     outputs: ClassVar[tuple[Signal, ...]] = _outputs()

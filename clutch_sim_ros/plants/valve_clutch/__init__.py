@@ -125,6 +125,7 @@ class ValveClutch(PlantModel):
     phases = _phases.PHASES
     envelope = {"x": (-20e-3, 20e-3), "p_c": (-1e9, 1e9), "p_d": (-1e9, 1e9), "p_v": (-1e9, 1e9)}
     namespace = "clutch"
+    state_outputs = ("x_spool", "x_piston", "q_valve", "current", "v_spool")  # topics.STATE_FIELDS
     config_file = "valve_clutch.yaml"
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = _profiles.INPUT_PROFILES
     derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {"p_pre": _phases.prestress_pressure, "p_con": _phases.contact_pressure}
