@@ -60,3 +60,15 @@ def applied_topic(ns: str, signal: Any) -> str:
     base = (signal.topic or signal.name).strip("/")
     base = base[:-4] if base.endswith("_cmd") else base
     return f"{ns.rstrip('/')}/{base}_applied"
+
+
+def plant_topics(model: Any, override: str = "") -> list[str]:
+    """Every topic the node set publishes for a plant: its inputs and outputs under its namespace, the state
+    vector and applied commands, the bench replay's topics, /diagnostics and /clock."""
+    ns = namespace_of(model, override)
+    names = [plant_topic(ns, s) for s in model.inputs] + [plant_topic(ns, s) for s in model.outputs
+                                                         if s.measured or s.topic]
+    names += [f"{ns}/state"] + [applied_topic(ns, s) for s in model.inputs if s.role == "command"]
+    names += [f"/bench{ns}/{(s.topic or s.name).strip('/')}" for s in model.outputs if s.measured]
+    names += [f"/bench{ns}/{(model.inputs[0].topic or model.inputs[0].name).strip('/')}", DIAGNOSTICS, CLOCK]
+    return list(dict.fromkeys(names))

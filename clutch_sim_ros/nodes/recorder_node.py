@@ -8,7 +8,8 @@ written unchanged (no deserialize/serialize). Messages are stamped with the rece
 clock, ns). SIGINT/SIGTERM or `duration` -> the file is finished properly; a SIGKILL leaves at most
 the open chunk (<= chunk_duration_s) unwritten, see `clutch-sim recover`.
 
-ROS parameters: topics (string[]; default: every bench, clutch and diagnostics topic of topics.py),
+ROS parameters: topics (string[]; default: every bench, clutch and diagnostics topic of topics.py), plant
+(string: instead of the default list, every topic of that plant's node set, topics.plant_topics),
 out (string, required: FILE.mcap or a rosbag2 directory), duration (double s, 0 = until stopped),
 chunk_duration_s (double, 1.0), qos_depth (int, 5000: 5 s of a 1 kHz topic).
 """
@@ -66,11 +67,17 @@ class RecorderNode(Node):
                  chunk_duration_s: float | None = None, qos_depth: int | None = None, node_name: str = "recorder"):
         super().__init__(node_name)
         self.declare_parameter("topics", list(topics or DEFAULT_TOPICS))
+        self.declare_parameter("plant", "")
         self.declare_parameter("out", out or "")
         self.declare_parameter("duration", 0.0)
         self.declare_parameter("chunk_duration_s", 1.0 if chunk_duration_s is None else float(chunk_duration_s))
         self.declare_parameter("qos_depth", 5000 if qos_depth is None else int(qos_depth))
         self.topics = [str(t) for t in self.get_parameter("topics").value]
+        plant_id = str(self.get_parameter("plant").value)
+        if plant_id and topics is None and list(self.topics) == list(DEFAULT_TOPICS):
+            from ..core.registry import get_plant
+
+            self.topics = T.plant_topics(get_plant(plant_id))  # an unknown id: ConfigError naming the known ones
         self.out = str(self.get_parameter("out").value)
         self.duration = float(self.get_parameter("duration").value)
         self.depth = int(self.get_parameter("qos_depth").value)

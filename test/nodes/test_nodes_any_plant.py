@@ -55,3 +55,36 @@ def test_the_can_bridge_refuses_a_plant_without_frames(ros_domain, tmp_path):
                          env=node_env(ros_domain), capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stdout + res.stderr
     assert "wet clutch only" in res.stdout + res.stderr and "amt_actuator" in res.stdout + res.stderr
+
+
+def test_the_recorder_records_another_plants_node_set_by_plant_id(ros_domain, tmp_path):
+    """`recorder` with plant:=shift_hydraulics subscribes that plant's topics; rosbags reads the file back."""
+    import signal
+    import time
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "shift.mcap"
+    rec = subprocess.Popen([sys.executable, "-m", "clutch_sim_ros.nodes.recorder_node", "--ros-args", "-p",
+                            f"out:={out}", "-p", "plant:=shift_hydraulics"], cwd=REPO, env=node_env(ros_domain),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)
+        res = _hil(ros_domain, tmp_path, "--plant", "shift_hydraulics", "--sim-time", "--scenario", "profile",
+                   "upshift_123", "--duration", "1.0")
+        assert res.returncode == 0, res.stdout + res.stderr
+        time.sleep(1.0)
+    finally:
+        rec.send_signal(signal.SIGINT)
+        _, err = rec.communicate(timeout=60)
+    assert rec.returncode == 0, err
+    counts: dict[str, int] = {}
+    with AnyReader([Path(out)]) as reader:
+        for conn, _, raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic == "/shift/clutch_2nd/pressure":
+                assert reader.deserialize(raw, conn.msgtype).fluid_pressure >= 0.0
+    for topic in ("/shift/clutch_lr/pressure", "/shift/clutch_2nd/pressure", "/shift/line_pressure",
+                  "/shift/clutch_ud/duty"):
+        assert counts.get(topic, 0) >= 900, counts
