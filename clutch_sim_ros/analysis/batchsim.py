@@ -5,6 +5,7 @@ set-up, so every batch of candidate models x logs goes through the one batch pat
 (`core.batch.run_jobs`: numba prange over jobs). Effects act exactly as in `Plant`: in-loop hooks into the
 job's hook row, input transforms on the job's inputs, sensor transforms on the simulated outputs afterwards.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -64,8 +65,17 @@ class BatchSimulator:
         plants = [self.plant(m) for m in models]
         P_rows = np.array([p.P for p in plants])
         aug_rows = np.array([p.aug for p in plants])
-        rows, _, _ = run_jobs(self.config.plant, plants, P_rows, aug_rows, self._inputs, jobs, self.config.solver,
-                              [self.output], self.config.params)
+        rows, _, _ = run_jobs(
+            self.config.plant,
+            plants,
+            P_rows,
+            aug_rows,
+            self._inputs,
+            jobs,
+            self.config.solver,
+            [self.output],
+            self.config.params,
+        )
         self.n_sims += len(jobs)
         res: list[list[np.ndarray | None]] = []
         j = 0

@@ -6,6 +6,7 @@ decades), so one finite-difference step and one trust region suit every paramete
 and every log weighs the same whatever its length. The Jacobian is a forward difference whose columns are
 simulated together in one parallel batch (BatchSimulator), the point itself re-used from the cost call.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,12 +21,21 @@ from ..core.params import ModelConfig
 from ..errors import FitError
 from .batchsim import BatchSimulator, Model
 
-__all__ = ["FitParam", "FitProblem", "FitResult", "uncertain_fit_params", "effect_fit_params", "calibrate",
-           "bound_flags", "uncertainty", "Z_95"]
+__all__ = [
+    "FitParam",
+    "FitProblem",
+    "FitResult",
+    "uncertain_fit_params",
+    "effect_fit_params",
+    "calibrate",
+    "bound_flags",
+    "uncertainty",
+    "Z_95",
+]
 
-FD_STEP = 0.01        # finite-difference step in unit coordinates (1 % of a range): above solver noise, small
-                      # enough for the strongly curved fill-timing valley (C_d vs V_dead); 2 % stalls there
-FAIL_RESIDUAL = 1.0   # normalised residual of a failed simulation (NRMSE 100 %): the optimiser backs off
+FD_STEP = 0.01  # finite-difference step in unit coordinates (1 % of a range): above solver noise, small
+# enough for the strongly curved fill-timing valley (C_d vs V_dead); 2 % stalls there
+FAIL_RESIDUAL = 1.0  # normalised residual of a failed simulation (NRMSE 100 %): the optimiser backs off
 # Sample-crossing steps in the FD Jacobian (see FitProblem.jac): a change of one or a few samples by more
 # than EDGE_JUMP of the log's range, its run (consecutive samples changing by > EDGE_JUMP / 4) at most
 # EDGE_RUN samples long, is a sharp edge crossing a sample instant, not a slope.
@@ -42,7 +52,7 @@ class FitParam:
     lo: float
     hi: float
     effect: str | None = None
-    scale: str = "lin"   # "lin", "log" (parameters spanning decades) or "sq" (strengths from an off value 0)
+    scale: str = "lin"  # "lin", "log" (parameters spanning decades) or "sq" (strengths from an off value 0)
     unit: str = ""
 
     @property
@@ -107,8 +117,8 @@ class FitResult:
     params: list[FitParam]
     z: np.ndarray
     model: Model
-    nrmse: list[float]            # per fitted log
-    cost: float                   # sum of NRMSE^2 over the fitted logs
+    nrmse: list[float]  # per fitted log
+    cost: float  # sum of NRMSE^2 over the fitted logs
     n_sims: int = 0
     history: list[float] = field(default_factory=list)
 
@@ -129,7 +139,7 @@ class FitProblem:
         self.params = list(params)
         self.fixed = fixed
         self.log_indices = list(log_indices)
-        self.drop_edges = True   # Jacobian without sample-crossing steps of sharp edges (see jac)
+        self.drop_edges = True  # Jacobian without sample-crossing steps of sharp edges (see jac)
         self._cache: dict[bytes, np.ndarray] = {}
 
     def model(self, z: np.ndarray) -> Model:
@@ -200,11 +210,11 @@ class FitProblem:
         a = 0
         for li in self.log_indices:
             n = self.sim.logs[li].n
-            seg = out[a:a + n]
-            big = np.abs(seg) * math.sqrt(n)          # |change| / range, per sample
+            seg = out[a : a + n]
+            big = np.abs(seg) * math.sqrt(n)  # |change| / range, per sample
             on = np.concatenate(([False], big > EDGE_JUMP / 4, [False]))
             edges = np.flatnonzero(on[1:] != on[:-1])
-            for s0, s1 in zip(edges[::2], edges[1::2]):   # runs [s0, s1)
+            for s0, s1 in zip(edges[::2], edges[1::2]):  # runs [s0, s1)
                 if s1 - s0 <= EDGE_RUN and big[s0:s1].max() > EDGE_JUMP:
                     seg[s0:s1] = 0.0
             a += n
@@ -215,13 +225,21 @@ class FitProblem:
         out, a = [], 0
         for li in self.log_indices:
             n = self.sim.logs[li].n
-            out.append(float(np.sqrt(np.sum(r[a:a + n] ** 2))))
+            out.append(float(np.sqrt(np.sum(r[a : a + n] ** 2))))
             a += n
         return out
 
 
-def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log_indices: Sequence[int],
-              z0: np.ndarray | None = None, max_nfev: int = 30, on_iter: Callable[[], None] | None = None, ftol: float = 1e-4) -> FitResult:
+def calibrate(
+    sim: BatchSimulator,
+    params: Sequence[FitParam],
+    fixed: Model,
+    log_indices: Sequence[int],
+    z0: np.ndarray | None = None,
+    max_nfev: int = 30,
+    on_iter: Callable[[], None] | None = None,
+    ftol: float = 1e-4,
+) -> FitResult:
     """Bounded least squares (trust-region reflective) from z0 (default: the fixed model's values / mid-range)."""
     prob = FitProblem(sim, params, fixed, log_indices)
     if not prob.params:
@@ -229,8 +247,12 @@ def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log
         nr = prob.per_log_nrmse(z)
         return FitResult([], z, prob.model(z), nr, float(np.sum(np.square(nr))), 0)
     if z0 is None:
-        z0 = np.array([p.unit_coord(fixed.params.get(p.name, 0.5 * (p.lo + p.hi))) if p.effect is None else 0.5
-                       for p in prob.params])
+        z0 = np.array(
+            [
+                p.unit_coord(fixed.params.get(p.name, 0.5 * (p.lo + p.hi))) if p.effect is None else 0.5
+                for p in prob.params
+            ]
+        )
     z0 = np.clip(np.asarray(z0, dtype=np.float64), 0.0, 1.0)
     n0 = sim.n_sims
     history: list[float] = []
@@ -262,8 +284,18 @@ def calibrate(sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log
             if budget < 1:
                 break
             prob.drop_edges = drop_edges
-            sol = least_squares(fun, z, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0, max_nfev=budget,
-                                ftol=ftol, xtol=1e-4, gtol=1e-10)
+            sol = least_squares(
+                fun,
+                z,
+                jac=jac,
+                bounds=(0.0, 1.0),
+                method="trf",
+                x_scale=1.0,
+                max_nfev=budget,
+                ftol=ftol,
+                xtol=1e-4,
+                gtol=1e-10,
+            )
             left -= sol.nfev
             z_end = np.clip(sol.x, 0.0, 1.0)
             if cost(z_end) < cost(z):
@@ -279,12 +311,19 @@ def bound_flags(result: FitResult, tol: float = 0.02) -> list[dict]:
     out = []
     for p, z in zip(result.params, result.z):
         if z <= tol or z >= 1.0 - tol:
-            out.append({"parameter": p.key, "value": p.value(z), "bound": "min" if z <= tol else "max",
-                        "range": [p.lo, p.hi], "unit": p.unit})
+            out.append(
+                {
+                    "parameter": p.key,
+                    "value": p.value(z),
+                    "bound": "min" if z <= tol else "max",
+                    "range": [p.lo, p.hi],
+                    "unit": p.unit,
+                }
+            )
     return out
 
 
-Z_95 = 1.959963984540054   # two-sided 95 % quantile of the normal distribution
+Z_95 = 1.959963984540054  # two-sided 95 % quantile of the normal distribution
 
 
 def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int], corr_length: float) -> dict[str, dict]:
@@ -306,7 +345,7 @@ def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int],
     a = 0
     for li in prob.log_indices:
         n = sim.logs[li].n
-        w[a:a + n] = 1.0 / max(float(np.sqrt(np.mean(r[a:a + n] ** 2))), 1e-12)
+        w[a : a + n] = 1.0 / max(float(np.sqrt(np.mean(r[a : a + n] ** 2))), 1e-12)
         a += n
     Jw = J * w[:, None]
     cov = max(float(corr_length), 1.0) * np.linalg.pinv(Jw.T @ Jw, rcond=1e-12)
@@ -315,9 +354,16 @@ def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int],
     for k, (p, z) in enumerate(zip(res.params, res.z)):
         se_z = float(np.sqrt(max(cov[k, k], 0.0)))
         lo_z, hi_z = z - Z_95 * se_z, z + Z_95 * se_z
-        out[p.key] = {"value": p.value(z), "se": abs(p.slope(z)) * se_z, "se_unit": se_z,
-                      "ci95": [p.value(lo_z), p.value(hi_z)], "ci95_reaches_min": bool(lo_z <= 0.0),
-                      "ci95_reaches_max": bool(hi_z >= 1.0), "slope": float(grad[k]), "unit": p.unit}
+        out[p.key] = {
+            "value": p.value(z),
+            "se": abs(p.slope(z)) * se_z,
+            "se_unit": se_z,
+            "ci95": [p.value(lo_z), p.value(hi_z)],
+            "ci95_reaches_min": bool(lo_z <= 0.0),
+            "ci95_reaches_max": bool(hi_z >= 1.0),
+            "slope": float(grad[k]),
+            "unit": p.unit,
+        }
     return out
 
 

@@ -7,6 +7,7 @@ read for one plant: each input signal from its column (`<name>_<unit>`, any unit
 `<name>_setpoint_<unit>`, else the plant's default; the judged output is the plant's first measured output
 the log carries (the wet clutch's `p_clutch_Pa`).
 """
+
 from __future__ import annotations
 
 import os
@@ -32,11 +33,11 @@ class LogData:
     path: str
     t: np.ndarray
     input_values: Mapping[str, np.ndarray]
-    p_meas: np.ndarray                       # the judged measured output (the wet clutch's clutch pressure)
-    output: str = "p_clutch"                 # its signal name
+    p_meas: np.ndarray  # the judged measured output (the wet clutch's clutch pressure)
+    output: str = "p_clutch"  # its signal name
     plant_id: str = "valve_clutch"
-    measured: Mapping[str, np.ndarray] = field(default_factory=dict)   # every measured output the log has
-    conditions: Mapping[str, float] = field(default_factory=dict)      # condition inputs' set points
+    measured: Mapping[str, np.ndarray] = field(default_factory=dict)  # every measured output the log has
+    conditions: Mapping[str, float] = field(default_factory=dict)  # condition inputs' set points
 
     @property
     def name(self) -> str:
@@ -69,8 +70,14 @@ class LogData:
         return Inputs.of(self.t, **self.input_values)
 
 
-def plant_log_data(plant: PlantModel, path: str, t: np.ndarray, inputs: Mapping[str, np.ndarray | float],
-                   measured: Mapping[str, np.ndarray], output: str | None = None) -> LogData:
+def plant_log_data(
+    plant: PlantModel,
+    path: str,
+    t: np.ndarray,
+    inputs: Mapping[str, np.ndarray | float],
+    measured: Mapping[str, np.ndarray],
+    output: str | None = None,
+) -> LogData:
     """Build a LogData for `plant` from arrays (tests, truth generator), with the same checks as a file."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     if t.ndim != 1 or t.size < 20:
@@ -97,8 +104,9 @@ def plant_log_data(plant: PlantModel, path: str, t: np.ndarray, inputs: Mapping[
     names = [s.name for s in plant.measured_outputs() if s.name in meas]
     judged = output or (names[0] if names else "")
     if judged not in meas:
-        want = " or ".join(f"{s.doc.replace(' ', '-')} column ({s.column} or {s.name}_<unit>)"
-                           for s in plant.measured_outputs())
+        want = " or ".join(
+            f"{s.doc.replace(' ', '-')} column ({s.column} or {s.name}_<unit>)" for s in plant.measured_outputs()
+        )
         raise CodecError(f"{path}: no {want}: plant {plant.id} is judged on its measured outputs")
     p = meas[judged]
     if p.shape != t.shape:
@@ -119,8 +127,9 @@ def log_data(path: str, t: np.ndarray, current: np.ndarray, supply: float, p_mea
         raise CodecError(f"{path}: time, current and pressure columns differ in length")
     if not np.isfinite(supply) or supply <= 0:
         raise CodecError(f"{path}: supply pressure must be positive, got {supply}")
-    return plant_log_data(get_plant("valve_clutch"), path, t, {"current_cmd": cur, "p_supply": float(supply)},
-                          {"p_clutch": p})
+    return plant_log_data(
+        get_plant("valve_clutch"), path, t, {"current_cmd": cur, "p_supply": float(supply)}, {"p_clutch": p}
+    )
 
 
 def _from_bench(plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str) -> LogData:

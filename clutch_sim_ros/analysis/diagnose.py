@@ -24,6 +24,7 @@
 6. Uncertain parameters that the base calibration drives to a bound are flagged (seed 002's lesson: a fit
    that needs C_d at its limit is compensating for physics the model lacks), with the evidence.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -55,39 +56,39 @@ from .metrics import noise_floor, nrmse
 __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
 
 GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typical strength
-MIN_EXCESS = 0.5          # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
-MIN_GAIN = 0.25          # the winner must remove >= 25 % of the base error power above noise (held out)
-MIN_DBIC = -2.0           # ... and improve the penalised in-sample fit (BIC) by at least 2
-STRONG_DBIC = -10.0       # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
-MIN_GAIN_STRONG = 0.10    # ... that the held-out log confirms with a smaller gain
-UNEXPLAINED_SIGMA = 2.0   # "unexplained": nothing named while the base error stands this many noise sigmas above
-                          # the noise, held out and in-sample (every effect case of seeds 2 and 5 was >= 2.5 in-sample)
-N_CLOSEST = 3             # catalogue entries reported as the closest, with why each was rejected
-NEXT_POLISH_TOP = 4       # forward selection: polish / refine fewer candidates in the searches after the first
+MIN_EXCESS = 0.5  # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
+MIN_GAIN = 0.25  # the winner must remove >= 25 % of the base error power above noise (held out)
+MIN_DBIC = -2.0  # ... and improve the penalised in-sample fit (BIC) by at least 2
+STRONG_DBIC = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
+MIN_GAIN_STRONG = 0.10  # ... that the held-out log confirms with a smaller gain
+UNEXPLAINED_SIGMA = 2.0  # "unexplained": nothing named while the base error stands this many noise sigmas above
+# the noise, held out and in-sample (every effect case of seeds 2 and 5 was >= 2.5 in-sample)
+N_CLOSEST = 3  # catalogue entries reported as the closest, with why each was rejected
+NEXT_POLISH_TOP = 4  # forward selection: polish / refine fewer candidates in the searches after the first
 NEXT_REFINE_TOP = 2
-POLISH_STARTS = 2         # polish each candidate from its best two starts (calibrated, nominal, profile)
-PROFILE_SV_REL = 0.01     # profile correction: base Jacobian directions above 1 % of the largest singular value
-FAIR_BASE_PATH = (0.3,)   # fair base: the candidate's strength lowered to these fractions before 0 ...
-FAIR_BASE_LEG_NFEV = 4    # ... with this many evaluations of the uncertain values at each
+POLISH_STARTS = 2  # polish each candidate from its best two starts (calibrated, nominal, profile)
+PROFILE_SV_REL = 0.01  # profile correction: base Jacobian directions above 1 % of the largest singular value
+FAIR_BASE_PATH = (0.3,)  # fair base: the candidate's strength lowered to these fractions before 0 ...
+FAIR_BASE_LEG_NFEV = 4  # ... with this many evaluations of the uncertain values at each
 
 
 @dataclass
 class DiagnoseOptions:
-    candidates: Sequence[str] | None = None      # effect ids (default: the whole catalogue)
-    validation: Sequence[int] | None = None      # indices of held-out logs (default: leave one log out in turn)
-    jobs: int | None = None                      # numba threads (None: all cores)
+    candidates: Sequence[str] | None = None  # effect ids (default: the whole catalogue)
+    validation: Sequence[int] | None = None  # indices of held-out logs (default: leave one log out in turn)
+    jobs: int | None = None  # numba threads (None: all cores)
     base_nfev: int = 30
     polish_nfev: int = 5
     final_nfev: int = 6
-    polish_top: int = 10                         # polish at most this many screened candidates
-    refine_top: int = 3                          # ... and refine the best few of those further
+    polish_top: int = 10  # polish at most this many screened candidates
+    refine_top: int = 3  # ... and refine the best few of those further
     refine_nfev: int = 12
-    profile_nfev: int = 4                        # uncertain-only refit at each candidate's profile start
-    validate_top: int = 3                        # leave-one-out validation of the best few (in-sample BIC)
-    loo_nfev: int = 4                            # refit of a model on a fold's training logs (warm start)
+    profile_nfev: int = 4  # uncertain-only refit at each candidate's profile start
+    validate_top: int = 3  # leave-one-out validation of the best few (in-sample BIC)
+    loo_nfev: int = 4  # refit of a model on a fold's training logs (warm start)
     progress: bool = True
-    uncertain: Sequence[str] | None = None       # restrict the calibrated parameters (default: all uncertain)
-    max_effects: int = 3                         # forward selection: name at most this many effects
+    uncertain: Sequence[str] | None = None  # restrict the calibrated parameters (default: all uncertain)
+    max_effects: int = 3  # forward selection: name at most this many effects
 
 
 @dataclass
@@ -105,10 +106,18 @@ class Candidate:
     heldout_per_log: dict[int, float] = field(default_factory=dict, repr=False)  # canonical log index -> NRMSE
 
     def to_dict(self) -> dict[str, Any]:
-        return {"effect": self.effect, "params": self.params, "nrmse_fit": self.nrmse_fit,
-                "nrmse_validation": self.nrmse_validation, "score": self.score, "bic": self.bic,
-                "delta_bic": self.dbic, "n_params": self.n_params, "uncertain": self.uncertain,
-                "polished": not self.screened_only}
+        return {
+            "effect": self.effect,
+            "params": self.params,
+            "nrmse_fit": self.nrmse_fit,
+            "nrmse_validation": self.nrmse_validation,
+            "score": self.score,
+            "bic": self.bic,
+            "delta_bic": self.dbic,
+            "n_params": self.n_params,
+            "uncertain": self.uncertain,
+            "polished": not self.screened_only,
+        }
 
 
 @dataclass
@@ -130,15 +139,15 @@ class Diagnosis:
     noise_floor: dict[str, float]
     decision: dict[str, Any]
     n_simulations: int
-    verdict: str = "none"                        # explained | none | unexplained
-    effects: list[dict[str, Any]] = field(default_factory=list)   # the named effects, in order of acceptance
-    uncertainty: dict[str, dict] = field(default_factory=dict)    # of the final fit's parameters
+    verdict: str = "none"  # explained | none | unexplained
+    effects: list[dict[str, Any]] = field(default_factory=list)  # the named effects, in order of acceptance
+    uncertainty: dict[str, dict] = field(default_factory=dict)  # of the final fit's parameters
     sims_nominal: list[np.ndarray] = field(repr=False, default_factory=list)
     sims_calibrated: list[np.ndarray] = field(repr=False, default_factory=list)
     sims_final: list[np.ndarray] = field(repr=False, default_factory=list)
     stages: list[list[Candidate]] = field(repr=False, default_factory=list)  # forward selection: each search's ranking
-    residual: dict[str, Any] = field(default_factory=dict)       # what the final model's residual looks like
-    closest: list[dict[str, Any]] = field(default_factory=list)   # nothing named: the nearest entries, why rejected
+    residual: dict[str, Any] = field(default_factory=dict)  # what the final model's residual looks like
+    closest: list[dict[str, Any]] = field(default_factory=list)  # nothing named: the nearest entries, why rejected
 
 
 def model_config(config: ModelConfig, model: Model) -> ModelConfig:
@@ -179,7 +188,7 @@ def _small_start(effect_id: str, fps: list[FitParam]) -> dict[str, float]:
     d = _typical(effect_id)
     p0 = fps[0]
     if p0.scale == "sq":
-        d[p0.name] = p0.value(0.1)          # 1 % of the range
+        d[p0.name] = p0.value(0.1)  # 1 % of the range
     elif p0.scale == "log":
         d[p0.name] = p0.value(0.02)
     else:
@@ -187,10 +196,19 @@ def _small_start(effect_id: str, fps: list[FitParam]) -> dict[str, float]:
     return d
 
 
-def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, base_fit: FitResult,
-                    fit_idx: list[int], logs: Sequence[LogData], models: list[Model], owners: list[tuple[str, int]],
-                    screen: list, nfev: int, on_iter: Callable[[], None] | None = None
-                    ) -> dict[str, tuple[float, dict[str, float], np.ndarray]]:
+def _profile_starts(
+    sim: BatchSimulator,
+    unc: list[FitParam],
+    nominal: Model,
+    base_fit: FitResult,
+    fit_idx: list[int],
+    logs: Sequence[LogData],
+    models: list[Model],
+    owners: list[tuple[str, int]],
+    screen: list,
+    nfev: int,
+    on_iter: Callable[[], None] | None = None,
+) -> dict[str, tuple[float, dict[str, float], np.ndarray]]:
     """Per candidate: (cost, effect values, uncertain z) after refitting the uncertain values at the grid point
     that is best once the base's compensation is undone linearly (screening with the calibrated values, owner
     start set 0)."""
@@ -203,7 +221,9 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
     for m, (c, si), sims in zip(models, owners, screen):
         if si != 0 or not _complete(sims):
             continue
-        r = np.concatenate([(logs[k].p_meas - s) / (logs[k].span * math.sqrt(logs[k].n)) for k, s in zip(fit_idx, sims)])
+        r = np.concatenate(
+            [(logs[k].p_meas - s) / (logs[k].span * math.sqrt(logs[k].n)) for k, s in zip(fit_idx, sims)]
+        )
         dz = -(Vt[keep].T @ ((U[:, keep].T @ r) / sv[keep]))
         zu = np.clip(base_fit.z + dz, 0.0, 1.0)
         corr_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, m.effects))
@@ -217,13 +237,15 @@ def _profile_starts(sim: BatchSimulator, unc: list[FitParam], nominal: Model, ba
             best[c] = (cost, zu, m)
     out = {}
     for c, (cost, zu, m) in best.items():
-        res = calibrate(sim, unc, Model(dict(nominal.params), m.effects), fit_idx, z0=zu, max_nfev=nfev, on_iter=on_iter)
+        res = calibrate(
+            sim, unc, Model(dict(nominal.params), m.effects), fit_idx, z0=zu, max_nfev=nfev, on_iter=on_iter
+        )
         out[c] = (res.cost, dict(m.effects[c]), res.z)
     return out
 
 
-SCAN_COARSE = np.linspace(-0.10, 0.10, 21)   # strength scan: +-10 % in 1 % steps, then ...
-SCAN_FINE = np.linspace(-0.01, 0.01, 21)     # ... +-1 % in 0.1 % steps around the best
+SCAN_COARSE = np.linspace(-0.10, 0.10, 21)  # strength scan: +-10 % in 1 % steps, then ...
+SCAN_FINE = np.linspace(-0.01, 0.01, 21)  # ... +-1 % in 0.1 % steps around the best
 
 
 def _complete(sims: Sequence[np.ndarray | None]) -> TypeGuard[Sequence[np.ndarray]]:
@@ -237,8 +259,15 @@ def _effect_values(res: FitResult, effect_id: str) -> dict[str, float]:
     return {**res.model.effects[effect_id], **fitted}
 
 
-def _strength_scan(sim: BatchSimulator, res: FitResult, effect_id: str, strength: FitParam, unc: list[FitParam],
-                   fit_idx: list[int], on_iter: Callable[[], None] | None = None) -> FitResult:
+def _strength_scan(
+    sim: BatchSimulator,
+    res: FitResult,
+    effect_id: str,
+    strength: FitParam,
+    unc: list[FitParam],
+    fit_idx: list[int],
+    on_iter: Callable[[], None] | None = None,
+) -> FitResult:
     """A 1-D scan of the effect's strength around its fitted value (everything else held), then the uncertain
     values refitted there; the better of that and `res`.
 
@@ -337,8 +366,15 @@ class _Bar:
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, desc="diagnose", unit="stage", leave=False, dynamic_ncols=True, mininterval=0.5,
-                            disable=None)  # None: off when stderr is not a terminal
+            self.bar = tqdm(
+                total=total,
+                desc="diagnose",
+                unit="stage",
+                leave=False,
+                dynamic_ncols=True,
+                mininterval=0.5,
+                disable=None,
+            )  # None: off when stderr is not a terminal
 
     def tick(self, what: str, n: int = 1) -> None:
         if self.bar is not None:
@@ -365,43 +401,69 @@ def _flag(f: dict[str, Any], unc: dict[str, dict], stage: str, effect: str | Non
     elif effect is not None:
         what = "uncertain parameter still at its limit with the effect added"
     else:
-        what = ("calibrated base parameter at its range limit: the base model compensates for physics it lacks "
-                "(seed 002)")
+        what = (
+            "calibrated base parameter at its range limit: the base model compensates for physics it lacks (seed 002)"
+        )
     if beyond:
         what += "; the fit would go beyond the stated range (the cost still falls outwards)"
-    return {**f, "stage": stage, "evidence": what, "ci95": u.get("ci95"), "se": u.get("se"),
-            "cost_slope_unit": slope, "pushes_beyond_range": beyond}
+    return {
+        **f,
+        "stage": stage,
+        "evidence": what,
+        "ci95": u.get("ci95"),
+        "se": u.get("se"),
+        "cost_slope_unit": slope,
+        "pushes_beyond_range": beyond,
+    }
 
 
-def _closest(sim: BatchSimulator, ranking: list[Candidate], fitted: dict[str, FitResult],
-             fps_of: dict[str, list[FitParam]], e_base2: float, noise_val: float, fit_idx: list[int],
-             corr: float) -> list[dict[str, Any]]:
+def _closest(
+    sim: BatchSimulator,
+    ranking: list[Candidate],
+    fitted: dict[str, FitResult],
+    fps_of: dict[str, list[FitParam]],
+    e_base2: float,
+    noise_val: float,
+    fit_idx: list[int],
+    corr: float,
+) -> list[dict[str, Any]]:
     """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
     strength distinguishable from its off value)."""
     out = []
     for c in [r for r in ranking if math.isfinite(r.score) and r.effect in fitted][:N_CLOSEST]:
-        e_c2 = max(float(np.mean(np.square(list(c.heldout_per_log.values())))) - noise_val ** 2, 0.0)
+        e_c2 = max(float(np.mean(np.square(list(c.heldout_per_log.values())))) - noise_val**2, 0.0)
         gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
         strength = uncertainty(sim, fitted[c.effect], fit_idx, corr)[f"{c.effect}.{fps_of[c.effect][0].name}"]
         why = []
         rest = math.sqrt(e_c2) / noise_val if noise_val > 0 else 0.0
         if not evidenced(gain, min(c.dbic, MIN_DBIC - 1.0), rest):
-            why.append(f"removes {100 * gain:.0f} % of the held-out error above the noise and leaves {rest:.1f} "
-                       f"noise sigmas (needs {100 * MIN_GAIN:.0f} %, or {100 * MIN_GAIN_STRONG:.0f} % with dBIC < "
-                       f"{STRONG_DBIC:g} leaving <= {UNEXPLAINED_SIGMA:g} sigmas)")
+            why.append(
+                f"removes {100 * gain:.0f} % of the held-out error above the noise and leaves {rest:.1f} "
+                f"noise sigmas (needs {100 * MIN_GAIN:.0f} %, or {100 * MIN_GAIN_STRONG:.0f} % with dBIC < "
+                f"{STRONG_DBIC:g} leaving <= {UNEXPLAINED_SIGMA:g} sigmas)"
+            )
         if c.dbic >= MIN_DBIC:
             why.append(f"dBIC {c.dbic:+.1f} (needs < {MIN_DBIC:g})")
         if strength["ci95_reaches_min"]:
             why.append("its strength is not distinguishable from zero (95 % interval reaches the off value)")
-        out.append({"effect": c.effect, "params": c.params, "gain_heldout": gain, "delta_bic": c.dbic,
-                    "nrmse_heldout": c.nrmse_validation, "strength_ci95": strength["ci95"],
-                    "rejected_because": why or ["the residual stands out but no rule failed alone (combined gates)"]})
+        out.append(
+            {
+                "effect": c.effect,
+                "params": c.params,
+                "gain_heldout": gain,
+                "delta_bic": c.dbic,
+                "nrmse_heldout": c.nrmse_validation,
+                "strength_ci95": strength["ci95"],
+                "rejected_because": why or ["the residual stands out but no rule failed alone (combined gates)"],
+            }
+        )
     return out
 
 
 def canonical_order(logs: Sequence[LogData]) -> list[int]:
     """Indices of the logs sorted by their content (SHA-256 of time, command, supply and pressure): the order
     the diagnosis works in, the same whatever order the logs were given in."""
+
     def key(lg: LogData) -> str:
         h = hashlib.sha256()
         for a in (lg.t, lg.current, lg.p_meas, np.array([lg.supply])):
@@ -420,8 +482,14 @@ def validation_folds(n: int, val_idx: Sequence[int]) -> list[tuple[list[int], li
     return [([j for j in range(n) if j != k], [k]) for k in range(n)] if n >= 2 else []
 
 
-def heldout_nrmse(sim: BatchSimulator, res: FitResult, folds: Sequence[tuple[list[int], list[int]]],
-                  fit_idx: Sequence[int], nfev: int, on_iter: Callable[[], None] | None = None) -> dict[int, float]:
+def heldout_nrmse(
+    sim: BatchSimulator,
+    res: FitResult,
+    folds: Sequence[tuple[list[int], list[int]]],
+    fit_idx: Sequence[int],
+    nfev: int,
+    on_iter: Callable[[], None] | None = None,
+) -> dict[int, float]:
     """NRMSE of a fitted model on every fold's held-out logs, {log index: NRMSE}: refitted (warm start from
     the fit, `nfev` evaluations of the same parameters) on the fold's training logs first, unless those are
     the logs it was fitted on. Without folds (one log) the figures are in-sample."""
@@ -451,18 +519,23 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
         noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
         if math.sqrt(e_fit2) <= MIN_EXCESS * noise:
-            break   # the model with the named effects fits to the noise: nothing left to explain
+            break  # the model with the named effects fits to the noise: nothing left to explain
         model_cfg = model_config(model_cfg, d.final_model)
         named = set(model_cfg.effects)
         rest = [c for c in (opt.candidates or effect_ids()) if c not in named]
         if not rest:
             break
-        narrower = replace(opt, candidates=rest, polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
-                           refine_top=min(opt.refine_top, NEXT_REFINE_TOP))
+        narrower = replace(
+            opt,
+            candidates=rest,
+            polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
+            refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
+        )
         nxt = _search_one(model_cfg, logs, narrower)
         if nxt.verdict != "explained":
-            first.decision.setdefault("next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items()
-                                                                                 if k != "rule"}})
+            first.decision.setdefault(
+                "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
+            )
             break
         stages.append(nxt)
     return first if len(stages) == 1 else _combine(config, logs, stages, opt)
@@ -480,10 +553,11 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     named = [d.effect for d in stages]
     params = [p for c in named for p in effect_fit_params(c)] + unc
     start = last.final_model
-    z0 = np.array([p.unit_coord(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name])
-                   for p in params])
+    z0 = np.array(
+        [p.unit_coord(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name]) for p in params]
+    )
     all_idx = list(range(len(clogs)))
-    joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)   # never worse than z0
+    joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
     corr = _corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]
@@ -500,17 +574,40 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
         e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
         effects.append(e)
     flags = [f for f in first.flags if f["stage"] == "base calibration"]
-    flags += [_flag(f, unc_joint, "final fit", next((c for c in named if f["parameter"].startswith(c + ".")), ""))
-              for f in bound_flags(joint)]
+    flags += [
+        _flag(f, unc_joint, "final fit", next((c for c in named if f["parameter"].startswith(c + ".")), ""))
+        for f in bound_flags(joint)
+    ]
     decision = dict(first.decision)
     decision["stages"] = [{k: v for k, v in d.decision.items() if k != "rule"} for d in stages]
     after = float(np.mean([p["nrmse_after"] for p in per_log]))
     # (the joint fit is never worse than its start, the last stage's final model, which simulated every log)
     sims_final = cast(list[np.ndarray], [by_name[lg.name][1] for lg in given])
-    d = Diagnosis(first.effect, "", first.ranking, first.base, first.nrmse_before, first.nrmse_calibrated, after,
-                  per_log, first.windows, first.calibrated, joint.model, flags, first.fit_logs, first.validation_logs,
-                  first.noise_floor, decision, sum(x.n_simulations for x in stages) + sim.n_sims, "explained", effects,
-                  unc_joint, first.sims_nominal, first.sims_calibrated, sims_final)
+    d = Diagnosis(
+        first.effect,
+        "",
+        first.ranking,
+        first.base,
+        first.nrmse_before,
+        first.nrmse_calibrated,
+        after,
+        per_log,
+        first.windows,
+        first.calibrated,
+        joint.model,
+        flags,
+        first.fit_logs,
+        first.validation_logs,
+        first.noise_floor,
+        decision,
+        sum(x.n_simulations for x in stages) + sim.n_sims,
+        "explained",
+        effects,
+        unc_joint,
+        first.sims_nominal,
+        first.sims_calibrated,
+        sims_final,
+    )
     d.stages = [x.ranking for x in stages]
     sigma = [first.noise_floor[lg.name] for lg in clogs]
     fin_ok = [s if s is not None else lg.p_meas for lg, s in zip(clogs, fin)]
@@ -556,7 +653,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
     bar = _Bar(6 + min(opt.polish_top, len(cands)), opt.progress, sim)
     try:
         # ---- 0. nominal ------------------------------------------------------------------------
-        nom_sims = cast(list[np.ndarray], sim.run([nominal])[0])   # (a log it cannot simulate is an error here)
+        nom_sims = cast(list[np.ndarray], sim.run([nominal])[0])  # (a log it cannot simulate is an error here)
         if any(s is None for s in nom_sims):
             bad = [logs[k].name for k, s in enumerate(nom_sims) if s is None]
             raise FitError(f"the given model does not simulate {', '.join(bad)}")
@@ -606,8 +703,23 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # in the directions the logs do determine. A linear correction (the base Jacobian's
         # pseudo-inverse, well-determined directions only) undoes the compensation at every grid point;
         # at the best corrected point the uncertain values are refitted with the effect held fixed.
-        profile = _profile_starts(sim, unc, nominal, base_fit, fit_idx, logs, screen_models, owners, screen,
-                                  opt.profile_nfev, on_iter=lambda: bar.note("profile starts")) if screen_models else {}
+        profile = (
+            _profile_starts(
+                sim,
+                unc,
+                nominal,
+                base_fit,
+                fit_idx,
+                logs,
+                screen_models,
+                owners,
+                screen,
+                opt.profile_nfev,
+                on_iter=lambda: bar.note("profile starts"),
+            )
+            if screen_models
+            else {}
+        )
         for c, prof in profile.items():
             best_screen.setdefault(c, {})[len(unc_sets)] = prof
         bar.tick("screened")
@@ -621,8 +733,15 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
                 fixed = Model(dict(base_fit.model.params), fixed_eff)
                 z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(zu))
-                res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev,
-                                on_iter=partial(bar.note, f"polish {c}"))
+                res = calibrate(
+                    sim,
+                    fps + unc,
+                    fixed,
+                    fit_idx,
+                    z0=z0,
+                    max_nfev=opt.polish_nfev,
+                    on_iter=partial(bar.note, f"polish {c}"),
+                )
                 if c not in fitted or res.cost < fitted[c].cost:
                     fitted[c] = res
             bar.tick(f"polished {c}")
@@ -633,14 +752,28 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         for c in sorted(fitted, key=lambda c: fitted[c].cost)[: opt.refine_top]:
             res = fitted[c]
             n_eff_par = len(res.params) - len(unc)
-            cont = calibrate(sim, res.params, res.model, fit_idx, z0=res.z, max_nfev=opt.refine_nfev,
-                             on_iter=partial(bar.note, f"refine {c}"))
-            fresh = calibrate(sim, res.params, Model(dict(base_fit.model.params), res.model.effects), fit_idx,
-                              z0=np.concatenate([res.z[:n_eff_par], base_fit.z]), max_nfev=opt.refine_nfev,
-                              on_iter=partial(bar.note, f"refine {c}"))
+            cont = calibrate(
+                sim,
+                res.params,
+                res.model,
+                fit_idx,
+                z0=res.z,
+                max_nfev=opt.refine_nfev,
+                on_iter=partial(bar.note, f"refine {c}"),
+            )
+            fresh = calibrate(
+                sim,
+                res.params,
+                Model(dict(base_fit.model.params), res.model.effects),
+                fit_idx,
+                z0=np.concatenate([res.z[:n_eff_par], base_fit.z]),
+                max_nfev=opt.refine_nfev,
+                on_iter=partial(bar.note, f"refine {c}"),
+            )
             fitted[c] = min((cont, fresh, res), key=lambda r: r.cost)
-            fitted[c] = _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx,
-                                       on_iter=partial(bar.note, f"scan {c}"))
+            fitted[c] = _strength_scan(
+                sim, fitted[c], c, fps_of[c][0], unc, fit_idx, on_iter=partial(bar.note, f"scan {c}")
+            )
         # nested candidates (Effect.nests) start afresh from the richer candidate's fit reduced to them (a
         # sensor lag fitted with no lag share IS a dead time of its latency): the simpler one's own polish
         # may have ended in a worse valley, and the nested comparison in the ranking needs its best fit
@@ -654,9 +787,16 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fps = fps_of[simpler]
                 eff_y = dict(base_effects)
                 eff_y[simpler] = {**_typical(simpler), **vals}
-                z0 = np.array([p.unit_coord(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc):]))
-                red = calibrate(sim, fps + unc, Model(dict(base_fit.model.params), eff_y), fit_idx, z0=z0,
-                                max_nfev=opt.polish_nfev, on_iter=partial(bar.note, f"nested {simpler}"))
+                z0 = np.array([p.unit_coord(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc) :]))
+                red = calibrate(
+                    sim,
+                    fps + unc,
+                    Model(dict(base_fit.model.params), eff_y),
+                    fit_idx,
+                    z0=z0,
+                    max_nfev=opt.polish_nfev,
+                    on_iter=partial(bar.note, f"nested {simpler}"),
+                )
                 if simpler not in fitted or red.cost < fitted[simpler].cost:
                     fitted[simpler] = red
         bar.tick("refined")
@@ -669,14 +809,21 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # base at 0.46 %) and the base never reaches the basin the candidate's extra freedom found.
         for c in sorted(fitted, key=lambda c: fitted[c].cost)[:2]:
             res = fitted[c]
-            zu = res.z[len(res.params) - len(unc):]
+            zu = res.z[len(res.params) - len(unc) :]
             strength = fps_of[c][0]
             eff_vals = dict(res.model.effects[c])
             for frac in FAIR_BASE_PATH:
                 eff = dict(base_effects)
                 eff[c] = {**eff_vals, strength.name: strength.lo + frac * (eff_vals[strength.name] - strength.lo)}
-                leg = calibrate(sim, unc, Model(dict(nominal.params), eff), fit_idx, z0=zu, max_nfev=FAIR_BASE_LEG_NFEV,
-                                on_iter=lambda: bar.note("base re-check"))
+                leg = calibrate(
+                    sim,
+                    unc,
+                    Model(dict(nominal.params), eff),
+                    fit_idx,
+                    z0=zu,
+                    max_nfev=FAIR_BASE_LEG_NFEV,
+                    on_iter=lambda: bar.note("base re-check"),
+                )
                 zu = leg.z
             alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
             if alt.cost < base_fit.cost:
@@ -695,20 +842,38 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             fixed_eff[c] = dict(small)
             fixed = Model(dict(base_fit.model.params), fixed_eff)
             z0 = np.array([p.unit_coord(small[p.name]) for p in fps] + list(base_fit.z))
-            res = calibrate(sim, fps + unc, fixed, fit_idx, z0=z0, max_nfev=opt.polish_nfev + 3,
-                            on_iter=partial(bar.note, f"nested {c}"))
+            res = calibrate(
+                sim,
+                fps + unc,
+                fixed,
+                fit_idx,
+                z0=z0,
+                max_nfev=opt.polish_nfev + 3,
+                on_iter=partial(bar.note, f"nested {c}"),
+            )
             fitted[c] = res if res.cost < fitted[c].cost else fitted[c]
         # ---- 1b. the calibrated base on all logs (for the report, the windows and the final answer) --
-        base_all = base_fit if not val_idx else calibrate(sim, unc, nominal, list(range(n)), z0=base_fit.z,
-                                                          max_nfev=max(3, opt.final_nfev),
-                                                          on_iter=lambda: bar.note("base, all logs"))
-        cal_sims = cast(list[np.ndarray], sim.run([base_all.model])[0])   # (calibrated on these logs: simulates them)
+        base_all = (
+            base_fit
+            if not val_idx
+            else calibrate(
+                sim,
+                unc,
+                nominal,
+                list(range(n)),
+                z0=base_fit.z,
+                max_nfev=max(3, opt.final_nfev),
+                on_iter=lambda: bar.note("base, all logs"),
+            )
+        )
+        cal_sims = cast(list[np.ndarray], sim.run([base_all.model])[0])  # (calibrated on these logs: simulates them)
         # ---- 2. locate -----------------------------------------------------------------------
         windows: list[Window] = []
         cal_cfg = model_config(config, base_all.model)
         for k, lg in enumerate(logs):
             windows += locate_windows(lg, cal_sims[k], cal_cfg.params, sigma[k])
         windows.sort(key=lambda w: (-w.rms, w.log, w.t_start))
+
         # ---- 4. validation and ranking -------------------------------------------------------
         # in-sample first (BIC on the fit logs), then the held-out figures of the base and of the leading
         # candidates (and the simpler ones they nest), fold by fold
@@ -718,8 +883,18 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         base_held = heldout(base_fit, "base")
         bic_base = bic(base_fit.cost, len(unc))
         base_val = float(np.mean(list(base_held.values())))
-        base_cand = Candidate("none", {}, base_fit.values, base_fit.mean_nrmse, base_val, bic_base, 0.0, base_val,
-                              len(unc), heldout_per_log=base_held)
+        base_cand = Candidate(
+            "none",
+            {},
+            base_fit.values,
+            base_fit.mean_nrmse,
+            base_val,
+            bic_base,
+            0.0,
+            base_val,
+            len(unc),
+            heldout_per_log=base_held,
+        )
         by_bic = sorted(fitted, key=lambda c: (bic(fitted[c].cost, len(fitted[c].params)), c))
         to_validate = list(by_bic[: opt.validate_top])
         for c in list(to_validate):
@@ -735,14 +910,27 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0)) if held else float("inf")
             eff_vals = _effect_values(res, c)
             unc_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect is None}
-            ranking.append(Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par,
-                                     heldout_per_log=held))
+            ranking.append(
+                Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par, heldout_per_log=held)
+            )
         for c in cands:  # screened but not polished (or not simulable): listed for completeness
             if c not in fitted:
                 starts = best_screen.get(c, {})  # {start set: (cost, effect values, uncertain z)}
                 cost, start = min(starts.values(), key=lambda v: v[0])[:2] if starts else (float("nan"), _typical(c))
-                ranking.append(Candidate(c, start, {}, math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
-                                         float("nan"), float("nan"), float("nan"), float("inf"), 0, True))
+                ranking.append(
+                    Candidate(
+                        c,
+                        start,
+                        {},
+                        math.sqrt(cost / len(fit_idx)) if cost == cost else float("nan"),
+                        float("nan"),
+                        float("nan"),
+                        float("nan"),
+                        float("inf"),
+                        0,
+                        True,
+                    )
+                )
         ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf"), r.effect))
         ranking = _prefer_nested(ranking)
         bar.tick("validated")
@@ -750,22 +938,31 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         held_idx = sorted(base_held)
         noise_val = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in held_idx])))
         base_ms = float(np.mean(np.square(list(base_held.values()))))
-        e_base2 = max(base_ms - noise_val ** 2, 0.0)
+        e_base2 = max(base_ms - noise_val**2, 0.0)
         best = ranking[0] if ranking and math.isfinite(ranking[0].score) else None
         noise_fit = float(np.sqrt(np.mean([noise_n[k] ** 2 for k in fit_idx])))
-        e_fit2 = float(np.mean([max(e ** 2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
-        how = (f"leave one log out ({len(folds)} folds)" if folds and not val_idx else
-               "held-out (chosen logs)" if val_idx else "in-sample (one log)")
-        decision: dict[str, Any] = {"noise_nrmse": noise_val, "base_excess_nrmse": math.sqrt(e_base2),
-                                    "noise_fit_nrmse": noise_fit, "base_excess_fit_nrmse": math.sqrt(e_fit2),
-                                    "validation": how,
-                                    "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
-                                            f"{100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
-                                            f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}"}
+        e_fit2 = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
+        how = (
+            f"leave one log out ({len(folds)} folds)"
+            if folds and not val_idx
+            else "held-out (chosen logs)"
+            if val_idx
+            else "in-sample (one log)"
+        )
+        decision: dict[str, Any] = {
+            "noise_nrmse": noise_val,
+            "base_excess_nrmse": math.sqrt(e_base2),
+            "noise_fit_nrmse": noise_fit,
+            "base_excess_fit_nrmse": math.sqrt(e_fit2),
+            "validation": how,
+            "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
+            f"{100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
+            f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}",
+        }
         chosen = None
         if best is not None:
             cand_ms = float(np.mean(np.square(list(best.heldout_per_log.values()))))
-            e_c2 = max(cand_ms - noise_val ** 2, 0.0)
+            e_c2 = max(cand_ms - noise_val**2, 0.0)
             gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
             decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
             # missing physics shows in the fit logs too: a base that fits them to their noise has nothing
@@ -782,22 +979,44 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
             distinct = not strength_unc["ci95_reaches_min"]
             decision.update({"strength_ci95": strength_unc["ci95"], "strength_distinct_from_off": distinct})
-            if (math.sqrt(e_base2) > MIN_EXCESS * noise_val and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
-                    and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val) and distinct):
+            if (
+                math.sqrt(e_base2) > MIN_EXCESS * noise_val
+                and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
+                and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val)
+                and distinct
+            ):
                 chosen = best
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:
             c = chosen.effect
             res = fitted[c]
-            final = res if not val_idx else calibrate(sim, res.params, res.model, list(range(n)), z0=res.z,
-                                                      max_nfev=opt.final_nfev, on_iter=lambda: bar.note("final fit"))
+            final = (
+                res
+                if not val_idx
+                else calibrate(
+                    sim,
+                    res.params,
+                    res.model,
+                    list(range(n)),
+                    z0=res.z,
+                    max_nfev=opt.final_nfev,
+                    on_iter=lambda: bar.note("final fit"),
+                )
+            )
             final_model = final.model
             final_params = _effect_values(final, c)
             flags_fit = final
             final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
-            effects = [{"effect": c, "params": final_params, "gain_heldout": decision["gain"],
-                        "delta_bic": chosen.dbic, "nrmse_heldout": chosen.nrmse_validation,
-                        "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")}}]
+            effects = [
+                {
+                    "effect": c,
+                    "params": final_params,
+                    "gain_heldout": decision["gain"],
+                    "delta_bic": chosen.dbic,
+                    "nrmse_heldout": chosen.nrmse_validation,
+                    "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")},
+                }
+            ]
         else:
             final_model = base_all.model
             final_params = {}
@@ -805,13 +1024,16 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             final_unc, effects = {}, []
         base_unc = uncertainty(sim, base_all, list(range(n)), corr)
         fin_raw = sim.run([final_model])[0]
-        stands_out = bool(windows) and (math.sqrt(e_base2) > UNEXPLAINED_SIGMA * noise_val
-                                        and math.sqrt(e_fit2) > UNEXPLAINED_SIGMA * noise_fit)
+        stands_out = bool(windows) and (
+            math.sqrt(e_base2) > UNEXPLAINED_SIGMA * noise_val and math.sqrt(e_fit2) > UNEXPLAINED_SIGMA * noise_fit
+        )
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
-        residual = describe_residual(logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)],
-                                     cal_cfg.params, sigma, windows)
-        closest = ([] if chosen is not None else
-                   _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr))
+        residual = describe_residual(
+            logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
+        )
+        closest = (
+            [] if chosen is not None else _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr)
+        )
         bar.tick("final model")
     finally:
         bar.close()
@@ -820,17 +1042,26 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
     if chosen is not None:
         flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
     # back to the order the logs were given in
-    back = [canon.index(j) for j in range(n)]   # given position j -> canonical index
+    back = [canon.index(j) for j in range(n)]  # given position j -> canonical index
     per_log = []
     for k in back:
         lg = logs[k]
         role = "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
-        per_log.append({"log": lg.name, "path": lg.path, "role": role,
-                        "nrmse_before": nrmse(lg.p_meas, nom_sims[k]), "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
-                        "nrmse_after": nrmse(lg.p_meas, fin_sims[k]), "noise_floor_Pa": sigma[k],
-                        "noise_nrmse": noise_n[k], "supply_Pa": lg.supply,
-                        "nrmse_heldout_calibrated": base_held.get(k),
-                        "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k)})
+        per_log.append(
+            {
+                "log": lg.name,
+                "path": lg.path,
+                "role": role,
+                "nrmse_before": nrmse(lg.p_meas, nom_sims[k]),
+                "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
+                "nrmse_after": nrmse(lg.p_meas, fin_sims[k]),
+                "noise_floor_Pa": sigma[k],
+                "noise_nrmse": noise_n[k],
+                "supply_Pa": lg.supply,
+                "nrmse_heldout_calibrated": base_held.get(k),
+                "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k),
+            }
+        )
     nom_sims, cal_sims, fin_sims = ([sims[k] for k in back] for sims in (nom_sims, cal_sims, fin_sims))
     before = float(np.mean([p["nrmse_before"] for p in per_log]))
     calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
@@ -838,11 +1069,33 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
     calibrated = dict(base_all.values)
     eff_name = chosen.effect if chosen is not None else verdict
     validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
-    diag = Diagnosis(eff_name, "", ranking, base_cand, before, calib, after, per_log, windows, calibrated,
-                     final_model, flags, sorted(logs[k].name for k in fit_idx), validation_logs,
-                     {lg.name: s for lg, s in zip(logs, sigma)}, decision, sim.n_sims,
-                     verdict, effects, final_unc or base_unc, nom_sims, cal_sims, fin_sims,
-                     residual=residual, closest=closest)
+    diag = Diagnosis(
+        eff_name,
+        "",
+        ranking,
+        base_cand,
+        before,
+        calib,
+        after,
+        per_log,
+        windows,
+        calibrated,
+        final_model,
+        flags,
+        sorted(logs[k].name for k in fit_idx),
+        validation_logs,
+        {lg.name: s for lg, s in zip(logs, sigma)},
+        decision,
+        sim.n_sims,
+        verdict,
+        effects,
+        final_unc or base_unc,
+        nom_sims,
+        cal_sims,
+        fin_sims,
+        residual=residual,
+        closest=closest,
+    )
     diag.explanation = explain(diag, final_params, logs)
     return diag
 
@@ -856,46 +1109,76 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         for x in d.windows[:4]:
             if x.phase not in phases:
                 phases.append(x.phase)
-        where = (f"; it shows as {w.shape} in the {' and '.join(phases[:2])} phase"
-                 f"{'s' if len(phases[:2]) > 1 else ''} (largest in {w.log} at {w.t_start:.2f}-{w.t_end:.2f} s, "
-                 f"{w.rms / 1e5:.2f} bar RMS)")
+        where = (
+            f"; it shows as {w.shape} in the {' and '.join(phases[:2])} phase"
+            f"{'s' if len(phases[:2]) > 1 else ''} (largest in {w.log} at {w.t_start:.2f}-{w.t_end:.2f} s, "
+            f"{w.rms / 1e5:.2f} bar RMS)"
+        )
     if d.verdict == "unexplained":
         near = "; ".join(f"{c['effect']} ({', '.join(c['rejected_because'])})" for c in d.closest) or "none fitted"
-        return (f"Unexplained: the calibrated base model misses by more than the noise (NRMSE "
-                f"{100 * d.nrmse_calibrated:.2f} %, noise floor {100 * d.decision['noise_nrmse']:.2f} %), and no "
-                f"catalogue effect removes enough of it on held-out logs. The residual shows "
-                f"{', '.join(d.residual.get('features', []))}{where}. Closest catalogue entries, rejected: {near}.")
+        return (
+            f"Unexplained: the calibrated base model misses by more than the noise (NRMSE "
+            f"{100 * d.nrmse_calibrated:.2f} %, noise floor {100 * d.decision['noise_nrmse']:.2f} %), and no "
+            f"catalogue effect removes enough of it on held-out logs. The residual shows "
+            f"{', '.join(d.residual.get('features', []))}{where}. Closest catalogue entries, rejected: {near}."
+        )
     if d.effect == "none":
-        s = (f"No candidate effect explains the mismatch beyond the sensor noise: the calibrated base model fits "
-             f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
-             f"{100 * d.decision['noise_nrmse']:.2f} %)")
+        s = (
+            f"No candidate effect explains the mismatch beyond the sensor noise: the calibrated base model fits "
+            f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
+            f"{100 * d.decision['noise_nrmse']:.2f} %)"
+        )
         if d.flags:
-            s += (". Note: " + ", ".join(f"{f['parameter']} ran to its {f['bound']}" for f in d.flags[:3])
-                  + " in the calibration, a hint of physics the catalogue does not cover")
+            s += (
+                ". Note: "
+                + ", ".join(f"{f['parameter']} ran to its {f['bound']}" for f in d.flags[:3])
+                + " in the calibration, a hint of physics the catalogue does not cover"
+            )
         return s + "."
     eff = get_effect(d.effect)
     units = {p.name: p.unit for p in eff.params}
-    vals = ", ".join(f"{k} = {_fmt_value(v, units.get(k, ''))}" for k, v in final_params.items()
-                     if k in {p.name for p in eff.params[:2]})
+    vals = ", ".join(
+        f"{k} = {_fmt_value(v, units.get(k, ''))}"
+        for k, v in final_params.items()
+        if k in {p.name for p in eff.params[:2]}
+    )
     title = eff.title or d.effect
     held = d.ranking[0]
-    s = (f"The model left out the {title} ({d.effect}): fitted {vals}{where}. Adding it takes the NRMSE from "
-         f"{100 * d.nrmse_calibrated:.2f} % (calibrated base; nominal {100 * d.nrmse_before:.2f} %) to "
-         f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
-         f"{100 * held.nrmse_validation:.2f} %.")
+    s = (
+        f"The model left out the {title} ({d.effect}): fitted {vals}{where}. Adding it takes the NRMSE from "
+        f"{100 * d.nrmse_calibrated:.2f} % (calibrated base; nominal {100 * d.nrmse_before:.2f} %) to "
+        f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
+        f"{100 * held.nrmse_validation:.2f} %."
+    )
     for e in d.effects[1:]:
         more = get_effect(e["effect"])
         units_m = {p.name: p.unit for p in more.params}
-        vals_m = ", ".join(f"{k} = {_fmt_value(v, units_m.get(k, ''))}" for k, v in e["params"].items()
-                           if k in {p.name for p in more.params[:2]})
-        s += (f" With it in the model, the search again names the {more.title or e['effect']} ({e['effect']}): "
-              f"fitted {vals_m}, removing {100 * e['gain_heldout']:.0f} % of the remaining held-out error above the "
-              f"noise; the final model holds both, refitted jointly.")
+        vals_m = ", ".join(
+            f"{k} = {_fmt_value(v, units_m.get(k, ''))}"
+            for k, v in e["params"].items()
+            if k in {p.name for p in more.params[:2]}
+        )
+        s += (
+            f" With it in the model, the search again names the {more.title or e['effect']} ({e['effect']}): "
+            f"fitted {vals_m}, removing {100 * e['gain_heldout']:.0f} % of the remaining held-out error above the "
+            f"noise; the final model holds both, refitted jointly."
+        )
     # a richer candidate that reduces to this one and fitted about as well (the nested rule chose this one)
-    richer = next((o for o in d.ranking[1:] if o.effect != "none" and math.isfinite(o.bic)
-                   and d.effect in get_effect(o.effect).nests and abs(o.bic - held.bic) < -STRONG_DBIC), None)
+    richer = next(
+        (
+            o
+            for o in d.ranking[1:]
+            if o.effect != "none"
+            and math.isfinite(o.bic)
+            and d.effect in get_effect(o.effect).nests
+            and abs(o.bic - held.bic) < -STRONG_DBIC
+        ),
+        None,
+    )
     if richer is not None:
         fixed = ", ".join(f"{k} = {v:g}" for k, v in get_effect(richer.effect).nests[d.effect].items())
-        s += (f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "
-              f"and fits as well; pressure logs alone cannot tell the two apart, and the simpler one is named.")
+        s += (
+            f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "
+            f"and fits as well; pressure logs alone cannot tell the two apart, and the simpler one is named."
+        )
     return s

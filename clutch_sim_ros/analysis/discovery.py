@@ -7,6 +7,7 @@ log (the step at 8 or 12 bar, an operating point the fit never saw) is the bench
 with the calibrated base model ("before") and the diagnosed model ("after"). Only after the diagnosis
 has answered is truth.json read, to fill the confusion matrix.
 """
+
 from __future__ import annotations
 
 import json
@@ -33,8 +34,8 @@ class CaseResult:
     predicted: str
     heldout_log: str
     heldout_nominal: float
-    heldout_before: float     # calibrated base model
-    heldout_after: float      # diagnosed model
+    heldout_before: float  # calibrated base model
+    heldout_after: float  # diagnosed model
     nrmse_fit_before: float
     nrmse_fit_after: float
     runtime_s: float
@@ -44,8 +45,8 @@ class CaseResult:
     decision: dict[str, Any] | None = None
     ranking: list[dict[str, Any]] | None = None
     base_validation: float | None = None
-    kind: str = "single"                      # single | pair | out-of-catalogue | effect-free
-    truth_effects: list[str] | None = None    # the concealed effects (a pair has two)
+    kind: str = "single"  # single | pair | out-of-catalogue | effect-free
+    truth_effects: list[str] | None = None  # the concealed effects (a pair has two)
     predicted_effects: list[str] | None = None  # every effect the diagnosis named, in order
     verdict: str = ""
 
@@ -53,8 +54,14 @@ class CaseResult:
         return dict(self.__dict__)
 
 
-def run_case(case_dir: str, logs: Sequence[str], config: ModelConfig, jobs: int | None = None,
-             progress: bool = False, candidates: Sequence[str] | None = None) -> tuple[str, dict[str, Any]]:
+def run_case(
+    case_dir: str,
+    logs: Sequence[str],
+    config: ModelConfig,
+    jobs: int | None = None,
+    progress: bool = False,
+    candidates: Sequence[str] | None = None,
+) -> tuple[str, dict[str, Any]]:
     """Diagnose one case blind: fit logs = all but the last; returns (effect, figures). Reads no truth."""
     fit_paths, held_path = list(logs[:-1]), logs[-1]
     fit_logs = load_logs(fit_paths, config.params.p_s_nominal)
@@ -66,28 +73,58 @@ def run_case(case_dir: str, logs: Sequence[str], config: ModelConfig, jobs: int 
     nominal_unc = {n: getattr(config.params, n) for n in config.uncertain}
     out = sim.run([Model(nominal_unc, {}), Model(dict(d.calibrated), {}), d.final_model])
     vals = [nrmse(held[0].p_meas, o[0]) if o[0] is not None else float("nan") for o in out]
-    return d.effect, {"heldout_log": os.path.basename(held_path), "heldout_nominal": vals[0], "heldout_before": vals[1],
-                      "heldout_after": vals[2], "nrmse_fit_before": d.nrmse_calibrated,
-                      "nrmse_fit_after": d.nrmse_after, "runtime_s": runtime, "explanation": d.explanation,
-                      "fitted": {k: dict(v) for k, v in d.final_model.effects.items()},
-                      "decision": {k: v for k, v in d.decision.items() if k != "rule"},
-                      "ranking": [{"effect": c.effect, "nrmse_fit": c.nrmse_fit, "nrmse_validation": c.nrmse_validation,
-                                   "delta_bic": c.dbic, "score": c.score} for c in d.ranking[:4]],
-                      "base_validation": d.base.nrmse_validation, "verdict": d.verdict,
-                      "predicted_effects": [e["effect"] for e in d.effects]}
+    return d.effect, {
+        "heldout_log": os.path.basename(held_path),
+        "heldout_nominal": vals[0],
+        "heldout_before": vals[1],
+        "heldout_after": vals[2],
+        "nrmse_fit_before": d.nrmse_calibrated,
+        "nrmse_fit_after": d.nrmse_after,
+        "runtime_s": runtime,
+        "explanation": d.explanation,
+        "fitted": {k: dict(v) for k, v in d.final_model.effects.items()},
+        "decision": {k: v for k, v in d.decision.items() if k != "rule"},
+        "ranking": [
+            {
+                "effect": c.effect,
+                "nrmse_fit": c.nrmse_fit,
+                "nrmse_validation": c.nrmse_validation,
+                "delta_bic": c.dbic,
+                "score": c.score,
+            }
+            for c in d.ranking[:4]
+        ],
+        "base_validation": d.base.nrmse_validation,
+        "verdict": d.verdict,
+        "predicted_effects": [e["effect"] for e in d.effects],
+    }
 
 
-def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discovery", n_none: int | None = None,
-                  effects: Sequence[str] | None = None, jobs: int | None = None,
-                  on_case: Callable[[CaseResult], None] | None = None, n_pair: int | None = None,
-                  n_ooc: int | None = None) -> list[CaseResult]:
+def run_benchmark(
+    n_per_effect: int = 3,
+    seed: int = 1,
+    out_dir: str = "discovery",
+    n_none: int | None = None,
+    effects: Sequence[str] | None = None,
+    jobs: int | None = None,
+    on_case: Callable[[CaseResult], None] | None = None,
+    n_pair: int | None = None,
+    n_ooc: int | None = None,
+) -> list[CaseResult]:
     """Generate (or reuse) the suite under out_dir/cases and diagnose every case blind."""
     from ..truth import TRUTH_FILE, generate_suite
 
     cases_dir = os.path.join(out_dir, "cases")
     suite_file = os.path.join(cases_dir, "suite.json")
-    key = {"seed": int(seed), "n_per_effect": int(n_per_effect), "n_none": n_none, "effects": list(effects or []),
-           "n_pair": n_pair, "n_ooc": n_ooc, "generator": 2}
+    key = {
+        "seed": int(seed),
+        "n_per_effect": int(n_per_effect),
+        "n_none": n_none,
+        "effects": list(effects or []),
+        "n_pair": n_pair,
+        "n_ooc": n_ooc,
+        "generator": 2,
+    }
     key_file = os.path.join(out_dir, "suite_key.json")
     cases: list[tuple[str, list[str]]] = []
     if os.path.isfile(suite_file) and os.path.isfile(key_file) and json.load(open(key_file)) == key:
@@ -97,8 +134,16 @@ def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discover
             cases.append((cdir, _programme_order(cdir, logs)))
     else:
         os.makedirs(out_dir, exist_ok=True)
-        infos = generate_suite(n_per_effect, seed, cases_dir, n_none=n_none, effects=effects,
-                               jobs=max(1, int(jobs or 1)), n_pair=n_pair, n_ooc=n_ooc)
+        infos = generate_suite(
+            n_per_effect,
+            seed,
+            cases_dir,
+            n_none=n_none,
+            effects=effects,
+            jobs=max(1, int(jobs or 1)),
+            n_pair=n_pair,
+            n_ooc=n_ooc,
+        )
         with open(key_file, "w", encoding="utf-8") as fh:
             json.dump(key, fh)
         cases = [(i.case_dir, list(i.logs)) for i in infos]
@@ -111,8 +156,15 @@ def run_benchmark(n_per_effect: int = 3, seed: int = 1, out_dir: str = "discover
             truth = json.load(fh)
         kind = truth.get("kind", "effect-free" if truth["effect"] == "none" else "single")
         concealed = truth.get("effects", [] if truth["effect"] == "none" else [truth["effect"]])
-        res = CaseResult(os.path.basename(cdir), truth["effect"], predicted, truth_params=truth.get("params", {}),
-                         kind=kind, truth_effects=concealed, **fig)
+        res = CaseResult(
+            os.path.basename(cdir),
+            truth["effect"],
+            predicted,
+            truth_params=truth.get("params", {}),
+            kind=kind,
+            truth_effects=concealed,
+            **fig,
+        )
         results.append(res)
         if on_case is not None:
             on_case(res)
@@ -124,9 +176,18 @@ def _write_results(out_dir: str, seed: int, n_per_effect: int, results: Sequence
     """results.json after every case (a long run that is stopped keeps what it did; `complete` says if all)."""
     path = os.path.join(out_dir, "results.json")
     with open(f"{path}.tmp", "w", encoding="utf-8") as fh:
-        json.dump({"seed": seed, "n_per_effect": n_per_effect, "complete": complete,
-                   "results": [r.to_dict() for r in results], "summary": summarise(results)}, fh, indent=2,
-                  default=float)
+        json.dump(
+            {
+                "seed": seed,
+                "n_per_effect": n_per_effect,
+                "complete": complete,
+                "results": [r.to_dict() for r in results],
+                "summary": summarise(results),
+            },
+            fh,
+            indent=2,
+            default=float,
+        )
     os.replace(f"{path}.tmp", path)
 
 
@@ -153,10 +214,12 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
         if not rs:
             continue
         named = [r for r in rs if _named(r)]
-        row: dict[str, Any] = {"n": len(rs), "named": len(named),
-                               "heldout_improved_when_named": (sum(r.heldout_after < r.heldout_before for r in named),
-                                                               len(named)),
-                               "median_runtime_s": float(np.median([r.runtime_s for r in rs]))}
+        row: dict[str, Any] = {
+            "n": len(rs),
+            "named": len(named),
+            "heldout_improved_when_named": (sum(r.heldout_after < r.heldout_before for r in named), len(named)),
+            "median_runtime_s": float(np.median([r.runtime_s for r in rs])),
+        }
         if kind == "single":
             row["top1"] = sum(r.predicted == r.truth for r in rs)
         elif kind == "pair":
@@ -172,30 +235,41 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
     return out
 
 
-TARGETS = {"single": ("top1", 0.95, ">="), "pair": ("both_named", 0.80, ">="),
-           "out-of-catalogue": ("no_catalogue_name", 0.90, ">="), "effect-free": ("false_alarms", 0.05, "<=")}
+TARGETS = {
+    "single": ("top1", 0.95, ">="),
+    "pair": ("both_named", 0.80, ">="),
+    "out-of-catalogue": ("no_catalogue_name", 0.90, ">="),
+    "effect-free": ("false_alarms", 0.05, "<="),
+}
 
 
 def format_kinds(kinds: dict[str, dict[str, Any]]) -> str:
     """The per-kind table (markdown), as README and docs/diagnosis.md print it."""
-    lines = ["| kind | cases | measure | result | target | held-out error improved when named | median time |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| kind | cases | measure | result | target | held-out error improved when named | median time |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for kind, row in kinds.items():
         key, target, op = TARGETS[kind]
         n = row["n"]
-        measures = [(key, row[key])] + ([("at_least_one", row["at_least_one"])] if kind == "pair" else []) + (
-            [("unexplained", row["unexplained"])] if "unexplained" in row else [])
+        measures = (
+            [(key, row[key])]
+            + ([("at_least_one", row["at_least_one"])] if kind == "pair" else [])
+            + ([("unexplained", row["unexplained"])] if "unexplained" in row else [])
+        )
         txt = "; ".join(f"{m.replace('_', ' ')} {v}/{n} ({100 * v / n:.0f} %)" for m, v in measures)
         imp, nn = row["heldout_improved_when_named"]
         also = " (at least one >= 95 %)" if kind == "pair" else ""
-        lines.append(f"| {kind} | {n} | {key.replace('_', ' ')} | {txt} | {op} {100 * target:.0f} %{also} | "
-                     f"{imp}/{nn} | {row['median_runtime_s']:.0f} s |")
+        lines.append(
+            f"| {kind} | {n} | {key.replace('_', ' ')} | {txt} | {op} {100 * target:.0f} %{also} | "
+            f"{imp}/{nn} | {row['median_runtime_s']:.0f} s |"
+        )
     return "\n".join(lines)
 
 
 def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     kinds = per_kind(results)
-    results = [r for r in results if r.kind in ("single", "effect-free")]   # the confusion matrix: single + none
+    results = [r for r in results if r.kind in ("single", "effect-free")]  # the confusion matrix: single + none
     if not results:
         return {"per_kind": kinds}
     labels = sorted({r.truth for r in results} | {r.predicted for r in results}, key=lambda s: (s == "none", s))
@@ -209,8 +283,14 @@ def summarise(results: Sequence[CaseResult]) -> dict[str, Any]:
     fa = float(np.mean([r.predicted != "none" for r in non])) if non else float("nan")
     improved = [r.heldout_after < r.heldout_before for r in eff]
     return {
-        "labels": labels, "confusion": conf, "n_cases": len(results), "n_effect_cases": len(eff), "n_none_cases": len(non),
-        "top1_accuracy": top1, "overall_accuracy": overall, "false_alarm_rate": fa,
+        "labels": labels,
+        "confusion": conf,
+        "n_cases": len(results),
+        "n_effect_cases": len(eff),
+        "n_none_cases": len(non),
+        "top1_accuracy": top1,
+        "overall_accuracy": overall,
+        "false_alarm_rate": fa,
         "heldout_improved_fraction": float(np.mean(improved)) if improved else float("nan"),
         "median_heldout_nominal": float(np.median([r.heldout_nominal for r in eff])) if eff else float("nan"),
         "median_heldout_before": float(np.median([r.heldout_before for r in eff])) if eff else float("nan"),
@@ -226,8 +306,10 @@ def format_summary(s: dict[str, Any]) -> str:
     labels = s["labels"]
     short = {lab: lab[:8] for lab in labels}
     w = max(len(lab) for lab in labels) + 2
-    lines = ["confusion matrix (rows: concealed truth, columns: diagnosed)",
-             " " * w + " ".join(f"{short[lab]:>8s}" for lab in labels)]
+    lines = [
+        "confusion matrix (rows: concealed truth, columns: diagnosed)",
+        " " * w + " ".join(f"{short[lab]:>8s}" for lab in labels),
+    ]
     for t in labels:
         lines.append(f"{t:<{w}s}" + " ".join(f"{s['confusion'][t][p]:>8d}" for p in labels))
     lines += [
@@ -239,6 +321,8 @@ def format_summary(s: dict[str, Any]) -> str:
         f"median held-out NRMSE on effect cases: nominal {100 * s['median_heldout_nominal']:.2f} %, calibrated base "
         f"(before) {100 * s['median_heldout_before']:.2f} %, diagnosed model (after) {100 * s['median_heldout_after']:.2f} %",
         f"median diagnosis time per case: {s['median_runtime_s']:.1f} s",
-        "", "per kind:", format_kinds(s["per_kind"]),
+        "",
+        "per kind:",
+        format_kinds(s["per_kind"]),
     ]
     return "\n".join(lines)

@@ -11,6 +11,7 @@ a constant (plant reference output only, no effect model needed):
     overshoot / undershoot   the rig's transient peak is higher / lower than the model's
     hysteresis the rig sits on opposite sides of the model after raising and after lowering the command
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -25,11 +26,11 @@ from .phases import command_direction, label_phases, names_of
 
 __all__ = ["Window", "locate_windows", "moving_rms", "describe_residual"]
 
-K_NOISE = 3.0          # residual moving RMS must exceed this many noise sigmas ...
-MIN_FRACTION = 0.01    # ... and 1 % of the log's range
-SMOOTH_S = 0.015       # moving-RMS window [s]
-MIN_LEN_S = 0.010      # shortest window reported [s]
-MERGE_GAP_S = 0.030    # windows closer than this are merged [s]
+K_NOISE = 3.0  # residual moving RMS must exceed this many noise sigmas ...
+MIN_FRACTION = 0.01  # ... and 1 % of the log's range
+SMOOTH_S = 0.015  # moving-RMS window [s]
+MIN_LEN_S = 0.010  # shortest window reported [s]
+MERGE_GAP_S = 0.030  # windows closer than this are merged [s]
 
 
 @dataclass(frozen=True)
@@ -38,10 +39,10 @@ class Window:
     t_start: float
     t_end: float
     phase: str
-    rms: float          # residual RMS in the window [Pa]
-    mean: float         # mean residual (measured - simulated) [Pa]
+    rms: float  # residual RMS in the window [Pa]
+    mean: float  # mean residual (measured - simulated) [Pa]
     shape: str
-    lag_s: float        # least-squares time shift: + = rig later than model [s]
+    lag_s: float  # least-squares time shift: + = rig later than model [s]
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -65,7 +66,7 @@ def _shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, 
     ss = float(r @ r) or 1.0
     lag_expl = 1.0 - float(np.sum((r - A[:, 0] * tau) ** 2)) / ss
     off_expl = 1.0 - float(np.sum((r - off) ** 2)) / ss
-    moving = float(np.sqrt(np.mean(dp ** 2))) * (t[-1] - t[0] + 1e-3)
+    moving = float(np.sqrt(np.mean(dp**2))) * (t[-1] - t[0] + 1e-3)
     if lag_expl > 0.5 and lag_expl >= off_expl and moving > 3.0 * np.sqrt(np.mean(r * r)):
         return ("lag" if tau > 0 else "lead"), tau
     if phase in ("engagement", "stroke") and np.ptp(p_sim) > 0:
@@ -80,8 +81,9 @@ def _shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, 
     return ("oscillation" if np.mean(np.diff(np.sign(r)) != 0) > 0.05 else "mismatch"), tau
 
 
-def locate_windows(log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: float | None = None,
-                   max_windows: int = 12) -> list[Window]:
+def locate_windows(
+    log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: float | None = None, max_windows: int = 12
+) -> list[Window]:
     """Residual windows of one log, largest residual RMS first (at most max_windows)."""
     t, pm = log.t, log.p_meas
     r = pm - p_sim
@@ -119,8 +121,18 @@ def locate_windows(log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: 
         phase = names[int(np.bincount(seg, minlength=len(names)).argmax())]
         rw = r[a:b]
         shape, tau = _shape(t[a:b], rw, p_sim[a:b], pm[a:b], phase)
-        out.append(Window(log.name, float(t[a]), float(t[b - 1]), phase, float(np.sqrt(np.mean(rw * rw))),
-                          float(np.mean(rw)), shape, tau))
+        out.append(
+            Window(
+                log.name,
+                float(t[a]),
+                float(t[b - 1]),
+                phase,
+                float(np.sqrt(np.mean(rw * rw))),
+                float(np.mean(rw)),
+                shape,
+                tau,
+            )
+        )
     out = [w for w in out if w.t_end > w.t_start]
     _mark_hysteresis(out, log, p_sim)
     out.sort(key=lambda w: -w.rms)
@@ -131,8 +143,16 @@ def _mark_hysteresis(windows: list[Window], log: LogData, p_sim: np.ndarray) -> 
     """Offsets of opposite sign after raising vs after lowering the command are one hysteresis, not two offsets."""
     last = command_direction(log.current)
     t = log.t
-    ups = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) > 0.5]
-    downs = [i for i, w in enumerate(windows) if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) < -0.5]
+    ups = [
+        i
+        for i, w in enumerate(windows)
+        if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) > 0.5
+    ]
+    downs = [
+        i
+        for i, w in enumerate(windows)
+        if w.shape.startswith("offset") and np.mean(last[(t >= w.t_start) & (t <= w.t_end)]) < -0.5
+    ]
     if ups and downs:
         su = np.sign(np.mean([windows[i].mean for i in ups]))
         sd = np.sign(np.mean([windows[i].mean for i in downs]))
@@ -142,15 +162,20 @@ def _mark_hysteresis(windows: list[Window], log: LogData, p_sim: np.ndarray) -> 
                 windows[i] = Window(w.log, w.t_start, w.t_end, w.phase, w.rms, w.mean, "hysteresis", w.lag_s)
 
 
-EDGE_SHARE = 0.7        # "only at edges": this share of the residual power where the model moves fastest
-EDGE_QUANTILE = 0.9     # ... i.e. in the samples above this quantile of |dp_sim/dt|
-STAGE_SHARE = 0.7       # "only in one stage": this share of the excess residual power in one phase
-OSC_SHARE = 0.25        # an oscillation: this share of the residual power within +-20 % of one frequency >= 5 Hz
-FIT_SHARE = 0.2         # an offset / gain error / lag: explains this share of the residual power
+EDGE_SHARE = 0.7  # "only at edges": this share of the residual power where the model moves fastest
+EDGE_QUANTILE = 0.9  # ... i.e. in the samples above this quantile of |dp_sim/dt|
+STAGE_SHARE = 0.7  # "only in one stage": this share of the excess residual power in one phase
+OSC_SHARE = 0.25  # an oscillation: this share of the residual power within +-20 % of one frequency >= 5 Hz
+FIT_SHARE = 0.2  # an offset / gain error / lag: explains this share of the residual power
 
 
-def describe_residual(logs: Sequence[LogData], sims: Sequence[np.ndarray], params: PlantParams,
-                      sigma: Sequence[float], windows: Sequence[Window]) -> dict:
+def describe_residual(
+    logs: Sequence[LogData],
+    sims: Sequence[np.ndarray],
+    params: PlantParams,
+    sigma: Sequence[float],
+    windows: Sequence[Window],
+) -> dict:
     """What the residual (measured - simulated) looks like, over all logs, from the data alone:
     offset [Pa], gain error (share of the simulated pressure), lag [s] (r ~ -tau dp/dt), the dominant
     oscillation and its frequency, hysteresis (from the windows), whether it sits only at the edges (where
@@ -187,10 +212,20 @@ def describe_residual(logs: Sequence[LogData], sims: Sequence[np.ndarray], param
     stage_power = {names[k]: float(np.sum(ex[lab == k])) / ex_total for k in range(len(names)) if np.any(lab == k)}
     stage = max(stage_power, key=stage_power.__getitem__) if stage_power else None
     f_osc, osc_share = max(osc, key=lambda x: x[1]) if osc else (0.0, 0.0)
-    out = {"offset_Pa": float(off), "offset_share": off_share, "gain_error": float(gain), "gain_share": gain_share,
-           "lag_s": float(tau), "lag_share": lag_share, "oscillation_Hz": f_osc, "oscillation_share": osc_share,
-           "hysteresis": any(w.shape == "hysteresis" for w in windows), "edge_share": edge_share,
-           "stage_share": stage_power, "rms_Pa": float(np.sqrt(ss / r.size))}
+    out = {
+        "offset_Pa": float(off),
+        "offset_share": off_share,
+        "gain_error": float(gain),
+        "gain_share": gain_share,
+        "lag_s": float(tau),
+        "lag_share": lag_share,
+        "oscillation_Hz": f_osc,
+        "oscillation_share": osc_share,
+        "hysteresis": any(w.shape == "hysteresis" for w in windows),
+        "edge_share": edge_share,
+        "stage_share": stage_power,
+        "rms_Pa": float(np.sqrt(ss / r.size)),
+    }
     features = []
     if off_share >= FIT_SHARE:
         features.append(f"offset {off / 1e5:+.3f} bar")

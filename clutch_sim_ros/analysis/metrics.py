@@ -4,6 +4,7 @@ NRMSE is the plant reference's §7 (seed 004 eq. 12): the RMS of the error norma
 range of the log, over all samples; over several logs the mean of the per-log values. The noise floor is
 estimated from the measurement alone, so a "beyond the noise" decision never needs a model.
 """
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -48,7 +49,7 @@ def noise_floor(y: np.ndarray) -> float:
     sigma = mad * _MAD_TO_SIGMA / np.sqrt(6.0)
     if sigma == 0.0:  # heavily quantized flat signal: fall back to the RMS of d2 over its non-zero part
         nz = d2[d2 != 0.0]
-        sigma = float(np.sqrt(np.mean(nz ** 2) / 6.0)) * np.sqrt(nz.size / d2.size) if nz.size else 0.0
+        sigma = float(np.sqrt(np.mean(nz**2) / 6.0)) * np.sqrt(nz.size / d2.size) if nz.size else 0.0
     return float(sigma)
 
 
@@ -57,7 +58,7 @@ def residual_stats(measured: np.ndarray, simulated: np.ndarray) -> dict[str, flo
     r = np.asarray(measured, dtype=np.float64) - np.asarray(simulated, dtype=np.float64)
     return {
         "nrmse": nrmse(measured, simulated),
-        "rms_Pa": float(np.sqrt(np.mean(r ** 2))),
+        "rms_Pa": float(np.sqrt(np.mean(r**2))),
         "mean_Pa": float(np.mean(r)),
         "max_abs_Pa": float(np.max(np.abs(r))),
         "p95_abs_Pa": float(np.percentile(np.abs(r), 95)),

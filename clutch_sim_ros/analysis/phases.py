@@ -4,6 +4,7 @@ Each plant labels its own phases (`PlantModel.phases`, `PlantModel.label_phases`
 rest / fill / stroke / engagement / hold / release (plants/valve_clutch/phases.py). The names below are the
 wet clutch's, kept for the analysis code that reads them directly.
 """
+
 from __future__ import annotations
 
 from typing import Mapping, Sequence
@@ -32,8 +33,13 @@ def label_phases(t: np.ndarray, command: np.ndarray, y_sim: np.ndarray, params: 
     return plant_phases(plant, t, {cmd: command}, {plant.measured_outputs()[0].name: y_sim}, params)
 
 
-def plant_phases(plant: PlantModel, t: np.ndarray, inputs: Mapping[str, np.ndarray],
-                 outputs: Mapping[str, np.ndarray], params: Mapping[str, float]) -> np.ndarray:
+def plant_phases(
+    plant: PlantModel,
+    t: np.ndarray,
+    inputs: Mapping[str, np.ndarray],
+    outputs: Mapping[str, np.ndarray],
+    params: Mapping[str, float],
+) -> np.ndarray:
     """Phase index (into plant.phases) per sample, by the plant's own rule."""
     return np.asarray(plant.label_phases(t, inputs, outputs, params), dtype=np.int64)
 

@@ -1,4 +1,5 @@
 """Plots (matplotlib, Agg backend: no screen needed). Pressures in bar, currents in mA on the axes."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,8 +16,14 @@ def _plt():
     return plt
 
 
-def plot_simulation(path: str, t: np.ndarray, sim: dict[str, np.ndarray], current_cmd: np.ndarray,
-                    measured: np.ndarray | None = None, title: str = "") -> None:
+def plot_simulation(
+    path: str,
+    t: np.ndarray,
+    sim: dict[str, np.ndarray],
+    current_cmd: np.ndarray,
+    measured: np.ndarray | None = None,
+    title: str = "",
+) -> None:
     """Clutch/reduced pressure (+ measured), spool and piston travel, current: three stacked panels."""
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.6, 1.4]})
@@ -49,9 +56,14 @@ def plot_simulation(path: str, t: np.ndarray, sim: dict[str, np.ndarray], curren
 _DISPLAY = {"Pa": ("bar", 1e-5), "m": ("mm", 1e3), "A": ("mA", 1e3), "m^3/s": ("l/min", 6e4), "m/s": ("mm/s", 1e3)}
 
 
-def plot_signals(path: str, t: np.ndarray, inputs: dict[str, tuple[str, np.ndarray]],
-                 outputs: dict[str, tuple[str, np.ndarray]], measured: dict[str, np.ndarray] | None = None,
-                 title: str = "") -> None:
+def plot_signals(
+    path: str,
+    t: np.ndarray,
+    inputs: dict[str, tuple[str, np.ndarray]],
+    outputs: dict[str, tuple[str, np.ndarray]],
+    measured: dict[str, np.ndarray] | None = None,
+    title: str = "",
+) -> None:
     """Any plant: one panel per unit (outputs, then inputs), engineering units on the axes (bar, mm, mA)."""
     plt = _plt()
     groups: dict[str, list[tuple[str, np.ndarray, bool]]] = {}
@@ -66,8 +78,9 @@ def plot_signals(path: str, t: np.ndarray, inputs: dict[str, tuple[str, np.ndarr
         for k, (name, y, is_input) in enumerate(series):
             if measured and name in measured:
                 ax.plot(t, measured[name] * fac, color="0.6", lw=1.0, label=f"measured {name}")
-            ax.plot(t, y * fac, lw=1.0 if is_input else 1.4, ls="-" if not is_input else "--", color=f"C{k}",
-                    label=name)
+            ax.plot(
+                t, y * fac, lw=1.0 if is_input else 1.4, ls="-" if not is_input else "--", color=f"C{k}", label=name
+            )
         ax.set_ylabel(f"[{shown}]")
         ax.legend(loc="upper right", fontsize=7, ncol=2)
         ax.grid(alpha=0.3)
@@ -79,13 +92,26 @@ def plot_signals(path: str, t: np.ndarray, inputs: dict[str, tuple[str, np.ndarr
     plt.close(fig)
 
 
-_PHASE_COLOURS = {"rest": "#ffffff", "fill": "#dbe9f6", "stroke": "#fde4c8", "engagement": "#f8d0d0",
-                  "hold": "#e1f2dc", "release": "#ece0f4"}
+_PHASE_COLOURS = {
+    "rest": "#ffffff",
+    "fill": "#dbe9f6",
+    "stroke": "#fde4c8",
+    "engagement": "#f8d0d0",
+    "hold": "#e1f2dc",
+    "release": "#ece0f4",
+}
 
 
-def plot_comparison(path: str, t: np.ndarray, measured: np.ndarray, sims: dict[str, np.ndarray],
-                    phase_segments: list[tuple[str, int, int]] | None = None, title: str = "",
-                    residuals: list[str] | None = None, noise_sigma: float | None = None) -> None:
+def plot_comparison(
+    path: str,
+    t: np.ndarray,
+    measured: np.ndarray,
+    sims: dict[str, np.ndarray],
+    phase_segments: list[tuple[str, int, int]] | None = None,
+    title: str = "",
+    residuals: list[str] | None = None,
+    noise_sigma: float | None = None,
+) -> None:
     """Measured vs simulated pressure(s) and the residual(s), clutch phases shaded (for compare/diagnose)."""
     plt = _plt()
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.6]})
@@ -94,8 +120,13 @@ def plot_comparison(path: str, t: np.ndarray, measured: np.ndarray, sims: dict[s
         if name == "rest" or b <= a:
             continue
         for axis in ax:
-            axis.axvspan(t[a], t[min(b, t.size - 1)], color=_PHASE_COLOURS.get(name, "#eeeeee"), lw=0,
-                         label=name if (axis is ax[0] and name not in seen) else None)
+            axis.axvspan(
+                t[a],
+                t[min(b, t.size - 1)],
+                color=_PHASE_COLOURS.get(name, "#eeeeee"),
+                lw=0,
+                label=name if (axis is ax[0] and name not in seen) else None,
+            )
         seen.add(name)
     ax[0].plot(t, measured / 1e5, color="0.2", lw=0.8, label="measured", zorder=5)
     styles = ["C0", "C3", "C2", "C1"]

@@ -15,6 +15,7 @@ transforms), a `ParamValues`, or a float array of the plant's parameters in its 
 array is a stack of sets). Failures raise `SimulationError` naming the job and the time, unless
 `raise_on_failure=False`, in which case `status` says which jobs failed and their pressure is NaN-free zeros.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -40,11 +41,11 @@ class BatchResult:
     """Per-job results; job j ran parameter set jobs[j][0] on log jobs[j][1]."""
 
     jobs: list[tuple[int, int]]
-    p_clutch: list[np.ndarray]      # the first measured output per job (sensed: after sensor-side effects)
-    x_spool: list[np.ndarray]       # the second selected output per job (the wet clutch's spool position)
-    status: np.ndarray              # (n_jobs,) kernel status code, 0 = ok
-    fail_time: np.ndarray           # (n_jobs,) time [s] of a failure, NaN when ok
-    outputs: list[dict[str, np.ndarray]] = field(default_factory=list)   # every selected output by name
+    p_clutch: list[np.ndarray]  # the first measured output per job (sensed: after sensor-side effects)
+    x_spool: list[np.ndarray]  # the second selected output per job (the wet clutch's spool position)
+    status: np.ndarray  # (n_jobs,) kernel status code, 0 = ok
+    fail_time: np.ndarray  # (n_jobs,) time [s] of a failure, NaN when ok
+    outputs: list[dict[str, np.ndarray]] = field(default_factory=list)  # every selected output by name
 
     @property
     def ok(self) -> np.ndarray:
@@ -58,10 +59,17 @@ class BatchResult:
             raise KeyError(f"no job for parameter set {param_index} on log {log_index}") from None
 
 
-def run_jobs(model: PlantModel, plants: Sequence[Plant | None], P_rows: np.ndarray, aug_rows: np.ndarray,
-             logs: Sequence[Inputs], jobs: Sequence[tuple[int, int]], solver: SolverSettings,
-             outputs: Sequence[str], params_for_defaults: ParamValues) -> tuple[list[dict[str, np.ndarray]],
-                                                                                np.ndarray, np.ndarray]:
+def run_jobs(
+    model: PlantModel,
+    plants: Sequence[Plant | None],
+    P_rows: np.ndarray,
+    aug_rows: np.ndarray,
+    logs: Sequence[Inputs],
+    jobs: Sequence[tuple[int, int]],
+    solver: SolverSettings,
+    outputs: Sequence[str],
+    params_for_defaults: ParamValues,
+) -> tuple[list[dict[str, np.ndarray]], np.ndarray, np.ndarray]:
     """The one batch path: every (row, log) job through the compiled batch kernel in parallel.
 
     Row a is P_rows[a], aug_rows[a]; its `Plant` (or None: no effects) applies the input-side effects before
@@ -88,10 +96,26 @@ def run_jobs(model: PlantModel, plants: Sequence[Plant | None], P_rows: np.ndarr
     Pb = np.ascontiguousarray([P_rows[a] for a, _ in jobs], dtype=np.float64)
     augb = np.ascontiguousarray([aug_rows[a] for a, _ in jobs], dtype=np.float64)
     U_all = np.ascontiguousarray(np.concatenate(u_parts).reshape(-1, nin))
-    k.entries.simulate_batch_kernel(k.table, Pb, augb,
-                            np.concatenate(t_parts), U_all, offsets, np.arange(nj, dtype=np.int64), k.nx, k.nout,
-                            k.nd, k.nws, int(solver.substeps), int(solver.max_halvings), float(solver.newton_tol),
-                            int(solver.newton_max_iter), sel, out_sel, status)
+    k.entries.simulate_batch_kernel(
+        k.table,
+        Pb,
+        augb,
+        np.concatenate(t_parts),
+        U_all,
+        offsets,
+        np.arange(nj, dtype=np.int64),
+        k.nx,
+        k.nout,
+        k.nd,
+        k.nws,
+        int(solver.substeps),
+        int(solver.max_halvings),
+        float(solver.newton_tol),
+        int(solver.newton_max_iter),
+        sel,
+        out_sel,
+        status,
+    )
     res: list[dict[str, np.ndarray]] = []
     for j, (a, b) in enumerate(jobs):
         n = logs[b].t.size
@@ -108,13 +132,20 @@ def run_jobs(model: PlantModel, plants: Sequence[Plant | None], P_rows: np.ndarr
     return res, status[0::2].copy(), status[1::2].copy()
 
 
-def _param_rows(params: Sequence[ParamSet] | np.ndarray) -> tuple[PlantModel, list[Plant | None], np.ndarray,
-                                                                   np.ndarray, ParamValues]:
+def _param_rows(
+    params: Sequence[ParamSet] | np.ndarray,
+) -> tuple[PlantModel, list[Plant | None], np.ndarray, np.ndarray, ParamValues]:
     """The plant, (Plant-or-None, P, aug) per parameter set, and a parameter set for input defaults."""
     if isinstance(params, np.ndarray) and params.ndim == 2:
         params = list(params)
-    model = next((p.plant if isinstance(p, ModelConfig) else p.plant for p in params
-                  if isinstance(p, (ModelConfig, ParamValues))), None)
+    model = next(
+        (
+            p.plant if isinstance(p, ModelConfig) else p.plant
+            for p in params
+            if isinstance(p, (ModelConfig, ParamValues))
+        ),
+        None,
+    )
     if model is None:
         from .registry import get_plant
 
@@ -141,8 +172,9 @@ def _param_rows(params: Sequence[ParamSet] | np.ndarray) -> tuple[PlantModel, li
         else:
             arr = np.asarray(p, dtype=np.float64)
             if arr.shape != (npar,):
-                raise ValueError(f"parameter set {k}: expected {npar} values (the {model.id} parameter order), "
-                                 f"got shape {arr.shape}")
+                raise ValueError(
+                    f"parameter set {k}: expected {npar} values (the {model.id} parameter order), got shape {arr.shape}"
+                )
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"parameter set {k}: non-finite parameter value")
             plants.append(None)
@@ -153,10 +185,16 @@ def _param_rows(params: Sequence[ParamSet] | np.ndarray) -> tuple[PlantModel, li
     return model, plants, np.array(P_rows), np.array(aug_rows), defaults
 
 
-def simulate_batch(params: Sequence[ParamSet] | np.ndarray, inputs: Sequence[Inputs] | Inputs, *,
-                   jobs: Sequence[tuple[int, int]] | None = None, solver: SolverSettings | None = None,
-                   threads: int | None = None, raise_on_failure: bool = True,
-                   outputs: Sequence[str] | None = None) -> BatchResult:
+def simulate_batch(
+    params: Sequence[ParamSet] | np.ndarray,
+    inputs: Sequence[Inputs] | Inputs,
+    *,
+    jobs: Sequence[tuple[int, int]] | None = None,
+    solver: SolverSettings | None = None,
+    threads: int | None = None,
+    raise_on_failure: bool = True,
+    outputs: Sequence[str] | None = None,
+) -> BatchResult:
     """Simulate parameter sets on input logs in parallel (see the module docstring).
 
     params:   parameter sets (ModelConfig / ParamValues / parameter array, or a 2-D array of sets) of one plant.
@@ -177,8 +215,10 @@ def simulate_batch(params: Sequence[ParamSet] | np.ndarray, inputs: Sequence[Inp
         if not (0 <= a < len(plants) and 0 <= b < len(logs)):
             raise ValueError(f"job ({a}, {b}) out of range: {len(plants)} parameter sets, {len(logs)} logs")
     if solver is None:
-        solver = next((p.solver for p in (params if not isinstance(params, np.ndarray) else [])
-                       if isinstance(p, ModelConfig)), SolverSettings())
+        solver = next(
+            (p.solver for p in (params if not isinstance(params, np.ndarray) else []) if isinstance(p, ModelConfig)),
+            SolverSettings(),
+        )
     if outputs is None:
         outputs = [s.name for s in model.measured_outputs()]
         outputs += [n for n in ("x_spool",) if n in model.output_index() and n not in outputs]
@@ -200,8 +240,10 @@ def simulate_batch(params: Sequence[ParamSet] | np.ndarray, inputs: Sequence[Inp
         if status[j] != I.OK:
             fail_time[j] = float(logs[b].t[max(int(fail_idx[j]), 0)])
             if raise_on_failure:
-                raise SimulationError(f"batch job {j} (parameter set {a}, log {b}) failed at t = {fail_time[j]:.4f} s: "
-                                      f"{STATUS_TEXT.get(int(status[j]), status[j])}")
+                raise SimulationError(
+                    f"batch job {j} (parameter set {a}, log {b}) failed at t = {fail_time[j]:.4f} s: "
+                    f"{STATUS_TEXT.get(int(status[j]), status[j])}"
+                )
             rows[j] = {name: np.zeros(n) for name in outputs}
         p_list.append(rows[j][first])
         x_list.append(rows[j][second])

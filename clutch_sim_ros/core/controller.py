@@ -21,6 +21,7 @@ so a long fill pulse does not leave a charged integrator behind. Output is limit
 Time comes from the caller (`update(t, p)`): the ROS node passes the pressure message's stamp, so a
 sim-time closed loop is deterministic.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -31,8 +32,15 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["Phase", "FeedForwardMap", "FillProfile", "PIGains", "ControllerSettings", "ShiftController",
-           "settings_problem"]
+__all__ = [
+    "Phase",
+    "FeedForwardMap",
+    "FillProfile",
+    "PIGains",
+    "ControllerSettings",
+    "ShiftController",
+    "settings_problem",
+]
 
 
 class Phase(enum.IntEnum):
@@ -130,8 +138,16 @@ def settings_problem(s: ControllerSettings) -> str | None:
     for name in positive:
         if s.flat()[name] <= 0.0:
             return f"{name} must be > 0, got {s.flat()[name]}"
-    nonneg = ("threshold_A", "fast_fill_time_s", "fill_hold_pressure_Pa", "fill_hold_time_s", "ramp_time_s",
-              "kp_A_per_Pa", "ki_A_per_Pa_s", "min_current_A")
+    nonneg = (
+        "threshold_A",
+        "fast_fill_time_s",
+        "fill_hold_pressure_Pa",
+        "fill_hold_time_s",
+        "ramp_time_s",
+        "kp_A_per_Pa",
+        "ki_A_per_Pa_s",
+        "min_current_A",
+    )
     for name in nonneg:
         if s.flat()[name] < 0.0:
             return f"{name} must be >= 0, got {s.flat()[name]}"

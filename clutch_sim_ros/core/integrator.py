@@ -29,6 +29,7 @@ stage restarts as full Newton (fresh Jacobian every iteration), and a failing st
 writing NaN. Hot internal functions are compiled with `_nrt=False` (no reference counting of the array
 arguments: they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic on this machine).
 """
+
 from __future__ import annotations
 
 import math
@@ -39,15 +40,29 @@ from numba import njit, prange, types
 from numba.core import cgutils
 from numba.core.extending import intrinsic
 
-__all__ = ["OK", "ERR_NEWTON", "ERR_NONFINITE", "ERR_DIVERGED", "STATUS_TEXT", "GAMMA", "SIGS", "Buffers",
-           "simulate_kernel", "simulate_batch_kernel", "step_kernel", "equilibrate_kernel", "rhs_eval",
-           "outputs_eval", "derive_eval"]
+__all__ = [
+    "OK",
+    "ERR_NEWTON",
+    "ERR_NONFINITE",
+    "ERR_DIVERGED",
+    "STATUS_TEXT",
+    "GAMMA",
+    "SIGS",
+    "Buffers",
+    "simulate_kernel",
+    "simulate_batch_kernel",
+    "step_kernel",
+    "equilibrate_kernel",
+    "rhs_eval",
+    "outputs_eval",
+    "derive_eval",
+]
 
 # ---- status codes ----
 OK = 0
-ERR_NEWTON = 1      # Newton failed even after the maximum number of step halvings
-ERR_NONFINITE = 2   # NaN / inf in the state
-ERR_DIVERGED = 3    # state left the physical envelope
+ERR_NEWTON = 1  # Newton failed even after the maximum number of step halvings
+ERR_NONFINITE = 2  # NaN / inf in the state
+ERR_DIVERGED = 3  # state left the physical envelope
 STATUS_TEXT = {
     ERR_NEWTON: "Newton iteration failed after the maximum number of step halvings (step-size collapse)",
     ERR_NONFINITE: "state became NaN/inf",
@@ -83,6 +98,7 @@ def _function_maker(ft):
     unboxing); two int64s per function cost nothing, so the real-time stepper can call the integrator 1000
     times a second. Calls go through the native address (numba's own calling convention, no cfunc wrapper).
     """
+
     @intrinsic
     def make(typingctx, c_addr, jit_addr):
         def codegen(context, builder, signature, args):
@@ -115,8 +131,16 @@ def function_table(fns) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def _functions(fa):
-    return (_mk_derive(fa[0], fa[1]), _mk_rhs(fa[2], fa[3]), _mk_outputs(fa[4], fa[5]), _mk_scales(fa[6], fa[7]),
-            _mk_active(fa[8], fa[9]), _mk_rest(fa[10], fa[11]), _mk_check(fa[12], fa[13]))
+    return (
+        _mk_derive(fa[0], fa[1]),
+        _mk_rhs(fa[2], fa[3]),
+        _mk_outputs(fa[4], fa[5]),
+        _mk_scales(fa[6], fa[7]),
+        _mk_active(fa[8], fa[9]),
+        _mk_rest(fa[10], fa[11]),
+        _mk_check(fa[12], fa[13]),
+    )
+
 
 # ---- layout of the scratch buffers (allocated once per simulation / stepper) ----
 # mat[0] J   mat[1] M (LU)
@@ -129,8 +153,34 @@ MIN_STACK = 64
 
 
 # the stepper's memory header: iw[0:14] the function table, then these offsets/sizes into w (see Buffers)
-(H_P, H_NP, H_AUG, H_NAUG, H_Y, H_NX, H_U0, H_U1, H_NIN, H_MAT, H_W, H_VEC, H_KEY, H_NKEY, H_D, H_ND, H_WS, H_NWS,
- H_OUT, H_NOUT, H_ACT, H_PIV, H_NSUB, H_MH, H_MAXIT, H_TOL) = range(14, 40)
+(
+    H_P,
+    H_NP,
+    H_AUG,
+    H_NAUG,
+    H_Y,
+    H_NX,
+    H_U0,
+    H_U1,
+    H_NIN,
+    H_MAT,
+    H_W,
+    H_VEC,
+    H_KEY,
+    H_NKEY,
+    H_D,
+    H_ND,
+    H_WS,
+    H_NWS,
+    H_OUT,
+    H_NOUT,
+    H_ACT,
+    H_PIV,
+    H_NSUB,
+    H_MH,
+    H_MAXIT,
+    H_TOL,
+) = range(14, 40)
 H_END = 40
 
 
@@ -144,8 +194,19 @@ class Buffers:
 
     def __init__(self, nx: int, nin: int, npar: int, naug: int, nd: int, nws: int, nout: int = 1):
         w = max(nx, MIN_STACK, nin, 4)
-        sizes = {H_P: npar, H_AUG: naug, H_Y: nx, H_U0: nin, H_U1: nin, H_MAT: 2 * w * w, H_VEC: NVEC * w,
-                 H_KEY: npar + naug + 1, H_D: max(nd, 1), H_WS: max(nws, 1), H_OUT: nout}
+        sizes = {
+            H_P: npar,
+            H_AUG: naug,
+            H_Y: nx,
+            H_U0: nin,
+            H_U1: nin,
+            H_MAT: 2 * w * w,
+            H_VEC: NVEC * w,
+            H_KEY: npar + naug + 1,
+            H_D: max(nd, 1),
+            H_WS: max(nws, 1),
+            H_OUT: nout,
+        }
         self.iw = np.zeros(H_END + 2 * max(nx, 1), dtype=np.int64)
         offset = 1  # w[0] holds the Newton tolerance
         for h, n in sizes.items():
@@ -163,15 +224,16 @@ class Buffers:
         self.vec = view(H_VEC, NVEC * w).reshape(NVEC, w)
         self.key, self.D, self.ws = view(H_KEY, npar + naug + 1), view(H_D, max(nd, 1)), view(H_WS, max(nws, 1))
         self.out = view(H_OUT, nout).reshape(nout, 1)
-        self.act = self.iw[H_END:H_END + max(nx, 1)]
-        self.piv = self.iw[H_END + max(nx, 1):]
+        self.act = self.iw[H_END : H_END + max(nx, 1)]
+        self.piv = self.iw[H_END + max(nx, 1) :]
 
     def _view(self, h: int, n: int) -> np.ndarray:
-        return self.w[self.iw[h]:self.iw[h] + n]
+        return self.w[self.iw[h] : self.iw[h] + n]
 
-    def fill(self, table: np.ndarray, P: np.ndarray, aug: np.ndarray, nsub: int, max_halvings: int, tol: float,
-             maxit: int) -> None:
-        self.iw[:2 * len(FN_ORDER)] = table
+    def fill(
+        self, table: np.ndarray, P: np.ndarray, aug: np.ndarray, nsub: int, max_halvings: int, tol: float, maxit: int
+    ) -> None:
+        self.iw[: 2 * len(FN_ORDER)] = table
         self.P[:] = P
         self.aug[:] = aug
         self.iw[H_NSUB], self.iw[H_MH], self.iw[H_MAXIT] = nsub, max_halvings, maxit
@@ -373,8 +435,7 @@ def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, 
             return False
         for k in range(nx):
             Y2[k] = y[k] + h * K1[k]
-        if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, True,
-                       False):
+        if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, True, False):
             return False
     for k in range(nx):
         y[k] = Y2[k]
@@ -388,8 +449,9 @@ def _interp_inputs(u0, u1, frac, out):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws,
-             tol, maxit):
+def _advance(
+    rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
+):
     """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
 
     nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings (an
@@ -411,15 +473,84 @@ def _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halving
             y[k] = ysave[k]
         if max_halvings <= 0:
             return ERR_NEWTON
-        return _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, 2, 0.5, 1.0, max_halvings, mat,
-                              vec, act, na, piv, ws, tol, maxit)
-    return _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, 1.0 / nsub, 0.0, max_halvings,
-                          mat, vec, act, na, piv, ws, tol, maxit)
+        return _advance_stack(
+            rhs,
+            scales,
+            check,
+            P,
+            D,
+            aug,
+            y,
+            t0,
+            dt,
+            u0,
+            u1,
+            2,
+            0.5,
+            1.0,
+            max_halvings,
+            mat,
+            vec,
+            act,
+            na,
+            piv,
+            ws,
+            tol,
+            maxit,
+        )
+    return _advance_stack(
+        rhs,
+        scales,
+        check,
+        P,
+        D,
+        aug,
+        y,
+        t0,
+        dt,
+        u0,
+        u1,
+        nsub,
+        1.0 / nsub,
+        0.0,
+        max_halvings,
+        mat,
+        vec,
+        act,
+        na,
+        piv,
+        ws,
+        tol,
+        maxit,
+    )
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _advance_stack(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nparts, ln0, d0, max_halvings, mat, vec, act,
-                   na, piv, ws, tol, maxit):
+def _advance_stack(
+    rhs,
+    scales,
+    check,
+    P,
+    D,
+    aug,
+    y,
+    t0,
+    dt,
+    u0,
+    u1,
+    nparts,
+    ln0,
+    d0,
+    max_halvings,
+    mat,
+    vec,
+    act,
+    na,
+    piv,
+    ws,
+    tol,
+    maxit,
+):
     """nparts equal sub-steps of length ln0 (fraction of dt) at depth d0; a failing sub-step is retried as two
     halves, recursively up to max_halvings (an explicit stack)."""
     nx = y.shape[0]
@@ -546,8 +677,7 @@ def _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, u, mat, vec, ac
     for j in range(3):
         h = sched_h[j]
         while t < sched_t[j] - 1e-12:
-            st = _advance(rhs, scales, check, P, D, aug, y, 0.0, h, u, u, 1, 10, mat, vec, act, na, piv, ws, 1e-3,
-                          12)
+            st = _advance(rhs, scales, check, P, D, aug, y, 0.0, h, u, u, 1, 10, mat, vec, act, na, piv, ws, 1e-3, 12)
             if st != OK:
                 return st
             t += h
@@ -566,8 +696,32 @@ def _scratch(nx, nin, npar, naug):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol, maxit, out,
-              y, mat, vec, key, D, ws, act, piv):
+def _simulate(
+    derive,
+    rhs,
+    outputs,
+    scales,
+    active,
+    rest,
+    check,
+    P,
+    aug,
+    t,
+    U,
+    nsub,
+    max_halvings,
+    tol,
+    maxit,
+    out,
+    y,
+    mat,
+    vec,
+    key,
+    D,
+    ws,
+    act,
+    piv,
+):
     n = t.shape[0]
     _derived(derive, P, aug, key, D, ws)
     st = _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, U[0], mat, vec, act, piv, ws)
@@ -577,8 +731,29 @@ def _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, n
     outputs(P, D, aug, t[0], y, U[0], out, 0, ws)
     for k in range(n - 1):
         dt = t[k + 1] - t[k]
-        st = _advance(rhs, scales, check, P, D, aug, y, t[k], dt, U[k], U[k + 1], nsub, max_halvings, mat, vec,
-                      act, na, piv, ws, tol, maxit)
+        st = _advance(
+            rhs,
+            scales,
+            check,
+            P,
+            D,
+            aug,
+            y,
+            t[k],
+            dt,
+            U[k],
+            U[k + 1],
+            nsub,
+            max_halvings,
+            mat,
+            vec,
+            act,
+            na,
+            piv,
+            ws,
+            tol,
+            maxit,
+        )
         if st != OK:
             return st, k
         outputs(P, D, aug, t[k + 1], y, U[k + 1], out, k + 1, ws)
@@ -595,18 +770,19 @@ _T3 = types.float64[:, :, ::1]
 
 
 @njit(types.int64(_I, _V, _V, _V, _V, _T3, _M, _V, _V, _V, _I, _I), cache=True, error_model="numpy")
-def equilibrate_kernel(fa, P, aug, y, u, mat, vec, key, D, ws, act,
-                       piv):
+def equilibrate_kernel(fa, P, aug, y, u, mat, vec, key, D, ws, act, piv):
     """Steady state of constant input u into y; returns a status code."""
     derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     _derived(derive, P, aug, key, D, ws)
     return _equilibrate(rhs, scales, active, rest, check, P, D, aug, y, u, mat, vec, act, piv, ws)
 
 
-@njit(types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V), cache=True,
-      error_model="numpy")
-def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol,
-                    maxit, out, y_final, D, ws):
+@njit(
+    types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V),
+    cache=True,
+    error_model="numpy",
+)
+def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, out, y_final, D, ws):
     """Offline simulation over a whole log: out[:, k] at every time stamp t[k], inputs U[k, :].
 
     Starts in steady state for U[0]. Returns (status, sample index of a failure or -1); y_final holds the
@@ -614,14 +790,60 @@ def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol,
     """
     derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     mat, vec, key, act, piv = _scratch(y_final.shape[0], U.shape[1], P.shape[0], aug.shape[0])
-    return _simulate(derive, rhs, outputs, scales, active, rest, check, P, aug, t, U, nsub, max_halvings, tol,
-                     maxit, out, y_final, mat, vec, key, D, ws, act, piv)
+    return _simulate(
+        derive,
+        rhs,
+        outputs,
+        scales,
+        active,
+        rest,
+        check,
+        P,
+        aug,
+        t,
+        U,
+        nsub,
+        max_halvings,
+        tol,
+        maxit,
+        out,
+        y_final,
+        mat,
+        vec,
+        key,
+        D,
+        ws,
+        act,
+        piv,
+    )
 
 
-@njit(types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
-      cache=True, parallel=True, error_model="numpy")
-def simulate_batch_kernel(fa, Pb, augb, t_all, U_all, offsets,
-                          job_log, nx, nout, nd, nws, nsub, max_halvings, tol, maxit, sel, out_sel, status):
+@njit(
+    types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
+    cache=True,
+    parallel=True,
+    error_model="numpy",
+)
+def simulate_batch_kernel(
+    fa,
+    Pb,
+    augb,
+    t_all,
+    U_all,
+    offsets,
+    job_log,
+    nx,
+    nout,
+    nd,
+    nws,
+    nsub,
+    max_halvings,
+    tol,
+    maxit,
+    sel,
+    out_sel,
+    status,
+):
     """Many (parameter set, log) jobs in parallel: job j uses Pb[j], augb[j] and log job_log[j], whose samples
     are t_all[offsets[l]:offsets[l+1]] (inputs U_all rows alike); the outputs `sel` go to out_sel[j, :, :len].
     status[2 j] = code, status[2 j + 1] = failing sample index or -1."""
@@ -637,8 +859,32 @@ def simulate_batch_kernel(fa, Pb, augb, t_all, U_all, offsets,
         D = np.zeros(max(nd, 1))
         ws = np.zeros(max(nws, 1))
         mat, vec, key, act, piv = _scratch(nx, U_all.shape[1], Pb.shape[1], augb.shape[1])
-        st, idx = _simulate(derive, rhs, outputs, scales, active, rest, check, Pb[j], augb[j], t_all[a:b],
-                            U_all[a:b], nsub, max_halvings, tol, maxit, out, yf, mat, vec, key, D, ws, act, piv)
+        st, idx = _simulate(
+            derive,
+            rhs,
+            outputs,
+            scales,
+            active,
+            rest,
+            check,
+            Pb[j],
+            augb[j],
+            t_all[a:b],
+            U_all[a:b],
+            nsub,
+            max_halvings,
+            tol,
+            maxit,
+            out,
+            yf,
+            mat,
+            vec,
+            key,
+            D,
+            ws,
+            act,
+            piv,
+        )
         status[2 * j] = st
         status[2 * j + 1] = idx
         for s in range(sel.shape[0]):
@@ -648,20 +894,20 @@ def simulate_batch_kernel(fa, Pb, augb, t_all, U_all, offsets,
 
 @njit(inline="always")
 def _stepper_views(iw, w):
-    P = w[iw[H_P]:iw[H_P] + iw[H_NP]]
-    aug = w[iw[H_AUG]:iw[H_AUG] + iw[H_NAUG]]
-    y = w[iw[H_Y]:iw[H_Y] + iw[H_NX]]
-    u0 = w[iw[H_U0]:iw[H_U0] + iw[H_NIN]]
-    u1 = w[iw[H_U1]:iw[H_U1] + iw[H_NIN]]
+    P = w[iw[H_P] : iw[H_P] + iw[H_NP]]
+    aug = w[iw[H_AUG] : iw[H_AUG] + iw[H_NAUG]]
+    y = w[iw[H_Y] : iw[H_Y] + iw[H_NX]]
+    u0 = w[iw[H_U0] : iw[H_U0] + iw[H_NIN]]
+    u1 = w[iw[H_U1] : iw[H_U1] + iw[H_NIN]]
     n = iw[H_W]
-    mat = w[iw[H_MAT]:iw[H_MAT] + 2 * n * n].reshape((2, n, n))
-    vec = w[iw[H_VEC]:iw[H_VEC] + NVEC * n].reshape((NVEC, n))
-    key = w[iw[H_KEY]:iw[H_KEY] + iw[H_NKEY]]
-    D = w[iw[H_D]:iw[H_D] + iw[H_ND]]
-    ws = w[iw[H_WS]:iw[H_WS] + iw[H_NWS]]
-    out = w[iw[H_OUT]:iw[H_OUT] + iw[H_NOUT]].reshape((iw[H_NOUT], 1))
-    act = iw[iw[H_ACT]:iw[H_ACT] + iw[H_NX]]
-    piv = iw[iw[H_PIV]:iw[H_PIV] + iw[H_NX]]
+    mat = w[iw[H_MAT] : iw[H_MAT] + 2 * n * n].reshape((2, n, n))
+    vec = w[iw[H_VEC] : iw[H_VEC] + NVEC * n].reshape((NVEC, n))
+    key = w[iw[H_KEY] : iw[H_KEY] + iw[H_NKEY]]
+    D = w[iw[H_D] : iw[H_D] + iw[H_ND]]
+    ws = w[iw[H_WS] : iw[H_WS] + iw[H_NWS]]
+    out = w[iw[H_OUT] : iw[H_OUT] + iw[H_NOUT]].reshape((iw[H_NOUT], 1))
+    act = iw[iw[H_ACT] : iw[H_ACT] + iw[H_NX]]
+    piv = iw[iw[H_PIV] : iw[H_PIV] + iw[H_NX]]
     return P, aug, y, u0, u1, mat, vec, key, D, ws, out, act, piv
 
 
@@ -673,8 +919,29 @@ def step_kernel(fa, w, t0, dt):
     P, aug, y, u0, u1, mat, vec, key, D, ws, out, act, piv = _stepper_views(fa, w)
     _derived(derive, P, aug, key, D, ws)
     na = active(P, aug, act)
-    st = _advance(rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, fa[H_NSUB], fa[H_MH], mat, vec, act, na, piv, ws,
-                  w[0], fa[H_MAXIT])
+    st = _advance(
+        rhs,
+        scales,
+        check,
+        P,
+        D,
+        aug,
+        y,
+        t0,
+        dt,
+        u0,
+        u1,
+        fa[H_NSUB],
+        fa[H_MH],
+        mat,
+        vec,
+        act,
+        na,
+        piv,
+        ws,
+        w[0],
+        fa[H_MAXIT],
+    )
     if st == OK:
         outputs(P, D, aug, t0 + dt, y, u1, out, 0, ws)
         for i in range(u0.shape[0]):

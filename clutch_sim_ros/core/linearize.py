@@ -8,6 +8,7 @@ differences of the right-hand side and of the outputs with respect to the inputs
 outputs may be algebraic in the states, e.g. the wet clutch's pressure inversion). The wet clutch has a richer
 form with its charging and discharging B matrices (plants/valve_clutch/linearize.py, seed 001).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -41,11 +42,20 @@ class PlantLinearModel:
 
     def to_dict(self) -> dict[str, Any]:
         ev = self.eigenvalues
-        return {"plant": self.plant, "states": list(self.states), "inputs": list(self.inputs),
-                "outputs": list(self.outputs), "u0": self.u0.tolist(), "x0": self.x0.tolist(),
-                "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(), "D": self.D.tolist(),
-                "eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
-                "break_frequencies_rad_s": [float(abs(e)) for e in ev]}
+        return {
+            "plant": self.plant,
+            "states": list(self.states),
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "u0": self.u0.tolist(),
+            "x0": self.x0.tolist(),
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "C": self.C.tolist(),
+            "D": self.D.tolist(),
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+            "break_frequencies_rad_s": [float(abs(e)) for e in ev],
+        }
 
 
 def linearize_plant(plant: Plant, u: Mapping[str, float] | Sequence[float]) -> PlantLinearModel:
@@ -65,7 +75,7 @@ def linearize_plant(plant: Plant, u: Mapping[str, float] | Sequence[float]) -> P
     meas = [j for j, s in enumerate(model.outputs) if s.measured]
 
     def rhs(y: np.ndarray, uu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, 0.0, y, uu, f[: k.nx], J, D, ws)
         return f[act].copy(), J[np.ix_(act, act)].copy()
 
     def outputs(y: np.ndarray, uu: np.ndarray) -> np.ndarray:
@@ -89,19 +99,39 @@ def linearize_plant(plant: Plant, u: Mapping[str, float] | Sequence[float]) -> P
         yp[i] += h
         ym[i] -= h
         C[:, c] = (outputs(yp, u0) - outputs(ym, u0)) / (2 * h)
-    return PlantLinearModel(model.id, tuple(model.states[i].name for i in act), tuple(s.name for s in model.inputs),
-                            tuple(model.outputs[j].name for j in meas), u0, y_eq[act].copy(), A, B, C, Dm)
+    return PlantLinearModel(
+        model.id,
+        tuple(model.states[i].name for i in act),
+        tuple(s.name for s in model.inputs),
+        tuple(model.outputs[j].name for j in meas),
+        u0,
+        y_eq[act].copy(),
+        A,
+        B,
+        C,
+        Dm,
+    )
 
 
 def format_plant_report(lin: PlantLinearModel) -> str:
-    lines = [f"plant {lin.plant} linearised at " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(lin.inputs, lin.u0)),
-             "states: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(lin.states, lin.x0)), "", "eigenvalues:"]
+    lines = [
+        f"plant {lin.plant} linearised at " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(lin.inputs, lin.u0)),
+        "states: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(lin.states, lin.x0)),
+        "",
+        "eigenvalues:",
+    ]
     for e in lin.eigenvalues:
         wn = abs(e)
         tc = f"{1e3 / wn:.4g} ms" if wn > 0 else "inf"
-        lines.append(f"  {e.real:+.5g} {e.imag:+.5g}j   |lambda| {wn:.5g} rad/s ({wn / (2 * np.pi):.4g} Hz), "
-                     f"time constant {tc}")
+        lines.append(
+            f"  {e.real:+.5g} {e.imag:+.5g}j   |lambda| {wn:.5g} rad/s ({wn / (2 * np.pi):.4g} Hz), time constant {tc}"
+        )
     with np.printoptions(precision=4, linewidth=150):
-        lines += ["", f"A =\n{lin.A}", f"B ({', '.join(lin.inputs)}) =\n{lin.B}",
-                  f"C ({', '.join(lin.outputs)}) =\n{lin.C}", f"D =\n{lin.D}"]
+        lines += [
+            "",
+            f"A =\n{lin.A}",
+            f"B ({', '.join(lin.inputs)}) =\n{lin.B}",
+            f"C ({', '.join(lin.outputs)}) =\n{lin.C}",
+            f"D =\n{lin.D}",
+        ]
     return "\n".join(lines)

@@ -5,6 +5,7 @@
 file and key. A YAML may omit `parameters` and `uncertain` entirely: the plant's declared nominal values and
 uncertain ranges are used; when it gives `parameters`, it must give every one (no silent defaults).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -212,10 +213,16 @@ def _number(src: str, key: str, value: Any) -> float:
 def _check_keys(src: str, where: str, got: Mapping[str, Any], allowed: set[str], required: set[str]) -> None:
     unknown = sorted(set(got) - allowed)
     if unknown:
-        raise ConfigError(f"{src}: unknown key '{where}{unknown[0]}'" + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else ""))
+        raise ConfigError(
+            f"{src}: unknown key '{where}{unknown[0]}'"
+            + (f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else "")
+        )
     missing = sorted(required - set(got))
     if missing:
-        raise ConfigError(f"{src}: missing key '{where}{missing[0]}'" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+        raise ConfigError(
+            f"{src}: missing key '{where}{missing[0]}'"
+            + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+        )
 
 
 def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelConfig:
@@ -253,7 +260,9 @@ def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelCon
         if not isinstance(rng, Mapping):
             raise ConfigError(f"{src}: uncertain.{name}: expected {{min: .., max: ..}}")
         _check_keys(src, f"uncertain.{name}.", rng, {"min", "max"}, {"min", "max"})
-        r = ParamRange(name, _number(src, f"uncertain.{name}.min", rng["min"]), _number(src, f"uncertain.{name}.max", rng["max"]))
+        r = ParamRange(
+            name, _number(src, f"uncertain.{name}.min", rng["min"]), _number(src, f"uncertain.{name}.max", rng["max"])
+        )
         val = values[name]
         if not (r.min <= val <= r.max):
             raise ConfigError(f"{src}: parameters.{name} = {val} lies outside uncertain range [{r.min}, {r.max}]")

@@ -11,6 +11,7 @@ Effects in `config.effects` augment it the same way offline and in real time: in
 plant's hook vector by name, input-side transforms act on its command inputs, sensor-side transforms on its
 measured outputs (streamed sample by sample in the stepper, core/effects/stream.py).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -77,8 +78,9 @@ class Inputs:
         """(n, n_inputs) C-contiguous input matrix in the plant's input order (defaults filled in)."""
         unknown = sorted(set(self.values) - set(plant.input_index()))
         if unknown:
-            raise ConfigError(f"plant {plant.id} has no input '{unknown[0]}' "
-                              f"(inputs: {', '.join(s.name for s in plant.inputs)})")
+            raise ConfigError(
+                f"plant {plant.id} has no input '{unknown[0]}' (inputs: {', '.join(s.name for s in plant.inputs)})"
+            )
         U = np.empty((self.t.size, len(plant.inputs)))
         for j, sig in enumerate(plant.inputs):
             U[:, j] = self.values[sig.name] if sig.name in self.values else plant.default_input(sig, params)
@@ -184,8 +186,21 @@ class Plant:
         k = self.kernel
         out = np.zeros((k.nout, t.size))
         yf = np.zeros(k.nx)
-        st, idx = self.entries.simulate_kernel(self.fns, self.P, self.aug, t, U, self.nsub, self.max_halvings, self.tol,
-                                    self.maxit, out, yf, np.zeros(max(k.nd, 1)), np.zeros(max(k.nws, 1)))
+        st, idx = self.entries.simulate_kernel(
+            self.fns,
+            self.P,
+            self.aug,
+            t,
+            U,
+            self.nsub,
+            self.max_halvings,
+            self.tol,
+            self.maxit,
+            out,
+            yf,
+            np.zeros(max(k.nd, 1)),
+            np.zeros(max(k.nws, 1)),
+        )
         if st != I.OK:
             raise SimulationError(self.failure_text(st, float(t[max(idx, 0)]), yf))
         names = [s.name for s in self.model.outputs]
@@ -212,8 +227,9 @@ class Plant:
         return y
 
     # ---- real time ---------------------------------------------------------------------------
-    def stepper(self, inputs0: Mapping[str, float] | Sequence[float] | float | None = None,
-                supply: float | None = None) -> "Stepper":
+    def stepper(
+        self, inputs0: Mapping[str, float] | Sequence[float] | float | None = None, supply: float | None = None
+    ) -> "Stepper":
         """A real-time stepper at rest in the steady state of `inputs0` (by name or in input order).
 
         The wet clutch's short form `stepper(current0, supply)` is kept.
@@ -230,7 +246,7 @@ class Plant:
                     raise ConfigError(f"plant {model.id} has no input '{name}'")
                 u[idx[name]] = float(v)
         elif inputs0 is not None and np.ndim(inputs0) == 0:
-            u[0] = float(inputs0)       # wet-clutch form: current first
+            u[0] = float(inputs0)  # wet-clutch form: current first
             if supply is not None:
                 u[idx["p_supply"]] = float(supply)
         elif inputs0 is not None:
@@ -264,8 +280,7 @@ class Stepper:
         self._u_new = mem.u0.copy() if self._streams.inp else mem.u1
         self._u_new[:] = mem.u0
         mat, vec, key, D, ws, act, piv = mem.astuple()
-        st = plant.entries.equilibrate_kernel(plant.fns, mem.P, mem.aug, self.y, mem.u0, mat, vec, key, D, ws, act,
-                                              piv)
+        st = plant.entries.equilibrate_kernel(plant.fns, mem.P, mem.aug, self.y, mem.u0, mat, vec, key, D, ws, act, piv)
         if st != I.OK:
             raise SimulationError(plant.failure_text(st, 0.0, self.y))
         plant.entries.outputs_eval(plant.fns, mem.P, mem.aug, 0.0, self.y, mem.u0, self.out, 0, np.zeros_like(D), ws)
@@ -277,7 +292,9 @@ class Stepper:
         self._step_kernel = plant.entries.step_kernel
         self._iw, self._w = mem.iw, mem.w
 
-    def step(self, u: Sequence[float] | np.ndarray | float, supply: float | None = None, dt: float | None = None) -> None:
+    def step(
+        self, u: Sequence[float] | np.ndarray | float, supply: float | None = None, dt: float | None = None
+    ) -> None:
         """Advance by dt [s] with the inputs ramped linearly from the previous command to `u`.
 
         `step(u, dt)`: `u` is the input vector in the plant's input order; the wet clutch's

@@ -16,6 +16,7 @@ A plant is a `PlantModel` subclass registered by id (core/registry.py, entry-poi
 The one compiled integrator (core/integrator.py) takes the kernel functions as first-class function
 arguments, so every plant runs the same SDIRK2/Newton/step-halving code and numba caches it once.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,24 +47,27 @@ class ParamSpec:
     unit: str
     doc: str = ""
     source: str = ""
-    range: tuple[float, float] | None = None   # uncertain: the real rig lies within [lo, hi]
-    min: float = 0.0                            # physically admissible values (config validation)
+    range: tuple[float, float] | None = None  # uncertain: the real rig lies within [lo, hi]
+    min: float = 0.0  # physically admissible values (config validation)
     max: float = math.inf
-    allow_zero: bool = False                    # min is inclusive only when allow_zero (gauge pressures, offsets)
+    allow_zero: bool = False  # min is inclusive only when allow_zero (gauge pressures, offsets)
 
     def check(self, value: float, src: str) -> None:
         ok = (self.min <= value if self.allow_zero else self.min < value) and value <= self.max
         if not (math.isfinite(value) and ok):
             op = ">=" if self.allow_zero else ">"
-            raise ConfigError(f"{src}: parameters.{self.name}: must be {op} {self.min:g}"
-                              + (f" and <= {self.max:g}" if math.isfinite(self.max) else "") + f", got {value!r}")
+            raise ConfigError(
+                f"{src}: parameters.{self.name}: must be {op} {self.min:g}"
+                + (f" and <= {self.max:g}" if math.isfinite(self.max) else "")
+                + f", got {value!r}"
+            )
 
 
 @dataclass(frozen=True)
 class StateSpec:
     name: str
     unit: str
-    atol: float     # absolute tolerance of the integrator's scaled error norm (plants may scale it dynamically)
+    atol: float  # absolute tolerance of the integrator's scaled error norm (plants may scale it dynamically)
     doc: str = ""
 
 
@@ -74,10 +78,10 @@ class Signal:
     name: str
     unit: str
     doc: str = ""
-    role: str = "command"         # inputs: "command" | "condition"; outputs: "" (ignored)
-    measured: bool = False        # outputs: a bench sensor reports it (compare/diagnose judge it)
-    default_param: str = ""       # condition inputs: the parameter that gives its nominal value
-    topic: str = ""               # ROS topic name below the plant's namespace (default: the signal name)
+    role: str = "command"  # inputs: "command" | "condition"; outputs: "" (ignored)
+    measured: bool = False  # outputs: a bench sensor reports it (compare/diagnose judge it)
+    default_param: str = ""  # condition inputs: the parameter that gives its nominal value
+    topic: str = ""  # ROS topic name below the plant's namespace (default: the signal name)
 
     @property
     def column(self) -> str:
@@ -95,10 +99,10 @@ class HookSpec:
 class PlantKernel:
     """Compiled functions of one plant (signatures in core/integrator.py) and the sizes of its vectors."""
 
-    nx: int          # state vector length (may include states only some hooks activate)
-    nout: int        # output vector length (outputs in the order of PlantModel.outputs)
-    nd: int          # derived-constant vector length
-    nws: int         # plant scratch length (caches that only seed iterations; zeroed on reset)
+    nx: int  # state vector length (may include states only some hooks activate)
+    nout: int  # output vector length (outputs in the order of PlantModel.outputs)
+    nd: int  # derived-constant vector length
+    nws: int  # plant scratch length (caches that only seed iterations; zeroed on reset)
     derive: Any
     rhs: Any
     outputs: Any
@@ -106,7 +110,7 @@ class PlantKernel:
     active: Any
     rest: Any
     check: Any
-    table: Any = None   # the functions' addresses (integrator.function_table), filled in when the plant loads
+    table: Any = None  # the functions' addresses (integrator.function_table), filled in when the plant loads
     entries: Any = None  # the integrator entry points for this plant (core/specialise.py), filled in likewise
 
     @property
@@ -127,15 +131,15 @@ class PlantModel:
     hooks: ClassVar[tuple[HookSpec, ...]] = ()
     phases: ClassVar[tuple[str, ...]] = ("all",)
     envelope: ClassVar[Mapping[str, tuple[float, float]]] = {}
-    namespace: ClassVar[str] = ""               # ROS namespace of its topics (default: the plant id)
-    config_file: ClassVar[str] = ""             # bundled model YAML in config/ (empty: the specs' nominals)
+    namespace: ClassVar[str] = ""  # ROS namespace of its topics (default: the plant id)
+    config_file: ClassVar[str] = ""  # bundled model YAML in config/ (empty: the specs' nominals)
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = {}
     sim_columns: ClassVar[tuple[str, ...]] = ()  # outputs `clutch-sim simulate` writes (empty: all)
     derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {}  # derived quantities by name
     state_outputs: ClassVar[tuple[str, ...] | None] = None  # outputs in the nodes' state vector (None: every
     #   output that is neither measured nor has a topic of its own)
 
-    specialise: ClassVar[bool] = False          # compile the integrator with this plant's functions bound
+    specialise: ClassVar[bool] = False  # compile the integrator with this plant's functions bound
     #   (direct, inlinable calls: ~20 % faster, one extra cold compile of ~40 s; core/specialise.py)
     _kernel: PlantKernel | None = None
 
@@ -206,8 +210,13 @@ class PlantModel:
         raise ConfigError(f"plant {cls.id}: unknown parameter '{name}'")
 
     # ---- behaviour a plant may refine ---------------------------------------------------------
-    def label_phases(self, t: np.ndarray, inputs: Mapping[str, np.ndarray], outputs: Mapping[str, np.ndarray],
-                     params: Mapping[str, float]) -> np.ndarray:
+    def label_phases(
+        self,
+        t: np.ndarray,
+        inputs: Mapping[str, np.ndarray],
+        outputs: Mapping[str, np.ndarray],
+        params: Mapping[str, float],
+    ) -> np.ndarray:
         """Phase index (into `phases`) per sample; the default is one phase for the whole trace."""
         return np.zeros(np.asarray(t).size, dtype=np.int64)
 
@@ -223,11 +232,18 @@ class PlantModel:
 
     def describe(self) -> dict[str, Any]:
         """The plant's declaration as plain data (docs, `clutch-sim plants`)."""
-        return {"id": self.id, "title": self.title, "seed": self.seed,
-                "params": [p.__dict__ for p in self.params], "states": [s.__dict__ for s in self.states],
-                "inputs": [s.__dict__ for s in self.inputs], "outputs": [s.__dict__ for s in self.outputs],
-                "hooks": [h.__dict__ for h in self.hooks], "phases": list(self.phases),
-                "envelope": dict(self.envelope)}
+        return {
+            "id": self.id,
+            "title": self.title,
+            "seed": self.seed,
+            "params": [p.__dict__ for p in self.params],
+            "states": [s.__dict__ for s in self.states],
+            "inputs": [s.__dict__ for s in self.inputs],
+            "outputs": [s.__dict__ for s in self.outputs],
+            "hooks": [h.__dict__ for h in self.hooks],
+            "phases": list(self.phases),
+            "envelope": dict(self.envelope),
+        }
 
 
 @dataclass
@@ -245,8 +261,7 @@ class Hooks:
     def __setitem__(self, name: str, value: float) -> None:
         k = self._index.get(name)
         if k is None:
-            raise ConfigError(f"plant {self.plant.id} has no hook '{name}' "
-                              f"(hooks: {', '.join(self._index) or 'none'})")
+            raise ConfigError(f"plant {self.plant.id} has no hook '{name}' (hooks: {', '.join(self._index) or 'none'})")
         self.values[k] = float(value)
 
     def __getitem__(self, name: str) -> float:

@@ -7,6 +7,7 @@ inputs change slope), from the steady state of the first input. A plant may supp
 
     ref = reference_simulate(Plant(config), inputs, rtol=1e-9)     # {'t', <output>: array, ..., 'nfev'}
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -19,7 +20,9 @@ from .plant import Inputs, Plant
 __all__ = ["reference_simulate", "generic_reference"]
 
 
-def reference_simulate(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau") -> dict[str, np.ndarray]:
+def reference_simulate(
+    plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau"
+) -> dict[str, np.ndarray]:
     """Tight-tolerance solution at the inputs' time stamps; outputs by name plus 'nfev'."""
     own = getattr(plant.model, "reference_simulate", None)
     if own is not None:
@@ -27,8 +30,9 @@ def reference_simulate(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method:
     return generic_reference(plant, inputs, rtol=rtol, method=method)
 
 
-def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau",
-                      atol_scale: float = 1.0) -> dict[str, np.ndarray]:
+def generic_reference(
+    plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau", atol_scale: float = 1.0
+) -> dict[str, np.ndarray]:
     """solve_ivp on the plant's kernel (active states only; absolute tolerances from the state specs)."""
     k = plant.kernel
     t = inputs.t
@@ -55,11 +59,11 @@ def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: 
         return y_full
 
     def fun(tt, z):
-        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[: k.nx], J, D, ws)
         return f[act].copy()
 
     def jac(tt, z):
-        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[:k.nx], J, D, ws)
+        plant.entries.rhs_eval(plant.fns, plant.P, plant.aug, tt, full(z), u_at(tt), f[: k.nx], J, D, ws)
         return J[np.ix_(act, act)].copy()
 
     out = np.zeros((k.nout, t.size))
@@ -69,7 +73,7 @@ def generic_reference(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: 
     brk = np.unique(np.concatenate(([0], np.nonzero(d2 > 1e-12)[0] + 1, [t.size - 1])))
     nfev = 0
     for a, b in zip(brk[:-1], brk[1:]):
-        sol = solve_ivp(fun, (t[a], t[b]), z, method=method, jac=jac, rtol=rtol, atol=atol, t_eval=t[a:b + 1])
+        sol = solve_ivp(fun, (t[a], t[b]), z, method=method, jac=jac, rtol=rtol, atol=atol, t_eval=t[a : b + 1])
         if not sol.success:
             raise SimulationError(f"reference solver failed between t = {t[a]:.4f} and {t[b]:.4f} s: {sol.message}")
         for c, kk in enumerate(range(a, b + 1)):

@@ -3,6 +3,7 @@
 Third-party plants (a user's own rig) register through the `clutch_sim_ros.plants` entry-point group
 (`my_rig = my_package.rig:MyRig`), or at run time with `register_plant(MyRig)` (tests, notebooks).
 """
+
 from __future__ import annotations
 
 import importlib

@@ -3,6 +3,7 @@
 The set-up script runs it after installing the package, so that the first node process or CLI call does not
 pay the cold compile. Each plant: a short simulation, a few real-time steps and a two-job batch.
 """
+
 from __future__ import annotations
 
 import sys

@@ -5,6 +5,7 @@ rosbag2 directory -> io/mcap_log.py. Every codec returns the same `BenchLog` (io
 named `<signal>_<unit>` plus `key: value` metadata. This module sits above the codecs and nothing in io/
 imports it, so there is no import circle; the names other code uses from here are re-exported.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,8 +19,20 @@ from .logdata import REQUIRED, UNITS, BenchLog, si_column, split_unit
 from .mcap_log import read_bench_mcap, write_bench_mcap
 from .parquet_log import read_bench_parquet, write_bench_parquet
 
-__all__ = ["BenchLog", "read_bench_csv", "read_csv_careful", "write_csv", "read_log", "write_log", "log_format",
-           "output_format", "UNITS", "REQUIRED", "split_unit", "si_column"]
+__all__ = [
+    "BenchLog",
+    "read_bench_csv",
+    "read_csv_careful",
+    "write_csv",
+    "read_log",
+    "write_log",
+    "log_format",
+    "output_format",
+    "UNITS",
+    "REQUIRED",
+    "split_unit",
+    "si_column",
+]
 
 _OUTPUT_SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".mcap": "mcap", "": "mcap"}
 
@@ -39,8 +52,10 @@ def output_format(path: str) -> str:
     suffix = os.path.splitext(path.rstrip("/" + os.sep))[1].lower()
     fmt = _OUTPUT_SUFFIXES.get(suffix)
     if fmt is None:
-        raise CodecError(f"{path}: unknown log format '{suffix}' (write .csv, .parquet, .mcap or a rosbag2 directory "
-                         f"name without suffix)")
+        raise CodecError(
+            f"{path}: unknown log format '{suffix}' (write .csv, .parquet, .mcap or a rosbag2 directory "
+            f"name without suffix)"
+        )
     return fmt
 
 
@@ -54,9 +69,16 @@ def read_log(path: str, required: tuple[str, ...] = REQUIRED, *, mapping: str | 
     return read_bench_csv(path, required=required)
 
 
-def write_log(path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None, *,
-              formats: Mapping[str, str] | None = None, lossless: bool = False, mapping: str | None = None,
-              source: str | None = None) -> dict[str, int] | None:
+def write_log(
+    path: str,
+    columns: Mapping[str, np.ndarray],
+    metadata: Mapping[str, str] | None = None,
+    *,
+    formats: Mapping[str, str] | None = None,
+    lossless: bool = False,
+    mapping: str | None = None,
+    source: str | None = None,
+) -> dict[str, int] | None:
     """Write SI columns (time first) and metadata in the form the path names; atomic in every form.
 
     CSV is written at the plant-reference precision (or `formats`) unless `lossless`; Parquet and MCAP

@@ -16,6 +16,7 @@ Receive-check order (first failure wins, each counted under its reason): error/r
 the DBC, or an extended ID), not for this receiver, wrong DLC, CRC mismatch, counter repeat/jump, signal out of
 the DBC range (or an undefined enum value). Only `RxResult.accepted` frames carry values.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,9 +35,26 @@ from cantools.database.can.formats.arxml.message_specifics import AutosarMessage
 from ..errors import CodecError, ConfigError
 
 __all__ = [
-    "MSG_CMD", "MSG_PRESSURE", "MSG_STATUS", "MSG_DRIVER", "DriverMode", "DriverState", "Qualifier",
-    "SpoolStatus", "PistonStatus", "RX_REASONS", "RxResult", "E2EConfig", "TcuBus", "E2ESender", "E2EReceiver",
-    "check_frame", "counter_delta", "default_dbc_path", "classify_error_frame", "UNIT_TO_SI",
+    "MSG_CMD",
+    "MSG_PRESSURE",
+    "MSG_STATUS",
+    "MSG_DRIVER",
+    "DriverMode",
+    "DriverState",
+    "Qualifier",
+    "SpoolStatus",
+    "PistonStatus",
+    "RX_REASONS",
+    "RxResult",
+    "E2EConfig",
+    "TcuBus",
+    "E2ESender",
+    "E2EReceiver",
+    "check_frame",
+    "counter_delta",
+    "default_dbc_path",
+    "classify_error_frame",
+    "UNIT_TO_SI",
 ]
 
 MSG_CMD = "TCU_ValveCmd"
@@ -47,8 +65,17 @@ MSG_DRIVER = "VLV_DriverStatus"
 # DBC unit -> factor to SI (the DBC speaks rig units, the code SI).
 UNIT_TO_SI: dict[str, float] = {"": 1.0, "bar": 1e5, "mbar": 1e2, "mm": 1e-3, "A": 1.0, "mA": 1e-3, "s": 1.0}
 
-RX_REASONS = ("error_frame", "remote_frame", "unknown_id", "not_rx", "wrong_dlc", "crc", "counter_repeat",
-              "counter_jump", "out_of_range")
+RX_REASONS = (
+    "error_frame",
+    "remote_frame",
+    "unknown_id",
+    "not_rx",
+    "wrong_dlc",
+    "crc",
+    "counter_repeat",
+    "counter_jump",
+    "out_of_range",
+)
 
 
 class DriverMode(IntEnum):
@@ -85,8 +112,10 @@ class PistonStatus(IntEnum):
 def default_dbc_path() -> str:
     """The bundled DBC: source checkout first, then the ament share directory of an installed package."""
     here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    candidates = [os.path.join(here, "config", "can", "tcu_bus.dbc"),
-                  os.path.join(sys.prefix, "share", "clutch_sim_ros", "config", "can", "tcu_bus.dbc")]
+    candidates = [
+        os.path.join(here, "config", "can", "tcu_bus.dbc"),
+        os.path.join(sys.prefix, "share", "clutch_sim_ros", "config", "can", "tcu_bus.dbc"),
+    ]
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if prefix:
             candidates.append(os.path.join(prefix, "share", "clutch_sim_ros", "config", "can", "tcu_bus.dbc"))
@@ -136,8 +165,10 @@ class TcuBus:
         self.path = dbc_path or default_dbc_path()
         try:
             # (a "dbc" file loads as a CAN database, never the diagnostics one of load_file's union)
-            self.db = cast(cantools.database.can.Database,
-                           cantools.database.load_file(self.path, database_format="dbc", strict=True))
+            self.db = cast(
+                cantools.database.can.Database,
+                cantools.database.load_file(self.path, database_format="dbc", strict=True),
+            )
         except FileNotFoundError:
             raise ConfigError(f"{self.path}: DBC file not found") from None
         except Exception as exc:  # cantools raises parser-specific errors; give one clear line
@@ -188,9 +219,13 @@ class TcuBus:
         spec = AutosarMessageSpecifics()
         spec.e2e = props
         msg.autosar = spec
-        return E2EConfig(data_ids=ids, max_delta_counter=int(self._attr(msg, "E2EMaxDeltaCounter") or 1),
-                         timeout_cycles=int(self._attr(msg, "E2ETimeoutCycles") or 3),
-                         crc_signal=crc[0].name, counter_signal=ctr[0].name)
+        return E2EConfig(
+            data_ids=ids,
+            max_delta_counter=int(self._attr(msg, "E2EMaxDeltaCounter") or 1),
+            timeout_cycles=int(self._attr(msg, "E2ETimeoutCycles") or 3),
+            crc_signal=crc[0].name,
+            counter_signal=ctr[0].name,
+        )
 
     def cycle_s(self, name: str) -> float:
         """GenMsgCycleTime of a message in seconds."""
@@ -274,9 +309,18 @@ class TcuBus:
         return bool(cantools.autosar.check_profile2_crc(bytes(data), self.by_name[name]))
 
 
-def check_frame(bus: TcuBus, frame_id: int, data: bytes, last_counter: int | None, *, accept: Iterable[str],
-                is_extended_id: bool = False, is_remote_frame: bool = False, is_error_frame: bool = False,
-                max_delta_counter: int | None = None) -> tuple[RxResult, int | None]:
+def check_frame(
+    bus: TcuBus,
+    frame_id: int,
+    data: bytes,
+    last_counter: int | None,
+    *,
+    accept: Iterable[str],
+    is_extended_id: bool = False,
+    is_remote_frame: bool = False,
+    is_error_frame: bool = False,
+    max_delta_counter: int | None = None,
+) -> tuple[RxResult, int | None]:
     """Pure receive check of one frame. Returns (result, new last counter of that message).
 
     `accept`: message names this receiver consumes; other DBC messages are `not_rx`.
@@ -325,13 +369,28 @@ class E2EReceiver:
         self.accepted = 0
         self.lost = 0
 
-    def check(self, frame_id: int, data: bytes, *, is_extended_id: bool = False, is_remote_frame: bool = False,
-              is_error_frame: bool = False) -> RxResult:
+    def check(
+        self,
+        frame_id: int,
+        data: bytes,
+        *,
+        is_extended_id: bool = False,
+        is_remote_frame: bool = False,
+        is_error_frame: bool = False,
+    ) -> RxResult:
         msg = None if is_extended_id else self.bus.by_id.get(frame_id)
         key = msg.name if msg is not None else None
-        res, new_last = check_frame(self.bus, frame_id, data, self.last_counter.get(key) if key is not None else None, accept=self.accept,
-                                    is_extended_id=is_extended_id, is_remote_frame=is_remote_frame,
-                                    is_error_frame=is_error_frame, max_delta_counter=self.max_delta_counter)
+        res, new_last = check_frame(
+            self.bus,
+            frame_id,
+            data,
+            self.last_counter.get(key) if key is not None else None,
+            accept=self.accept,
+            is_extended_id=is_extended_id,
+            is_remote_frame=is_remote_frame,
+            is_error_frame=is_error_frame,
+            max_delta_counter=self.max_delta_counter,
+        )
         if key in self.last_counter:
             self.last_counter[key] = new_last
         if res.accepted:
@@ -343,8 +402,13 @@ class E2EReceiver:
 
     def check_message(self, msg) -> RxResult:
         """Check a python-can Message."""
-        return self.check(msg.arbitration_id, msg.data, is_extended_id=msg.is_extended_id,
-                          is_remote_frame=msg.is_remote_frame, is_error_frame=msg.is_error_frame)
+        return self.check(
+            msg.arbitration_id,
+            msg.data,
+            is_extended_id=msg.is_extended_id,
+            is_remote_frame=msg.is_remote_frame,
+            is_error_frame=msg.is_error_frame,
+        )
 
     def reset(self) -> None:
         """Forget the counters' history (e.g. after a reconnect): the next frame is accepted as the first."""
@@ -389,8 +453,9 @@ def classify_error_frame(arbitration_id: int, data: bytes | bytearray) -> set[st
     out: set[str] = set()
     if arbitration_id & _CAN_ERR_BUSOFF:
         out.add("bus_off")
-    if arbitration_id & (_CAN_ERR_BUSERROR | _CAN_ERR_PROT | _CAN_ERR_TRX | _CAN_ERR_ACK | _CAN_ERR_TX_TIMEOUT
-                         | _CAN_ERR_LOSTARB):
+    if arbitration_id & (
+        _CAN_ERR_BUSERROR | _CAN_ERR_PROT | _CAN_ERR_TRX | _CAN_ERR_ACK | _CAN_ERR_TX_TIMEOUT | _CAN_ERR_LOSTARB
+    ):
         out.add("bus_error")
     if arbitration_id & _CAN_ERR_RESTARTED:
         out.add("restarted")

@@ -10,6 +10,7 @@ valve driver treats a missing cycle as a fault. The cycle runs in python-can's `
 `modifier_callback` that stamps counter + CRC into every frame. `periodic=False` instead sends one frame per
 `send_current` call (the caller's loop is the cycle — used for lock-step sim-time tests).
 """
+
 from __future__ import annotations
 
 import math
@@ -53,23 +54,37 @@ class _SendProxy:
 class CanTcuTransport:
     """Virtual TCU over CAN: cyclic E2E-protected current set-point out, validated plant feedback in."""
 
-    def __init__(self, interface: str = "socketcan", channel: str = "vcan0", bitrate: int = 500000,
-                 fd: bool = False, cycle_s: float = 0.01, dbc_path: str | None = None, *, periodic: bool = True,
-                 bus_factory: BusFactory | None = None, log_paths: Iterable[str] = (),
-                 max_delta_counter: int | None = None):
+    def __init__(
+        self,
+        interface: str = "socketcan",
+        channel: str = "vcan0",
+        bitrate: int = 500000,
+        fd: bool = False,
+        cycle_s: float = 0.01,
+        dbc_path: str | None = None,
+        *,
+        periodic: bool = True,
+        bus_factory: BusFactory | None = None,
+        log_paths: Iterable[str] = (),
+        max_delta_counter: int | None = None,
+    ):
         if not (math.isfinite(cycle_s) and 1e-4 <= cycle_s <= 1.0):
             raise ConfigError(f"cycle_s = {cycle_s}: must be within [0.0001, 1] s")
         self.cycle_s = float(cycle_s)
         self.bus = TcuBus(dbc_path)
         self.periodic = periodic
-        self.transport = CanTransport(interface, channel, bitrate, fd, use_notifier=False,
-                                      log_paths=log_paths, bus_factory=bus_factory)
+        self.transport = CanTransport(
+            interface, channel, bitrate, fd, use_notifier=False, log_paths=log_paths, bus_factory=bus_factory
+        )
         self.receiver = E2EReceiver(self.bus, (MSG_PRESSURE, MSG_STATUS, MSG_DRIVER), max_delta_counter)
         self._sender = E2ESender(self.bus, MSG_CMD)
         self._frame_id = self.bus.frame_id(MSG_CMD)
         self._setpoint_lock = threading.Lock()
-        self._setpoint: dict[str, float] = {"VC_CurrentSetpoint": 0.0, "VC_DriverEnable": 0.0,
-                                            "VC_DriverMode": float(DriverMode.OFF)}
+        self._setpoint: dict[str, float] = {
+            "VC_CurrentSetpoint": 0.0,
+            "VC_DriverEnable": 0.0,
+            "VC_DriverMode": float(DriverMode.OFF),
+        }
         self._task: ThreadBasedCyclicSendTask | None = None
         self._feedback: dict[str, float] | None = None
         self._feedback_time: float | None = None
@@ -85,8 +100,11 @@ class CanTcuTransport:
         clipped = min(max(float(current_A), 0.0), CURRENT_MAX_A)
         if clipped != current_A:
             self.clipped += 1
-        return {"VC_CurrentSetpoint": clipped if enable else 0.0, "VC_DriverEnable": 1.0 if enable else 0.0,
-                "VC_DriverMode": float(DriverMode.CURRENT_CONTROL if enable else DriverMode.OFF)}
+        return {
+            "VC_CurrentSetpoint": clipped if enable else 0.0,
+            "VC_DriverEnable": 1.0 if enable else 0.0,
+            "VC_DriverMode": float(DriverMode.CURRENT_CONTROL if enable else DriverMode.OFF),
+        }
 
     def _stamp(self, msg: can.Message) -> None:
         """modifier_callback of the cyclic task: latest set-point, next counter, CRC."""
@@ -109,8 +127,14 @@ class CanTcuTransport:
         if self._task is None:
             msg = can.Message(arbitration_id=self._frame_id, is_extended_id=False, data=bytearray(8))
             # (the task only calls bus.send: the proxy stands in for a BusABC)
-            self._task = ThreadBasedCyclicSendTask(cast(can.BusABC, _SendProxy(self.transport)), threading.Lock(), msg, self.cycle_s,
-                                                   on_error=lambda exc: True, modifier_callback=self._stamp)
+            self._task = ThreadBasedCyclicSendTask(
+                cast(can.BusABC, _SendProxy(self.transport)),
+                threading.Lock(),
+                msg,
+                self.cycle_s,
+                on_error=lambda exc: True,
+                modifier_callback=self._stamp,
+            )
 
     # ---- valve -> TCU -------------------------------------------------------------------------
     def poll(self) -> dict[str, float] | None:
@@ -118,14 +142,17 @@ class CanTcuTransport:
         self.transport.maintain()
         for msg in self.transport.receive_pending():
             res = self.receiver.check_message(msg)
-            if not res.accepted or res.values is None:   # (accepted frames always carry values)
+            if not res.accepted or res.values is None:  # (accepted frames always carry values)
                 continue
             v = res.values
             if res.name == MSG_PRESSURE:
                 if int(v["PR_Qualifier"]) != Qualifier.VALID:
                     continue
-                self._feedback = {"p_clutch_Pa": v["PR_ClutchPressure"], "p_reduced_Pa": v["PR_ReducedPressure"],
-                                  "p_supply_Pa": v["PR_SupplyPressure"]}
+                self._feedback = {
+                    "p_clutch_Pa": v["PR_ClutchPressure"],
+                    "p_reduced_Pa": v["PR_ReducedPressure"],
+                    "p_supply_Pa": v["PR_SupplyPressure"],
+                }
                 self._feedback_time = time.monotonic()
             elif res.name == MSG_STATUS:
                 self._status = dict(v)
@@ -158,8 +185,9 @@ class CanTcuTransport:
             self._task = None
             with self._setpoint_lock:
                 values = dict(self._setpoint)
-            self.transport.send(can.Message(arbitration_id=self._frame_id, is_extended_id=False,
-                                            data=self._sender.frame(values)))
+            self.transport.send(
+                can.Message(arbitration_id=self._frame_id, is_extended_id=False, data=self._sender.frame(values))
+            )
         self.transport.close()
 
     def __enter__(self) -> "CanTcuTransport":

@@ -8,6 +8,7 @@ thread (`use_notifier=False`, deterministic lock-step tests). Every frame in bot
 with python-can's writers (`can.Logger`: `.log` = candump, `.asc` = Vector ASC, `.blf`, `.csv` ...), so a
 session can be replayed with `python -m can.player` or read back with `can.LogReader`.
 """
+
 from __future__ import annotations
 
 import collections
@@ -54,14 +55,26 @@ class _RxListener(can.Listener):
 class CanTransport:
     """One CAN bus with reconnect/back-off, optional Notifier, counters and traffic logging."""
 
-    def __init__(self, interface: str = "socketcan", channel: str = "vcan0", bitrate: int = 500000,
-                 fd: bool = False, *, use_notifier: bool = True, wake: Callable[[], None] | None = None,
-                 log_paths: Iterable[str] = (), backoff_initial_s: float = 0.05, backoff_max_s: float = 2.0,
-                 bus_factory: BusFactory | None = None, rx_queue_max: int = 100000,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        interface: str = "socketcan",
+        channel: str = "vcan0",
+        bitrate: int = 500000,
+        fd: bool = False,
+        *,
+        use_notifier: bool = True,
+        wake: Callable[[], None] | None = None,
+        log_paths: Iterable[str] = (),
+        backoff_initial_s: float = 0.05,
+        backoff_max_s: float = 2.0,
+        bus_factory: BusFactory | None = None,
+        rx_queue_max: int = 100000,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         if bus_factory is None and interface not in can.VALID_INTERFACES:
-            raise ConfigError(f"CAN interface {interface!r} unknown to python-can "
-                              f"(valid: {', '.join(sorted(can.VALID_INTERFACES))})")
+            raise ConfigError(
+                f"CAN interface {interface!r} unknown to python-can (valid: {', '.join(sorted(can.VALID_INTERFACES))})"
+            )
         if backoff_initial_s <= 0 or backoff_max_s < backoff_initial_s:
             raise ConfigError(f"reconnect back-off: need 0 < initial ({backoff_initial_s}) <= max ({backoff_max_s})")
         self.interface, self.channel, self.bitrate, self.fd = interface, str(channel), int(bitrate), bool(fd)
@@ -82,9 +95,26 @@ class CanTransport:
         self._next_attempt = 0.0
         self._closed = False
         self.stats: collections.Counter[str] = collections.Counter(
-            {k: 0 for k in ("tx_frames", "rx_frames", "tx_errors", "rx_errors", "tx_dropped_disconnected",
-                            "error_frames", "bus_off", "error_passive", "error_warning", "bus_error",
-                            "restarted", "reconnects", "connect_failures", "rx_overflow")})
+            {
+                k: 0
+                for k in (
+                    "tx_frames",
+                    "rx_frames",
+                    "tx_errors",
+                    "rx_errors",
+                    "tx_dropped_disconnected",
+                    "error_frames",
+                    "bus_off",
+                    "error_passive",
+                    "error_warning",
+                    "bus_error",
+                    "restarted",
+                    "reconnects",
+                    "connect_failures",
+                    "rx_overflow",
+                )
+            }
+        )
         self.writers: list[can.Listener] = []
         for path in log_paths:
             if path:
@@ -115,7 +145,7 @@ class CanTransport:
             return True
 
     def _schedule_retry(self) -> None:
-        delay = min(self.backoff_initial_s * (2 ** self._failures), self.backoff_max_s)
+        delay = min(self.backoff_initial_s * (2**self._failures), self.backoff_max_s)
         self._failures += 1
         self._next_attempt = self._clock() + delay
 
@@ -241,9 +271,15 @@ class CanTransport:
             return False
         self.stats["tx_frames"] += 1
         if self.writers:
-            logged = can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id,
-                                 is_extended_id=msg.is_extended_id, data=bytes(msg.data), is_fd=msg.is_fd,
-                                 is_rx=False, channel=self.channel)
+            logged = can.Message(
+                timestamp=time.time(),
+                arbitration_id=msg.arbitration_id,
+                is_extended_id=msg.is_extended_id,
+                data=bytes(msg.data),
+                is_fd=msg.is_fd,
+                is_rx=False,
+                channel=self.channel,
+            )
             self._log(logged)
         return True
 

@@ -7,6 +7,7 @@ the digits are laid out as %f / %g / %e would. Cells outside that exact range (t
 significant digits, NaN/inf, other formats) are formatted by Python itself and copied in, so every byte
 matches `fmt % value`.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,12 +23,12 @@ __all__ = ["format_rows"]
 
 _PRINTF = re.compile(r"^%\.(\d+)([fge])$")
 KIND_F, KIND_G, KIND_E, KIND_PYTHON = 0, 1, 2, 3
-_POW10 = np.array([10.0 ** i for i in range(23)])  # exact doubles
-_MAX_EXACT = 2.0 ** 52                             # below: the fraction of a double is exact to 1/2
-_MAX_SIG = 15                                      # 10**15 < 2**52
+_POW10 = np.array([10.0**i for i in range(23)])  # exact doubles
+_MAX_EXACT = 2.0**52  # below: the fraction of a double is exact to 1/2
+_MAX_SIG = 15  # 10**15 < 2**52
 _BLOCK_ROWS = 32768
 _LOG10_2 = 0.30102999566398120
-_IPOW10 = np.array([10 ** i for i in range(19)], dtype=np.int64)
+_IPOW10 = np.array([10**i for i in range(19)], dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy")
@@ -202,7 +203,7 @@ def _render(data, kinds, precs, ks, es, ok, fallback, fallback_at, size):
                 pos = _put_cell(out, pos, data[i, j], ks[i, j], es[i, j], kinds[j], precs[j])
             else:
                 a, b = fallback_at[h], fallback_at[h + 1]
-                out[pos:pos + b - a] = fallback[a:b]
+                out[pos : pos + b - a] = fallback[a:b]
                 pos += b - a
                 h += 1
             out[pos] = 44 if j < m - 1 else 10
@@ -224,7 +225,7 @@ def format_rows(columns: Sequence[np.ndarray], formats: Sequence[str]) -> bytes:
     """
     data = np.ascontiguousarray(np.column_stack([np.asarray(c, dtype=np.float64) for c in columns]))
     kinds, precs = (np.array(v, dtype=np.int64) for v in zip(*map(_kind, formats)))
-    blocks = [data[a:a + _BLOCK_ROWS] for a in range(0, data.shape[0], _BLOCK_ROWS)]
+    blocks = [data[a : a + _BLOCK_ROWS] for a in range(0, data.shape[0], _BLOCK_ROWS)]
     if len(blocks) == 1:
         return _format_block(blocks[0], kinds, precs, formats)
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:

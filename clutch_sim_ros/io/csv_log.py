@@ -12,6 +12,7 @@ Writing: every cell is `fmt % value` (`%.6f` time, `%.3f` current command, `%.6g
 `formats`), byte for byte as the pure-Python writer wrote it, but formatted by compiled code
 (io/csv_format.py). The lossless form `convert` writes (`write_csv_exact`) is pyarrow's shortest round-trip text.
 """
+
 from __future__ import annotations
 
 import csv
@@ -65,10 +66,16 @@ def _read_arrow(path: str, required: tuple[str, ...]) -> BenchLog:
     names = [f"c{j}" for j in range(len(header))]  # positional: header text may be anything
     try:
         # use_threads=False: Arrow's worker threads can abort the process at interpreter exit (apache/arrow#34314)
-        table = pacsv.read_csv(pa.py_buffer(data)[start:], pacsv.ReadOptions(column_names=names, use_threads=False),
-                               convert_options=pacsv.ConvertOptions(
-                                   column_types={n: pa.float64() for n in names}, null_values=[],
-                                   strings_can_be_null=False, quoted_strings_can_be_null=False))
+        table = pacsv.read_csv(
+            pa.py_buffer(data)[start:],
+            pacsv.ReadOptions(column_names=names, use_threads=False),
+            convert_options=pacsv.ConvertOptions(
+                column_types={n: pa.float64() for n in names},
+                null_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
     except (pa.ArrowException, ValueError):
         raise _NotClean from None
     columns = {}
@@ -164,22 +171,27 @@ def read_csv_careful(path: str, required: tuple[str, ...] = REQUIRED) -> BenchLo
             si, fac = si_column(col)
         except KeyError:
             base, unit = split_unit(col)
-            raise CodecError(f"{path}:{hdr_line}: column '{col}': unknown unit suffix '{unit}' "
-                             f"(known: {', '.join(sorted(UNITS))})") from None
+            raise CodecError(
+                f"{path}:{hdr_line}: column '{col}': unknown unit suffix '{unit}' (known: {', '.join(sorted(UNITS))})"
+            ) from None
         if si in columns:
             raise CodecError(f"{path}:{hdr_line}: column '{col}': duplicates another column for {si}")
         columns[si] = data[:, j] * fac
     for req in required:
         if req not in columns:
-            raise CodecError(f"{path}:{hdr_line}: missing required column '{req}' (or the same quantity in another unit)")
+            raise CodecError(
+                f"{path}:{hdr_line}: missing required column '{req}' (or the same quantity in another unit)"
+            )
     if len(rows) < 2:
         raise CodecError(f"{path}: needs at least 2 data rows, has {len(rows)}")
     if TIME in columns:
         dt = np.diff(columns[TIME])
         if np.any(dt <= 0):
             k = int(np.argmax(dt <= 0)) + 1
-            raise CodecError(f"{path}:{_data_line(path, k)}: column '{header[list(columns).index(TIME)]}': "
-                             f"time does not increase ({columns[TIME][k]:.6g} s after {columns[TIME][k - 1]:.6g} s)")
+            raise CodecError(
+                f"{path}:{_data_line(path, k)}: column '{header[list(columns).index(TIME)]}': "
+                f"time does not increase ({columns[TIME][k]:.6g} s after {columns[TIME][k - 1]:.6g} s)"
+            )
     return BenchLog(path, columns, metadata)
 
 
@@ -223,8 +235,10 @@ def default_format(name: str) -> str:
 def _columns(path: str, names: list[str], columns: Mapping[str, np.ndarray]) -> list[np.ndarray]:
     arrays = [np.asarray(columns[c], dtype=np.float64) for c in names]
     if len({a.shape for a in arrays}) > 1 or arrays[0].ndim != 1:
-        raise CodecError(f"{path}: cannot write columns of different lengths "
-                         f"({', '.join(f'{c}: {a.size}' for c, a in zip(names, arrays))})")
+        raise CodecError(
+            f"{path}: cannot write columns of different lengths "
+            f"({', '.join(f'{c}: {a.size}' for c, a in zip(names, arrays))})"
+        )
     return arrays
 
 
@@ -243,8 +257,12 @@ def _write_atomic(path: str, names: list[str], metadata: Mapping[str, str], writ
         raise
 
 
-def write_csv(path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None,
-              formats: Mapping[str, str] | None = None) -> None:
+def write_csv(
+    path: str,
+    columns: Mapping[str, np.ndarray],
+    metadata: Mapping[str, str] | None = None,
+    formats: Mapping[str, str] | None = None,
+) -> None:
     """Write columns (first must be time) as a bench-log CSV, each cell `fmt % value` (io/csv_format.py); atomic."""
     names = list(columns)
     arrays = _columns(path, names, columns)
@@ -256,5 +274,6 @@ def write_csv_exact(path: str, log: BenchLog, time_column: str = TIME) -> None:
     """CSV in the bench-log layout with shortest round-trip float text (pyarrow; lossless); atomic."""
     names = [time_column] + [c for c in log.columns if c != time_column]
     table = pa.table(_columns(path, names, log.columns), names=[f"c{j}" for j in range(len(names))])
-    _write_atomic(path, names, log.metadata,
-                  lambda sink: pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False)))
+    _write_atomic(
+        path, names, log.metadata, lambda sink: pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False))
+    )

@@ -5,6 +5,7 @@ A log is a set of signal columns named `<signal>_<unit>` (`time_s`, `current_cmd
 reading (`p_clutch_bar` -> `p_clutch_Pa`), so inside the code every column is SI. Nothing here knows a plant:
 which columns a reader requires is the caller's parameter.
 """
+
 from __future__ import annotations
 
 import os
@@ -19,13 +20,29 @@ __all__ = ["BenchLog", "UNITS", "REQUIRED", "TIME", "split_unit", "si_column", "
 
 # unit suffix -> (SI suffix, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
-    "s": ("s", 1.0), "ms": ("s", 1e-3), "us": ("s", 1e-6),
-    "A": ("A", 1.0), "mA": ("A", 1e-3),
-    "Pa": ("Pa", 1.0), "kPa": ("Pa", 1e3), "MPa": ("Pa", 1e6), "bar": ("Pa", 1e5), "mbar": ("Pa", 1e2),
+    "s": ("s", 1.0),
+    "ms": ("s", 1e-3),
+    "us": ("s", 1e-6),
+    "A": ("A", 1.0),
+    "mA": ("A", 1e-3),
+    "Pa": ("Pa", 1.0),
+    "kPa": ("Pa", 1e3),
+    "MPa": ("Pa", 1e6),
+    "bar": ("Pa", 1e5),
+    "mbar": ("Pa", 1e2),
     "psi": ("Pa", 6894.757293168361),
-    "m": ("m", 1.0), "mm": ("m", 1e-3), "um": ("m", 1e-6),
-    "m3s": ("m3s", 1.0), "lpm": ("m3s", 1e-3 / 60.0), "Lpm": ("m3s", 1e-3 / 60.0), "lps": ("m3s", 1e-3),
-    "mps": ("mps", 1.0), "V": ("V", 1.0), "N": ("N", 1.0), "C": ("C", 1.0), "degC": ("C", 1.0),
+    "m": ("m", 1.0),
+    "mm": ("m", 1e-3),
+    "um": ("m", 1e-6),
+    "m3s": ("m3s", 1.0),
+    "lpm": ("m3s", 1e-3 / 60.0),
+    "Lpm": ("m3s", 1e-3 / 60.0),
+    "lps": ("m3s", 1e-3),
+    "mps": ("mps", 1.0),
+    "V": ("V", 1.0),
+    "N": ("N", 1.0),
+    "C": ("C", 1.0),
+    "degC": ("C", 1.0),
     "1": ("1", 1.0),
 }
 TIME = "time_s"

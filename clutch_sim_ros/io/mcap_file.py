@@ -2,6 +2,7 @@
 
 Shared by the bench-log codec (io/mcap_log.py) and the recovery tool (io/mcap_recover.py).
 """
+
 from __future__ import annotations
 
 import os
@@ -28,7 +29,9 @@ def find_mcap_file(path: str) -> str:
             raise CodecError(f"{meta}: not valid YAML ({str(exc).splitlines()[0]})") from None
         files = [f for f in info.get("relative_file_paths", []) if str(f).endswith(".mcap")]
         if info.get("storage_identifier") not in (None, "mcap"):
-            raise CodecError(f"{meta}: storage_identifier is {info.get('storage_identifier')!r}, only 'mcap' is supported")
+            raise CodecError(
+                f"{meta}: storage_identifier is {info.get('storage_identifier')!r}, only 'mcap' is supported"
+            )
         if len(files) > 1:
             raise CodecError(f"{meta}: split bags ({len(files)} files) are not supported as bench logs")
         if files:
@@ -56,7 +59,9 @@ def open_checked(path: str):
     fh.seek(max(0, size - 8))
     if size < 16 or fh.read(8) != MCAP_MAGIC:
         fh.close()
-        raise CodecError(f"{path}: truncated MCAP (no footer at byte {size}); a killed recording can be "
-                         f"repaired with `clutch-sim recover {path}`")
+        raise CodecError(
+            f"{path}: truncated MCAP (no footer at byte {size}); a killed recording can be "
+            f"repaired with `clutch-sim recover {path}`"
+        )
     fh.seek(0)
     return fh

@@ -8,6 +8,7 @@ with <= 9 decimals). A live recording (the `recorder`) has each topic at its own
 columns are put on the time grid of the current-command topic by linear interpolation, and time is
 counted from the first current-command message (`time_origin_ns` in the metadata).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -29,8 +30,18 @@ from .mcap_file import MCAP_MAGIC, find_mcap_file, open_checked
 from .mcap_recover import scan
 from .mcap_writer import RELIABLE_QOS, SENSOR_QOS, BagWriter
 
-__all__ = ["read_bench_mcap", "write_bench_mcap", "write_csv_exact", "load_mapping", "TopicMapping", "ColumnMap",
-           "default_mapping_path", "find_mcap_file", "open_checked", "MCAP_MAGIC"]
+__all__ = [
+    "read_bench_mcap",
+    "write_bench_mcap",
+    "write_csv_exact",
+    "load_mapping",
+    "TopicMapping",
+    "ColumnMap",
+    "default_mapping_path",
+    "find_mcap_file",
+    "open_checked",
+    "MCAP_MAGIC",
+]
 
 _TOPIC_RE = re.compile(r"^/[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -79,7 +90,9 @@ def default_mapping_path() -> str:
     for c in candidates:
         if os.path.isfile(c):
             return os.path.normpath(c)
-    raise ConfigError("mcap_mapping.yaml not found (looked in " + ", ".join(os.path.normpath(c) for c in candidates) + ")")
+    raise ConfigError(
+        "mcap_mapping.yaml not found (looked in " + ", ".join(os.path.normpath(c) for c in candidates) + ")"
+    )
 
 
 _MAPPING_CACHE: dict[str, TopicMapping] = {}
@@ -123,8 +136,14 @@ def load_mapping(path: str | None = None) -> TopicMapping:
         if idx is not None and (not isinstance(idx, int) or idx < 0):
             raise ConfigError(f"{where}.index: expected a non-negative integer, got {idx!r}")
         cols[str(name)] = ColumnMap(str(name), tuple(topics), ent["type"], ent["field"], idx)
-    m = TopicMapping(cols, str(doc.get("extra_prefix", "/bench/column/")), str(doc.get("metadata_record", "bench_log")),
-                 str(doc.get("info_record", "clutch_sim_bench_log")), str(doc.get("time_column", "time_s")), path)
+    m = TopicMapping(
+        cols,
+        str(doc.get("extra_prefix", "/bench/column/")),
+        str(doc.get("metadata_record", "bench_log")),
+        str(doc.get("info_record", "clutch_sim_bench_log")),
+        str(doc.get("time_column", "time_s")),
+        path,
+    )
     _MAPPING_CACHE[path] = m
     return m
 
@@ -153,22 +172,29 @@ def read_bench_mcap(path: str, required: tuple[str, ...] = REQUIRED, mapping: st
             reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
             header = reader.get_header()
             if header.profile != "ros2":
-                raise CodecError(f"{fpath}: MCAP profile is {header.profile!r}, expected 'ros2' (not a ROS 2 recording)")
+                raise CodecError(
+                    f"{fpath}: MCAP profile is {header.profile!r}, expected 'ros2' (not a ROS 2 recording)"
+                )
             summary = reader.get_summary()
             if summary is None:
-                raise CodecError(f"{fpath}: MCAP has no summary section (unindexed); rewrite it with `clutch-sim recover`")
+                raise CodecError(
+                    f"{fpath}: MCAP has no summary section (unindexed); rewrite it with `clutch-sim recover`"
+                )
             wanted_topics = _wanted_topics(mp, [c.topic for c in summary.channels.values()])
             for ch in summary.channels.values():
                 if ch.topic in wanted_topics and ch.message_encoding != "cdr":
-                    raise CodecError(f"{fpath}: topic {ch.topic}: message encoding {ch.message_encoding!r}, expected 'cdr'")
+                    raise CodecError(
+                        f"{fpath}: topic {ch.topic}: message encoding {ch.message_encoding!r}, expected 'cdr'"
+                    )
             for rec in reader.iter_metadata():
                 if rec.name == mp.metadata_record:
                     metadata.update(rec.metadata)
                 elif rec.name == mp.info_record:
                     info.update(rec.metadata)
             count = 0
-            for schema, channel, message, decoded in reader.iter_decoded_messages(topics=sorted(wanted_topics),
-                                                                                   log_time_order=False):
+            for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=sorted(wanted_topics), log_time_order=False
+            ):
                 count += 1
                 times, msgs = per_topic.setdefault(channel.topic, ([], []))
                 times.append(message.log_time)
@@ -202,8 +228,15 @@ def _wanted_topics(mp: TopicMapping, present: Sequence[str]) -> set[str]:
     return out
 
 
-def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tuple[list[int], list[Any]]],
-              metadata: dict[str, str], info: dict[str, str], required: tuple[str, ...]) -> BenchLog:
+def _assemble(
+    path: str,
+    fpath: str,
+    mp: TopicMapping,
+    per_topic: dict[str, tuple[list[int], list[Any]]],
+    metadata: dict[str, str],
+    info: dict[str, str],
+    required: tuple[str, ...],
+) -> BenchLog:
     # raw (times_ns, values) per column
     raw: dict[str, tuple[np.ndarray, np.ndarray, str]] = {}
     for col, cm in mp.columns.items():
@@ -214,12 +247,14 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
         try:
             vals = np.array([_field_value(m, cm.field, cm.index) for m in msgs], dtype=np.float64)
         except (AttributeError, IndexError, TypeError) as exc:
-            raise CodecError(f"{fpath}: topic {topic}: cannot take {cm.field}"
-                             f"{'' if cm.index is None else f'[{cm.index}]'} for column '{col}' ({exc})") from None
+            raise CodecError(
+                f"{fpath}: topic {topic}: cannot take {cm.field}"
+                f"{'' if cm.index is None else f'[{cm.index}]'} for column '{col}' ({exc})"
+            ) from None
         raw[col] = (np.array(times, dtype=np.int64), vals, topic)
     for topic, (times, msgs) in per_topic.items():
         if topic.startswith(mp.extra_prefix):
-            col = topic[len(mp.extra_prefix):]
+            col = topic[len(mp.extra_prefix) :]
             if col in raw:
                 continue
             try:
@@ -230,14 +265,17 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
     time_col = mp.time_column
     # the time grid: the first required signal, else (any plant's log written here) its first column
     order = [c for c in info.get("columns", "").split(",") if c and c != time_col]
-    base_col = next((c for c in required if c != time_col), None) or next((c for c in order if c in raw),
-                                                                           "current_cmd_A")
+    base_col = next((c for c in required if c != time_col), None) or next(
+        (c for c in order if c in raw), "current_cmd_A"
+    )
     for req in required:
         if req != time_col and req not in raw:
             req_cm = mp.columns.get(req)
             where = " or ".join(req_cm.topics) if req_cm else mp.extra_prefix + req
-            raise CodecError(f"{fpath}: missing required column '{req}' (no messages on {where}; "
-                             f"topics present: {', '.join(sorted(per_topic)) or 'none'})")
+            raise CodecError(
+                f"{fpath}: missing required column '{req}' (no messages on {where}; "
+                f"topics present: {', '.join(sorted(per_topic)) or 'none'})"
+            )
     if base_col not in raw:
         raise CodecError(f"{fpath}: no time base: column '{base_col}' has no messages")
     # checks: finite values, increasing time per topic
@@ -251,8 +289,9 @@ def _assemble(path: str, fpath: str, mp: TopicMapping, per_topic: dict[str, tupl
         dt = np.diff(tns)
         if np.any(dt <= 0):
             k = int(np.argmax(dt <= 0)) + 1
-            raise CodecError(f"{fpath}: topic {topic}: message {k}: time does not increase "
-                             f"({tns[k]} ns after {tns[k - 1]} ns)")
+            raise CodecError(
+                f"{fpath}: topic {topic}: message {k}: time does not increase ({tns[k]} ns after {tns[k - 1]} ns)"
+            )
     grid_ns = raw[base_col][0]
     exact = info.get("time_base") == "log_time"
     origin = 0 if exact else int(grid_ns[0])
@@ -330,8 +369,10 @@ def write_bench_mcap(log: BenchLog, out: str, mapping: str | None = None, *, ove
             chans.append((bag.add_channel(topic, mtype, [qos]), _msg_class(mtype), mtype, field, vals, topic))
         if log.metadata:
             bag.add_metadata(mp.metadata_record, log.metadata)
-        bag.add_metadata(mp.info_record, {"time_base": "log_time", "columns": ",".join(log.columns),
-                                          "source": os.path.basename(log.path)})
+        bag.add_metadata(
+            mp.info_record,
+            {"time_base": "log_time", "columns": ",".join(log.columns), "source": os.path.basename(log.path)},
+        )
         stamped = [hasattr(cls(), "header") for _, cls, *_ in chans]
         for k in range(tns.size):
             t = int(tns[k])

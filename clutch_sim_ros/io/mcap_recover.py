@@ -9,6 +9,7 @@ decompression speed; a fresh summary (schemas, channels, statistics, chunk and m
 footer are written after them, and for a rosbag2 directory a new metadata.yaml. The input is opened
 read-only and never modified; the output appears only when complete (temp name + rename).
 """
+
 from __future__ import annotations
 
 import mmap
@@ -44,25 +45,27 @@ class RecoveryReport:
     path: str
     size: int
     profile: str = ""
-    complete: bool = False                 # had a data-end record (file was closed properly)
+    complete: bool = False  # had a data-end record (file was closed properly)
     chunks_ok: int = 0
-    chunks_bad: int = 0                    # complete on disk but failed CRC/decompression (skipped)
+    chunks_bad: int = 0  # complete on disk but failed CRC/decompression (skipped)
     bad_chunk_offsets: list[int] = field(default_factory=list)
-    orphans: int = 0                       # messages whose channel definition was in a lost chunk
+    orphans: int = 0  # messages whose channel definition was in a lost chunk
     messages: int = 0
     per_topic: dict[str, int] = field(default_factory=dict)
     t_first_ns: int | None = None
     t_last_ns: int | None = None
-    good_bytes: int = 0                    # offset where the usable data ends
+    good_bytes: int = 0  # offset where the usable data ends
     lost_bytes: int = 0
-    lost_span_ns: int | None = None        # time span of a partly written chunk, from its header
+    lost_span_ns: int | None = None  # time span of a partly written chunk, from its header
     lost_what: str = ""
     indexes_rebuilt: int = 0
 
     def summary_line(self) -> str:
         span = 0.0 if self.t_first_ns is None or self.t_last_ns is None else (self.t_last_ns - self.t_first_ns) / 1e9
-        parts = [f"recovered {self.messages} messages on {len(self.per_topic)} topics ({span:.3f} s) "
-                 f"from {self.chunks_ok} complete chunks"]
+        parts = [
+            f"recovered {self.messages} messages on {len(self.per_topic)} topics ({span:.3f} s) "
+            f"from {self.chunks_ok} complete chunks"
+        ]
         if self.complete:
             parts.append("the file was closed properly" + ("" if self.chunks_bad or self.orphans else ": nothing lost"))
         else:
@@ -72,7 +75,9 @@ class RecoveryReport:
             lost += "; plus whatever the writer still held in memory (at most one chunk, <= 1 s at default settings)"
             parts.append(lost)
         if self.chunks_bad:
-            parts.append(f"{self.chunks_bad} corrupt chunk(s) skipped (at byte {', '.join(map(str, self.bad_chunk_offsets))})")
+            parts.append(
+                f"{self.chunks_bad} corrupt chunk(s) skipped (at byte {', '.join(map(str, self.bad_chunk_offsets))})"
+            )
         if self.orphans:
             parts.append(f"{self.orphans} messages dropped: their channel was defined in a lost chunk")
         return "; ".join(parts)
@@ -81,7 +86,7 @@ class RecoveryReport:
 def _string(buf, pos: int) -> tuple[str, int]:
     (n,) = _U32.unpack_from(buf, pos)
     pos += 4
-    return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
+    return bytes(buf[pos : pos + n]).decode("utf-8"), pos + n
 
 
 def _map(buf, pos: int) -> tuple[dict[str, str], int]:
@@ -105,20 +110,20 @@ def _rec(record) -> bytes:
 @dataclass
 class _Chunk:
     src_offset: int
-    record: bytes                      # the chunk record, verbatim (or rebuilt)
+    record: bytes  # the chunk record, verbatim (or rebuilt)
     start: int
     end: int
     compression: str
     compressed_size: int
     uncompressed_size: int
     counts: dict[int, int]
-    data: bytes                        # uncompressed records (for an index rebuild)
-    index: dict[int, bytes] = field(default_factory=dict)   # copied message-index records per channel
+    data: bytes  # uncompressed records (for an index rebuild)
+    index: dict[int, bytes] = field(default_factory=dict)  # copied message-index records per channel
 
 
 class _State:
-    bag_info: dict[str, Any]   # set by _write
-    file_name: str             # set by recover before _write (absent while scanning)
+    bag_info: dict[str, Any]  # set by _write
+    file_name: str  # set by recover before _write (absent while scanning)
 
     def __init__(self, report: RecoveryReport):
         self.report = report
@@ -133,7 +138,7 @@ class _State:
         name, pos = _string(buf, pos + 2)
         enc, pos = _string(buf, pos)
         (n,) = _U32.unpack_from(buf, pos)
-        self.schemas[sid] = (name, enc, bytes(buf[pos + 4:pos + 4 + n]))
+        self.schemas[sid] = (name, enc, bytes(buf[pos + 4 : pos + 4 + n]))
 
     def channel(self, buf, pos: int) -> None:
         cid, sid = struct.unpack_from("<HH", buf, pos)
@@ -180,7 +185,7 @@ def _decompress(path: str, compression: str, data: bytes, size: int) -> bytes:
 def _preload_summary(mm, st: _State) -> None:
     """A file with a footer repeats schemas/channels in its summary: use them, in case a chunk is lost."""
     size = len(mm)
-    if size < 8 + 29 or mm[size - 8:] != MCAP_MAGIC:
+    if size < 8 + 29 or mm[size - 8 :] != MCAP_MAGIC:
         return
     foot = size - 8 - 29
     op, n = _REC.unpack_from(mm, foot)
@@ -232,17 +237,17 @@ def _walk(path: str, mm, st: _State) -> None:
             st.channel(mm, body)
         elif op == OP_MESSAGE:
             cid, seq, log_time, pub_time = _MSG.unpack_from(mm, body)
-            st.loose.append((cid, seq, log_time, pub_time, bytes(mm[body + _MSG.size:body + n])))
+            st.loose.append((cid, seq, log_time, pub_time, bytes(mm[body + _MSG.size : body + n])))
         elif op == OP_CHUNK:
             start, end_t, usize, crc = struct.unpack_from("<QQQI", mm, body)
             comp, p = _string(mm, body + 28)
             (rlen,) = _U64.unpack_from(mm, p)
             try:
-                data = _decompress(path, comp, bytes(mm[p + 8:p + 8 + rlen]), usize)
+                data = _decompress(path, comp, bytes(mm[p + 8 : p + 8 + rlen]), usize)
                 if len(data) != usize or (crc and zlib.crc32(data) != crc):
                     raise ValueError("size/CRC mismatch")
                 counts = st.chunk_records(data)
-                last_chunk = _Chunk(pos, bytes(mm[pos:body + n]), start, end_t, comp, rlen, usize, counts, data)
+                last_chunk = _Chunk(pos, bytes(mm[pos : body + n]), start, end_t, comp, rlen, usize, counts, data)
                 st.chunks.append(last_chunk)
                 report.chunks_ok += 1
             except CodecError:
@@ -252,7 +257,7 @@ def _walk(path: str, mm, st: _State) -> None:
                 report.bad_chunk_offsets.append(pos)
         elif op == OP_MESSAGE_INDEX and last_chunk is not None:
             (cid,) = _U16.unpack_from(mm, body)
-            last_chunk.index[cid] = bytes(mm[pos:body + n])
+            last_chunk.index[cid] = bytes(mm[pos : body + n])
         elif op == OP_METADATA:
             name, p = _string(mm, body)
             meta, _ = _map(mm, p)
@@ -319,7 +324,7 @@ def _rebuild_chunk(st: _State, ch: _Chunk | None, loose: list | None = None) -> 
         data, pos = ch.data, 0
         while pos < len(data):
             op, n = _REC.unpack_from(data, pos)
-            rec = data[pos:pos + 9 + n]
+            rec = data[pos : pos + 9 + n]
             if op == OP_MESSAGE:
                 cid, _, t, _ = _MSG.unpack_from(data, pos + 9)
                 if _usable(st, cid):
@@ -334,7 +339,13 @@ def _rebuild_chunk(st: _State, ch: _Chunk | None, loose: list | None = None) -> 
     comp = zstandard.ZstdCompressor().compress(raw)
     start = t_min if t_min is not None else 0
     end = t_max if t_max is not None else 0
-    body = struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw)) + _U32.pack(4) + b"zstd" + _U64.pack(len(comp)) + comp
+    body = (
+        struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw))
+        + _U32.pack(4)
+        + b"zstd"
+        + _U64.pack(len(comp))
+        + comp
+    )
     record = _REC.pack(OP_CHUNK, len(body)) + body
     index = {cid: _rec(MessageIndex(channel_id=cid, records=sorted(e))) for cid, e in entries.items()}
     counts = {cid: len(e) for cid, e in entries.items()}
@@ -381,10 +392,19 @@ def _write(st: _State, fh) -> dict[int, int]:
         for cid in sorted(ch.index):
             offsets[cid] = fh.tell()
             fh.write(ch.index[cid])
-        chunk_indexes.append(ChunkIndex(message_start_time=ch.start, message_end_time=ch.end, chunk_start_offset=off,
-                                        chunk_length=len(ch.record), message_index_offsets=offsets,
-                                        message_index_length=fh.tell() - mi_start, compression=ch.compression,
-                                        compressed_size=ch.compressed_size, uncompressed_size=ch.uncompressed_size))
+        chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=ch.start,
+                message_end_time=ch.end,
+                chunk_start_offset=off,
+                chunk_length=len(ch.record),
+                message_index_offsets=offsets,
+                message_index_length=fh.tell() - mi_start,
+                compression=ch.compression,
+                compressed_size=ch.compressed_size,
+                uncompressed_size=ch.uncompressed_size,
+            )
+        )
         for cid, n in ch.counts.items():
             counts[cid] = counts.get(cid, 0) + n
     metas = list(st.metadata)
@@ -395,16 +415,39 @@ def _write(st: _State, fh) -> dict[int, int]:
             qos = yaml.safe_load(meta.get("offered_qos_profiles", "")) or []
         except yaml.YAMLError:
             qos = []
-        topics.append(SimpleNamespace(topic=topic, type=st.schemas[sid][0], qos_list=qos if isinstance(qos, list) else [],
-                                      hash=meta.get("topic_type_hash", ""), count=counts.get(cid, 0)))
+        topics.append(
+            SimpleNamespace(
+                topic=topic,
+                type=st.schemas[sid][0],
+                qos_list=qos if isinstance(qos, list) else [],
+                hash=meta.get("topic_type_hash", ""),
+                count=counts.get(cid, 0),
+            )
+        )
     t0 = min((c.start for c in chunks), default=0)
     t1 = max((c.end for c in chunks), default=0)
-    st.bag_info = bag_metadata(os.path.basename(getattr(st, "file_name", "recovered.mcap")), topics, t0, max(0, t1 - t0))
-    metas.append(("rosbag2", {"serialized_metadata": yaml.safe_dump(st.bag_info, default_flow_style=False,
-                                                                     sort_keys=False).strip(),
-                              "ros_distro": ROS_DISTRO}))
-    metas.append(("recovered", {"source": os.path.basename(report.path), "lost_bytes": str(report.lost_bytes),
-                                "summary": report.summary_line()}))
+    st.bag_info = bag_metadata(
+        os.path.basename(getattr(st, "file_name", "recovered.mcap")), topics, t0, max(0, t1 - t0)
+    )
+    metas.append(
+        (
+            "rosbag2",
+            {
+                "serialized_metadata": yaml.safe_dump(st.bag_info, default_flow_style=False, sort_keys=False).strip(),
+                "ros_distro": ROS_DISTRO,
+            },
+        )
+    )
+    metas.append(
+        (
+            "recovered",
+            {
+                "source": os.path.basename(report.path),
+                "lost_bytes": str(report.lost_bytes),
+                "summary": report.summary_line(),
+            },
+        )
+    )
     meta_indexes = []
     for name, meta in metas:
         b = _rec(Metadata(name=name, metadata=meta))
@@ -412,15 +455,37 @@ def _write(st: _State, fh) -> dict[int, int]:
         fh.write(b)
     fh.write(_rec(DataEnd(data_section_crc=0)))
     summary_start = fh.tell()
-    parts = [_rec(Schema(id=sid, name=st.schemas[sid][0], encoding=st.schemas[sid][1], data=st.schemas[sid][2]))
-             for sid in sorted({st.channels[c][0] for c in used_channels})]
-    parts += [_rec(Channel(id=cid, schema_id=st.channels[cid][0], topic=st.channels[cid][1],
-                           message_encoding=st.channels[cid][2], metadata=st.channels[cid][3])) for cid in used_channels]
-    parts.append(_rec(Statistics(message_count=sum(counts.values()),
-                                 schema_count=len({st.channels[c][0] for c in used_channels}),
-                                 channel_count=len(used_channels), attachment_count=0, metadata_count=len(metas),
-                                 chunk_count=len(chunks), message_start_time=t0, message_end_time=t1,
-                                 channel_message_counts=dict(counts))))
+    parts = [
+        _rec(Schema(id=sid, name=st.schemas[sid][0], encoding=st.schemas[sid][1], data=st.schemas[sid][2]))
+        for sid in sorted({st.channels[c][0] for c in used_channels})
+    ]
+    parts += [
+        _rec(
+            Channel(
+                id=cid,
+                schema_id=st.channels[cid][0],
+                topic=st.channels[cid][1],
+                message_encoding=st.channels[cid][2],
+                metadata=st.channels[cid][3],
+            )
+        )
+        for cid in used_channels
+    ]
+    parts.append(
+        _rec(
+            Statistics(
+                message_count=sum(counts.values()),
+                schema_count=len({st.channels[c][0] for c in used_channels}),
+                channel_count=len(used_channels),
+                attachment_count=0,
+                metadata_count=len(metas),
+                chunk_count=len(chunks),
+                message_start_time=t0,
+                message_end_time=t1,
+                channel_message_counts=dict(counts),
+            )
+        )
+    )
     parts += [_rec(m) for m in meta_indexes]
     parts += [_rec(c) for c in chunk_indexes]
     summary = b"".join(parts)
@@ -488,8 +553,11 @@ def recover(path: str, out: str | None = None, *, force: bool = False) -> tuple[
             os.fsync(fh.fileno())
         if directory:
             with open(os.path.join(tmp_root, "metadata.yaml"), "w", encoding="utf-8") as fh:
-                fh.write(yaml.safe_dump({"rosbag2_bagfile_information": st.bag_info}, default_flow_style=False,
-                                        sort_keys=False))
+                fh.write(
+                    yaml.safe_dump(
+                        {"rosbag2_bagfile_information": st.bag_info}, default_flow_style=False, sort_keys=False
+                    )
+                )
         if os.path.exists(out):  # --force
             shutil.rmtree(out) if os.path.isdir(out) else os.unlink(out)
         os.replace(tmp_root, out)

@@ -12,6 +12,7 @@ being filled; `clutch-sim recover` (io/mcap_recover.py) rebuilds a valid file fr
         ch = bag.add_channel("/bench/pressure", "sensor_msgs/msg/FluidPressure", qos_profiles=[SENSOR_QOS])
         bag.write(ch, cdr_bytes, log_time_ns)
 """
+
 from __future__ import annotations
 
 import os
@@ -27,21 +28,38 @@ from mcap.writer import CompressionType, IndexType, Writer
 from ..errors import CodecError
 from .ros2msg import msg_definition, normalize_type, type_hash
 
-__all__ = ["BagWriter", "qos_dict", "qos_yaml", "RELIABLE_QOS", "SENSOR_QOS", "LIBRARY", "ROS_DISTRO",
-           "is_directory_target", "mcap_path_in_dir", "bag_metadata"]
+__all__ = [
+    "BagWriter",
+    "qos_dict",
+    "qos_yaml",
+    "RELIABLE_QOS",
+    "SENSOR_QOS",
+    "LIBRARY",
+    "ROS_DISTRO",
+    "is_directory_target",
+    "mcap_path_in_dir",
+    "bag_metadata",
+]
 
 LIBRARY = "clutch_sim_ros/0.1.0 (mcap-python)"
 ROS_DISTRO = "kilted"
 _INF = {"sec": 9223372036, "nsec": 854775807}  # rosbag2's "infinite" duration
 
 
-def qos_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
-             depth: int = 10) -> dict[str, Any]:
+def qos_dict(
+    reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last", depth: int = 10
+) -> dict[str, Any]:
     """One offered QoS profile in rosbag2's metadata v9 YAML layout."""
     return {
-        "history": history, "depth": int(depth), "reliability": reliability, "durability": durability,
-        "deadline": dict(_INF), "lifespan": dict(_INF), "liveliness": "automatic",
-        "liveliness_lease_duration": dict(_INF), "avoid_ros_namespace_conventions": False,
+        "history": history,
+        "depth": int(depth),
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(_INF),
+        "lifespan": dict(_INF),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(_INF),
+        "avoid_ros_namespace_conventions": False,
     }
 
 
@@ -82,9 +100,18 @@ class BagWriter:
     depend on how fast the machine was (the bundled bags are compared byte for byte).
     """
 
-    def __init__(self, out: str, *, chunk_duration_s: float = 1.0, chunk_size: int = 1 << 20,
-                 compression: str = "zstd", fsync: bool = True, atomic: bool = False, overwrite: bool = False,
-                 wall_clock_chunks: bool = True):
+    def __init__(
+        self,
+        out: str,
+        *,
+        chunk_duration_s: float = 1.0,
+        chunk_size: int = 1 << 20,
+        compression: str = "zstd",
+        fsync: bool = True,
+        atomic: bool = False,
+        overwrite: bool = False,
+        wall_clock_chunks: bool = True,
+    ):
         if not (0.0 < chunk_duration_s <= 3600.0):
             raise CodecError(f"{out}: chunk duration must be within (0, 3600] s, got {chunk_duration_s}")
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}.get(compression)
@@ -112,9 +139,18 @@ class BagWriter:
             self.file_path = root
             self.final_file = out
         self._fh = open(self.file_path, "wb")
-        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=comp, index_types=IndexType.ALL,
-                              repeat_channels=True, repeat_schemas=True, use_chunking=True,
-                              use_statistics=True, use_summary_offsets=True, enable_crcs=True)
+        self._writer = Writer(
+            self._fh,
+            chunk_size=chunk_size,
+            compression=comp,
+            index_types=IndexType.ALL,
+            repeat_channels=True,
+            repeat_schemas=True,
+            use_chunking=True,
+            use_statistics=True,
+            use_summary_offsets=True,
+            enable_crcs=True,
+        )
         self._writer.start(profile="ros2", library=LIBRARY)
         self._fsync = fsync
         self._fsync_wanted = threading.Event()
@@ -135,9 +171,16 @@ class BagWriter:
         self.chunks_flushed = 0
 
     # -- set-up --------------------------------------------------------------------------------------
-    def add_channel(self, topic: str, msg_type: str, qos_profiles: Sequence[Mapping[str, Any]] | None = None, *,
-                    schema_data: bytes | None = None, schema_encoding: str = "ros2msg",
-                    type_hash_str: str | None = None) -> int:
+    def add_channel(
+        self,
+        topic: str,
+        msg_type: str,
+        qos_profiles: Sequence[Mapping[str, Any]] | None = None,
+        *,
+        schema_data: bytes | None = None,
+        schema_encoding: str = "ros2msg",
+        type_hash_str: str | None = None,
+    ) -> int:
         """Register a topic (once); returns its channel id. QoS defaults to reliable/volatile depth 10.
 
         `schema_data` (with `schema_encoding`) copies a schema verbatim (recover) instead of building it
@@ -167,8 +210,9 @@ class BagWriter:
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
     # -- data ----------------------------------------------------------------------------------------
-    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
-              sequence: int = 0) -> None:
+    def write(
+        self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None, sequence: int = 0
+    ) -> None:
         """Append one serialized (CDR) message; closes the chunk first if it already spans the chunk duration."""
         now = time.monotonic_ns() if self._wall else 0
         if self._chunk_open_wall is None:
@@ -176,9 +220,13 @@ class BagWriter:
         elif now - self._chunk_open_wall >= self._chunk_ns or log_time_ns - self._chunk_first_log >= self._chunk_ns:
             self._flush_chunk()
             self._chunk_open_wall, self._chunk_first_log = now, log_time_ns
-        self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
-                                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-                                 sequence=sequence)
+        self._writer.add_message(
+            channel_id=channel_id,
+            log_time=log_time_ns,
+            data=data,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+            sequence=sequence,
+        )
         self._topics[channel_id].count += 1
         if self._t_min is None or log_time_ns < self._t_min:
             self._t_min = log_time_ns
@@ -187,7 +235,11 @@ class BagWriter:
 
     def tick(self) -> None:
         """Close the open chunk if it is older than the chunk duration (call it from a timer when idle)."""
-        if self._wall and self._chunk_open_wall is not None and time.monotonic_ns() - self._chunk_open_wall >= self._chunk_ns:
+        if (
+            self._wall
+            and self._chunk_open_wall is not None
+            and time.monotonic_ns() - self._chunk_open_wall >= self._chunk_ns
+        ):
             self._flush_chunk()
             self._chunk_open_wall = None
 
@@ -228,11 +280,19 @@ class BagWriter:
         """Finish the file (summary, footer), write metadata.yaml for a directory, and rename if atomic."""
         if self._closed:
             return
-        info = bag_metadata(os.path.basename(self.final_file), list(self._topics.values()), self._t_min or 0,
-                            max(0, self._t_max - (self._t_min or 0)))
-        self._writer.add_metadata("rosbag2", {
-            "serialized_metadata": yaml.safe_dump(info, default_flow_style=False, sort_keys=False).strip(),
-            "ros_distro": ROS_DISTRO})
+        info = bag_metadata(
+            os.path.basename(self.final_file),
+            list(self._topics.values()),
+            self._t_min or 0,
+            max(0, self._t_max - (self._t_min or 0)),
+        )
+        self._writer.add_metadata(
+            "rosbag2",
+            {
+                "serialized_metadata": yaml.safe_dump(info, default_flow_style=False, sort_keys=False).strip(),
+                "ros_distro": ROS_DISTRO,
+            },
+        )
         self._writer.finish()
         self._fh.flush()
         self._stop_fsync_thread()
@@ -278,7 +338,9 @@ class BagWriter:
             self.close()
 
 
-def bag_metadata(file_name: str, topics: Sequence[_Topic | SimpleNamespace], start_ns: int, duration_ns: int) -> dict[str, Any]:
+def bag_metadata(
+    file_name: str, topics: Sequence[_Topic | SimpleNamespace], start_ns: int, duration_ns: int
+) -> dict[str, Any]:
     """rosbag2 `rosbag2_bagfile_information` (metadata v9) for one MCAP file."""
     count = sum(t.count for t in topics)
     return {
@@ -288,16 +350,29 @@ def bag_metadata(file_name: str, topics: Sequence[_Topic | SimpleNamespace], sta
         "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
         "message_count": int(count),
         "topics_with_message_count": [
-            {"topic_metadata": {"name": t.topic, "type": t.type, "serialization_format": "cdr",
-                                "offered_qos_profiles": t.qos_list, "type_description_hash": t.hash},
-             "message_count": int(t.count)}
+            {
+                "topic_metadata": {
+                    "name": t.topic,
+                    "type": t.type,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": t.qos_list,
+                    "type_description_hash": t.hash,
+                },
+                "message_count": int(t.count),
+            }
             for t in topics
         ],
         "compression_format": "",
         "compression_mode": "",
         "relative_file_paths": [file_name],
-        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
-                   "duration": {"nanoseconds": int(duration_ns)}, "message_count": int(count)}],
+        "files": [
+            {
+                "path": file_name,
+                "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
+                "duration": {"nanoseconds": int(duration_ns)},
+                "message_count": int(count),
+            }
+        ],
         "custom_data": None,
         "ros_distro": ROS_DISTRO,
     }

@@ -5,6 +5,7 @@ Column names are the same unit-suffixed names as in the CSV (`p_clutch_Pa`; a fi
 (`unit: Pa`), and the log's `key: value` metadata is a JSON object under the schema key `clutch_sim.metadata`
 (order kept). Values are stored as written: a CSV -> Parquet -> CSV round trip is bit for bit.
 """
+
 from __future__ import annotations
 
 import json
@@ -24,8 +25,9 @@ METADATA_KEY = b"clutch_sim.metadata"
 UNIT_KEY = b"unit"
 
 
-def write_bench_parquet(path: str, columns: Mapping[str, np.ndarray],
-                        metadata: Mapping[str, str] | None = None) -> None:
+def write_bench_parquet(
+    path: str, columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None
+) -> None:
     """Write SI columns (time first) and metadata as Parquet (zstd); temp file + rename, nothing partial."""
     fields, arrays = [], []
     for name, vals in columns.items():
@@ -78,8 +80,9 @@ def _si_field(path: str, fld: pa.Field) -> tuple[str, float]:
         raise CodecError(f"{path}: column '{fld.name}': unknown unit suffix '{exc.args[0]}'") from None
     unit = (fld.metadata or {}).get(UNIT_KEY)
     if unit is not None and unit.decode("utf-8", "replace") != split_unit(fld.name)[1]:
-        raise CodecError(f"{path}: column '{fld.name}': field unit {unit.decode('utf-8', 'replace')!r} "
-                         f"contradicts the name's suffix")
+        raise CodecError(
+            f"{path}: column '{fld.name}': field unit {unit.decode('utf-8', 'replace')!r} contradicts the name's suffix"
+        )
     return name, fac
 
 

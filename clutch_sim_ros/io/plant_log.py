@@ -5,6 +5,7 @@ input (the wet clutch's supply pressure) is the median of its column, else the m
 `<name>_setpoint_<unit>` (bar accepted for Pa), else the plant's default. Used by the diagnosis
 (analysis/dataset.py), `clutch-sim simulate` and the replay node alike.
 """
+
 from __future__ import annotations
 
 from typing import Mapping
@@ -23,8 +24,13 @@ def required_columns(plant: PlantModel) -> tuple[str, ...]:
     return ("time_s",) + tuple(s.column for s in plant.command_inputs())
 
 
-def log_inputs(plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str,
-               overrides: Mapping[str, float] | None = None) -> dict[str, np.ndarray | float]:
+def log_inputs(
+    plant: PlantModel,
+    log: BenchLog,
+    params: Mapping[str, float],
+    path: str,
+    overrides: Mapping[str, float] | None = None,
+) -> dict[str, np.ndarray | float]:
     """A log's inputs for `plant`: command columns as logged, conditions as set points (median, metadata, default)."""
     inputs: dict[str, np.ndarray | float] = {}
     for sig in plant.inputs:
@@ -36,8 +42,10 @@ def log_inputs(plant: PlantModel, log: BenchLog, params: Mapping[str, float], pa
         elif sig.role == "condition":
             inputs[sig.name] = _setpoint(log, sig.name, sig.unit, plant.default_input(sig, params), path)
         else:
-            raise CodecError(f"{path}: missing column '{sig.column}' (input {sig.name} of plant {plant.id}, "
-                             f"or the same quantity in another unit)")
+            raise CodecError(
+                f"{path}: missing column '{sig.column}' (input {sig.name} of plant {plant.id}, "
+                f"or the same quantity in another unit)"
+            )
     return inputs
 
 

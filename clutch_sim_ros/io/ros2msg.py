@@ -6,6 +6,7 @@ rosbags, Foxglove) rebuild the decoder from that text alone, so it must be compl
 from the installed interface packages' share dirs (`<prefix>/share/<pkg>/msg/<Type>.msg`); the type hash
 (RIHS01) from the `<Type>.json` type description rosidl installs beside it.
 """
+
 from __future__ import annotations
 
 import functools
@@ -19,10 +20,25 @@ from ..errors import CodecError
 __all__ = ["normalize_type", "msg_definition", "type_hash", "share_dirs", "SEPARATOR"]
 
 SEPARATOR = "=" * 80
-PRIMITIVES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-    "int64", "uint64", "string", "wstring",
-})
+PRIMITIVES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    }
+)
 _TYPE_RE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:msg/)?([A-Za-z][A-Za-z0-9_]*)$")
 
 
@@ -59,7 +75,9 @@ def _msg_text(full_type: str) -> str:
     pkg, _, name = full_type.split("/")
     path = _find(pkg, name, "msg")
     if path is None:
-        raise CodecError(f"message type {full_type}: no {pkg}/msg/{name}.msg under {', '.join(share_dirs()) or '(no share dir)'}")
+        raise CodecError(
+            f"message type {full_type}: no {pkg}/msg/{name}.msg under {', '.join(share_dirs()) or '(no share dir)'}"
+        )
     with open(path, encoding="utf-8") as fh:
         return fh.read()
 
@@ -72,8 +90,8 @@ def _dependencies(pkg: str, text: str) -> list[str]:
         if not line:
             continue
         ftype = line.split()[0]
-        ftype = re.sub(r"\[.*?\]$", "", ftype)          # arrays
-        ftype = re.sub(r"<=\d+$", "", ftype)            # bounded strings
+        ftype = re.sub(r"\[.*?\]$", "", ftype)  # arrays
+        ftype = re.sub(r"<=\d+$", "", ftype)  # bounded strings
         if ftype in PRIMITIVES:
             continue
         if "/" in ftype:

@@ -3,6 +3,7 @@
 The registry maps an effect id to ("module", "Class"), imported only when asked for (python-can's
 BACKENDS pattern); third-party effects register through the `clutch_sim_ros.effects` entry-point group.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -65,8 +66,9 @@ def effects_for(plant: "PlantModel") -> list[str]:
     return [e for e in effect_ids() if not get_effect(e).not_applicable(plant)]
 
 
-def validate_effects(effects: Mapping[str, Mapping[str, float]], src: str = "<memory>",
-                     plant: "PlantModel | None" = None) -> None:
+def validate_effects(
+    effects: Mapping[str, Mapping[str, float]], src: str = "<memory>", plant: "PlantModel | None" = None
+) -> None:
     for eid, values in effects.items():
         try:
             eff = get_effect(eid)

@@ -8,6 +8,7 @@ Each array form has a `Stream` twin that computes the same values one sample at 
 stepper): `reset(x0)` starts it in steady state at x0 and returns the output there, `step(x, dt)` takes the next
 sample dt after the previous one and returns the output.
 """
+
 from __future__ import annotations
 
 import math

@@ -26,6 +26,7 @@ Implementer contract:
    lag with no lag share is a pure delay, i.e. a dead time): the diagnosis then prefers the simpler one
    unless the extra freedom is very strongly evidenced.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -49,7 +50,7 @@ class EffectParam:
     max: float
     unit: str
     doc: str = ""
-    log_scale: bool = False   # fit in log space (parameters spanning decades)
+    log_scale: bool = False  # fit in log space (parameters spanning decades)
 
 
 class Effect:
@@ -59,11 +60,11 @@ class Effect:
     title: ClassVar[str] = ""
     seed: ClassVar[str] = ""
     params: ClassVar[tuple[EffectParam, ...]] = ()
-    nests: ClassVar[dict[str, dict[str, float]]] = {}   # simpler effect id -> the parameter values that reduce to it
-    plants: ClassVar[tuple[str, ...]] = ()               # plant ids it is meant for (empty: any that has what it needs)
-    hooks: ClassVar[tuple[str, ...]] = ()                # plant hooks it writes
-    input_unit: ClassVar[str | None] = None              # it transforms the command inputs with this unit ("*": any)
-    output_unit: ClassVar[str | None] = None             # it transforms the measured outputs with this unit ("*": any)
+    nests: ClassVar[dict[str, dict[str, float]]] = {}  # simpler effect id -> the parameter values that reduce to it
+    plants: ClassVar[tuple[str, ...]] = ()  # plant ids it is meant for (empty: any that has what it needs)
+    hooks: ClassVar[tuple[str, ...]] = ()  # plant hooks it writes
+    input_unit: ClassVar[str | None] = None  # it transforms the command inputs with this unit ("*": any)
+    output_unit: ClassVar[str | None] = None  # it transforms the measured outputs with this unit ("*": any)
 
     def apply_hooks(self, values: Mapping[str, float], hooks: "Hooks") -> None:  # noqa: B027 - optional hook
         """Write the plant's in-loop hooks by name (in place)."""

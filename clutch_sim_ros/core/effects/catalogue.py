@@ -5,6 +5,7 @@ bounded physical parameters; each module's docstring gives the physics, seed and
 (docs/effects.md collects them). With every parameter at its `default` the plant is exactly the nominal one (the strength parameter defaults to its "off" value 0);
 each class has a `typical` dict of a representative, visible strength (a good fit start).
 """
+
 from __future__ import annotations
 
 __all__ = ["CATALOGUE"]

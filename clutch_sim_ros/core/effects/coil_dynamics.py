@@ -9,6 +9,7 @@ hold) for piecewise-linear commands. Off value: tau_coil = 0 (identity).
 How it shows in a log: slower, rounded pressure edges — a longer fill, the rise to the step level
 late by ~tau_coil, a slower release; static levels (staircase holds) are unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

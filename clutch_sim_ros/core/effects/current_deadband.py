@@ -17,6 +17,7 @@ the holds reached going up lie about 2 r * slope below those reached going down 
 (0.005 A ~ 0.2 bar), and after each reversal the pressure waits for the command to cross the play. The
 calibrated F_0 / k_a run to their bounds trying to absorb the offset, and cannot absorb the up/down gap.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping
@@ -63,9 +64,15 @@ class CurrentDeadband(Effect):
     seed = "seed 004 (threshold current i0 of the current-to-pressure law)"
     params = (
         EffectParam("deadband_A", 0.0, 0.0, 0.15, "A", "command current lost in the driver deadband"),
-        EffectParam("hysteresis_half_A", 0.0, 0.0, 0.03, "A",
-                    "half-width of the driver/magnetic play: switch-on at deadband + h, switch-off at deadband - h "
-                    "(capped at deadband_A)"),
+        EffectParam(
+            "hysteresis_half_A",
+            0.0,
+            0.0,
+            0.03,
+            "A",
+            "half-width of the driver/magnetic play: switch-on at deadband + h, switch-off at deadband - h "
+            "(capped at deadband_A)",
+        ),
     )
     typical: ClassVar[dict[str, float]] = {"deadband_A": 0.035, "hysteresis_half_A": 0.006}
     input_unit: ClassVar[str | None] = "A"

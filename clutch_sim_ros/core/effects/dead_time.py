@@ -15,6 +15,7 @@ How it shows in a log: every command edge answers late by the same time — the 
 release and the shift ramp are all shifted right by T_d with unchanged shape; the residual is a pair of
 opposite-sign spikes at every edge (derivative-shaped), zero in steady holds.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,7 +43,6 @@ class DeadTime(Effect):
     def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
         _, rest = _split(t, float(values["delay_s"]))
         return delay(t, pressure, rest)
-
 
     # streams: the node steps on a uniform grid, so the split is the offline one at the step size
     def input_stream(self, values: Mapping[str, float]) -> Stream:

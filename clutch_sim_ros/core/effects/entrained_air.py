@@ -8,6 +8,7 @@ How it shows in a log: the clutch takes more oil before pressure builds — a lo
 softer, slower rise through engagement (most visible at low pressure, 0-3 bar, on the step and the
 shift's fast-fill); release slower at low pressure; static levels unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

@@ -7,6 +7,7 @@ How it shows in a log: the valve has to keep feeding the leak, so the regulated 
 below the nominal static curve, more at higher pressure (an offset growing with p); after release the
 pressure decays faster; fill and edges almost unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

@@ -9,6 +9,7 @@ How it shows in a log: delayed/oscillatory fill onset, an overshoot and ringing 
 damped by R_line) after fast command edges — the fast-fill pulse and the step — and a pressure drop
 R_line * Q while oil flows; static holds unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

@@ -9,6 +9,7 @@ How it shows in a log: the stroke plateau after the fill sits higher by F_seal /
 and the piston-return plateau after the release lower by the same amount — a hysteresis in the
 1-2 bar band; the hold levels are unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

@@ -16,6 +16,7 @@ How it shows in a log: every fast pressure edge is rounded and late (fill jump, 
 with no change of the static levels and — unlike dead_time/coil_dynamics — the lag also rounds the
 plant's own fast features (the stroke knee, the overshoot peak is lower).
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping
@@ -30,8 +31,10 @@ class SensorLag(Effect):
     id = "sensor_lag"
     title = "pressure-sensor lag"
     seed = "seed 003 (measurement chain)"
-    params = (EffectParam("latency_sensor_s", 0.0, 0.0, 0.05, "s", "total measurement-chain latency (lag + delay)"),
-              EffectParam("lag_share", 1.0, 0.0, 1.0, "1", "share of the latency that is first-order lag"))
+    params = (
+        EffectParam("latency_sensor_s", 0.0, 0.0, 0.05, "s", "total measurement-chain latency (lag + delay)"),
+        EffectParam("lag_share", 1.0, 0.0, 1.0, "1", "share of the latency that is first-order lag"),
+    )
     typical: ClassVar[dict[str, float]] = {"latency_sensor_s": 0.005, "lag_share": 0.5}
     # no lag share: a pure delay, which from the pressure alone is the command dead time (time-invariant plant)
     nests: ClassVar[dict[str, dict[str, float]]] = {"dead_time": {"lag_share": 0.0}}

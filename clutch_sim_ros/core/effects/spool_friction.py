@@ -9,6 +9,7 @@ How it shows in a log: hysteresis of the static current-pressure curve — on a 
 pressure levels reached going up lie above those going down by about 2 F_c / (A_C - A_D)
 (0.1 N ~ 0.14 bar each way); small sticky offsets in holds, otherwise edges unchanged.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping
@@ -23,8 +24,15 @@ class SpoolFriction(Effect):
     seed = "seed 004 (Coulomb / viscous / Stribeck valve friction)"
     params = (
         EffectParam("F_coulomb_N", 0.0, 0.0, 2.0, "N", "Coulomb friction force on the spool"),
-        EffectParam("v_eps_mps", 1.0e-4, 1.0e-5, 1.0e-2, "m/s", "creep velocity of the regularised friction law "
-                    "(below it the spool sticks)", log_scale=True),
+        EffectParam(
+            "v_eps_mps",
+            1.0e-4,
+            1.0e-5,
+            1.0e-2,
+            "m/s",
+            "creep velocity of the regularised friction law (below it the spool sticks)",
+            log_scale=True,
+        ),
     )
     typical: ClassVar[dict[str, float]] = {"F_coulomb_N": 0.15, "v_eps_mps": 1.0e-4}
     hooks: ClassVar[tuple[str, ...]] = ("F_coulomb", "v_eps")

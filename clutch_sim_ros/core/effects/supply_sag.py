@@ -8,6 +8,7 @@ How it shows in a log: a slower fill and a lower, later first pressure rise on t
 fast-fill pulse (largest flows), recovering within a few tau_sup; holds unchanged. The logged supply
 sensor sits upstream at the regulator, so p_supply itself does not show the sag.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar, Mapping

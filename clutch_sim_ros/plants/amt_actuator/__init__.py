@@ -4,6 +4,7 @@ disk spring's counterforce F(s) as a table, pressure build-up with the feed line
 
 The equations live in `kernel.py`, the parameters in `params.py`; docs/plants/amt_actuator.md describes both.
 """
+
 from __future__ import annotations
 
 from typing import Callable, ClassVar, Mapping
@@ -18,9 +19,9 @@ __all__ = ["AmtActuator", "PHASES", "label_phases", "static_threshold", "static_
 
 PHASES = ("rest", "fill", "engagement", "hold", "release")
 REST, FILL, ENGAGEMENT, HOLD, RELEASE = range(len(PHASES))
-CURRENT_OFF = 0.05      # A: at or below it the command counts as off
-RATE_HOLD = 2.0e5       # Pa/s: below it the cylinder pressure counts as settled
-SPEED_HOLD = 2.0e-3     # m/s: below it the piston counts as at rest
+CURRENT_OFF = 0.05  # A: at or below it the command counts as off
+RATE_HOLD = 2.0e5  # Pa/s: below it the cylinder pressure counts as settled
+SPEED_HOLD = 2.0e-3  # m/s: below it the piston counts as at rest
 
 
 def static_slope(params: Mapping[str, float]) -> float:
@@ -55,7 +56,7 @@ def label_phases(t, current, p_cyl, x_piston, params) -> np.ndarray:
     dcur = np.diff(cur, prepend=cur[0])
     direction = np.zeros(cur.size)
     last = 0.0
-    for k in range(cur.size):   # direction of the most recent command change
+    for k in range(cur.size):  # direction of the most recent command change
         last = 1.0 if dcur[k] > 1e-6 else (-1.0 if dcur[k] < -1e-6 else last)
         direction[k] = last
     on = cur > CURRENT_OFF
@@ -101,8 +102,15 @@ class AmtActuator(PlantModel):
         Signal("F_counter", "N", "clutch counterforce F(s) on the piston (seed eq. 9)"),
         Signal("p_supply", "Pa", "supply pressure at the valve"),
     )
-    sim_columns: ClassVar[tuple[str, ...]] = ("p_cyl", "x_piston", "q_valve", "x_plunger", "p_sense", "current",
-                                              "F_counter")
+    sim_columns: ClassVar[tuple[str, ...]] = (
+        "p_cyl",
+        "x_piston",
+        "q_valve",
+        "x_plunger",
+        "p_sense",
+        "current",
+        "F_counter",
+    )
     hooks = (
         HookSpec("F_coulomb", "N", "extra Coulomb plunger friction, F = F_c tanh(v / v_eps)"),
         HookSpec("v_eps", "m/s", "smoothing velocity of the extra friction (1e-3 when zero)"),
@@ -113,13 +121,14 @@ class AmtActuator(PlantModel):
     namespace = "amt"
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = PROFILES
     derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {
-        "i0": static_threshold, "K_static": static_slope}
+        "i0": static_threshold,
+        "K_static": static_slope,
+    }
 
     def _load_kernel(self) -> PlantKernel:
         from . import kernel as K
 
-        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest,
-                           K.check)
+        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest, K.check)
 
     def validate(self, values: Mapping[str, float]) -> str:
         if values["F_s_pl"] > 0.0 and values["F_s_pl"] < values["F_c_pl"]:
@@ -136,8 +145,9 @@ class AmtActuator(PlantModel):
         return label_phases(t, inputs["current_cmd"], outputs["p_cyl"], outputs.get("x_piston"), params)
 
 
-def plot_traces(t, inputs: Mapping[str, np.ndarray], outputs: Mapping[str, np.ndarray], path: str,
-                title: str = "amt_actuator") -> None:
+def plot_traces(
+    t, inputs: Mapping[str, np.ndarray], outputs: Mapping[str, np.ndarray], path: str, title: str = "amt_actuator"
+) -> None:
     """Current, cylinder pressure, piston travel and valve flow over time, into an image file."""
     import matplotlib
 

@@ -32,6 +32,7 @@ All switches are smooth (softplus/sigmoid edges and stops, tanh friction directi
 implicit integrator sees no discontinuity; the analytic Jacobian is checked against finite differences
 (test/plants/test_amt_actuator.py).
 """
+
 from __future__ import annotations
 
 import math
@@ -44,20 +45,58 @@ from .params import DISK_SPRING_NODES, PARAMS
 _IX = {p.name: k for k, p in enumerate(PARAMS)}
 NPARAM = len(PARAMS)
 RHO, K_OIL, BETA_SEN, C_D, DP_TR = _IX["rho"], _IX["K_oil"], _IX["beta_sen"], _IX["C_d"], _IX["dp_tr"]
-TAU_I, C_MAG, DL_DX, DITHER_AMP, DITHER_FREQ = (_IX["tau_i"], _IX["c_mag"], _IX["dL_dx"], _IX["dither_amp"],
-                                                _IX["dither_freq"])
-M_PL, K_PL, F_SPRING0, A_S, A_R, A_0, A_SL = (_IX["m_pl"], _IX["k_pl"], _IX["F_spring0"], _IX["A_s"], _IX["A_r"],
-                                              _IX["A_0"], _IX["A_sl"])
+TAU_I, C_MAG, DL_DX, DITHER_AMP, DITHER_FREQ = (
+    _IX["tau_i"],
+    _IX["c_mag"],
+    _IX["dL_dx"],
+    _IX["dither_amp"],
+    _IX["dither_freq"],
+)
+M_PL, K_PL, F_SPRING0, A_S, A_R, A_0, A_SL = (
+    _IX["m_pl"],
+    _IX["k_pl"],
+    _IX["F_spring0"],
+    _IX["A_s"],
+    _IX["A_r"],
+    _IX["A_0"],
+    _IX["A_sl"],
+)
 X_OV = _IX["x_ov"]
-V_SEN, G_SEN, W_PL, X_EPS, X_PL_MAX, K_STOP_PL, D_STOP_PL = (_IX["V_sen"], _IX["G_sen"], _IX["w_pl"], _IX["x_eps"],
-                                                             _IX["x_pl_max"], _IX["K_stop_pl"], _IX["D_stop_pl"])
-F_C_PL, F_S_PL, V_S_PL, B_PL, SIGMA0, SIGMA1, V_REG = (_IX["F_c_pl"], _IX["F_s_pl"], _IX["v_s_pl"], _IX["b_pl"],
-                                                       _IX["sigma0_pl"], _IX["sigma1_pl"], _IX["v_reg"])
-A_P, M_P, F_C_P, F_S_P, V_S_P, B_P, V_EPS_P = (_IX["A_p"], _IX["m_p"], _IX["F_c_p"], _IX["F_s_p"], _IX["v_s_p"],
-                                               _IX["b_p"], _IX["v_eps_p"])
+V_SEN, G_SEN, W_PL, X_EPS, X_PL_MAX, K_STOP_PL, D_STOP_PL = (
+    _IX["V_sen"],
+    _IX["G_sen"],
+    _IX["w_pl"],
+    _IX["x_eps"],
+    _IX["x_pl_max"],
+    _IX["K_stop_pl"],
+    _IX["D_stop_pl"],
+)
+F_C_PL, F_S_PL, V_S_PL, B_PL, SIGMA0, SIGMA1, V_REG = (
+    _IX["F_c_pl"],
+    _IX["F_s_pl"],
+    _IX["v_s_pl"],
+    _IX["b_pl"],
+    _IX["sigma0_pl"],
+    _IX["sigma1_pl"],
+    _IX["v_reg"],
+)
+A_P, M_P, F_C_P, F_S_P, V_S_P, B_P, V_EPS_P = (
+    _IX["A_p"],
+    _IX["m_p"],
+    _IX["F_c_p"],
+    _IX["F_s_p"],
+    _IX["v_s_p"],
+    _IX["b_p"],
+    _IX["v_eps_p"],
+)
 S_MAX, K_STOP_P, D_STOP_P, S_EPS, V_0 = _IX["s_max"], _IX["K_stop_p"], _IX["D_stop_p"], _IX["s_eps"], _IX["V_0"]
-F_RET0, K_RET, S_FREE, F_DS1, F_DS_SCALE = (_IX["F_ret0"], _IX["k_ret"], _IX["s_free"], _IX["F_ds_01"],
-                                            _IX["F_ds_scale"])
+F_RET0, K_RET, S_FREE, F_DS1, F_DS_SCALE = (
+    _IX["F_ret0"],
+    _IX["k_ret"],
+    _IX["s_free"],
+    _IX["F_ds_01"],
+    _IX["F_ds_scale"],
+)
 P_TANK, P_S_NOM = _IX["p_tank"], _IX["p_s_nominal"]
 
 # ---- hooks (order = AmtActuator.hooks) ----
@@ -72,10 +111,25 @@ OUT_P, OUT_S, OUT_Q, OUT_X, OUT_V, OUT_PS, OUT_I, OUT_FFR, OUT_VP, OUT_FCNT, OUT
 NOUT = 11
 
 # ---- derived constants ----
-NT = DISK_SPRING_NODES + 1          # table nodes including F(0) = 0 at contact
-D_KOR, D_DPTR2, D_INV_TAU, D_INV_MPL, D_INV_MP, D_W2PI, D_INV_VS2, D_INV_VSP2, D_INV_VEPS, D_INV_VEPSP, \
-    D_INV_XEPS, D_INV_SEPS, D_DU, D_INV_DU, D_VREG2 = range(15)
-D_F = 15                            # [D_F, D_F + NT): table values (scaled), then NT slopes [N/m]
+NT = DISK_SPRING_NODES + 1  # table nodes including F(0) = 0 at contact
+(
+    D_KOR,
+    D_DPTR2,
+    D_INV_TAU,
+    D_INV_MPL,
+    D_INV_MP,
+    D_W2PI,
+    D_INV_VS2,
+    D_INV_VSP2,
+    D_INV_VEPS,
+    D_INV_VEPSP,
+    D_INV_XEPS,
+    D_INV_SEPS,
+    D_DU,
+    D_INV_DU,
+    D_VREG2,
+) = range(15)
+D_F = 15  # [D_F, D_F + NT): table values (scaled), then NT slopes [N/m]
 D_M = D_F + NT
 ND = D_M + NT
 NWS = 1
@@ -147,8 +201,9 @@ def _counterforce(D, P, s):
     m0 = D[D_M + j] * du
     m1 = D[D_M + j + 1] * du
     val = (2 * t3 - 3 * t2 + 1) * f0 + (t3 - 2 * t2 + tau) * m0 + (-2 * t3 + 3 * t2) * f1 + (t3 - t2) * m1
-    dval = ((6 * t2 - 6 * tau) * f0 + (3 * t2 - 4 * tau + 1) * m0 + (-6 * t2 + 6 * tau) * f1
-            + (3 * t2 - 2 * tau) * m1) * D[D_INV_DU]
+    dval = (
+        (6 * t2 - 6 * tau) * f0 + (3 * t2 - 4 * tau + 1) * m0 + (-6 * t2 + 6 * tau) * f1 + (3 * t2 - 2 * tau) * m1
+    ) * D[D_INV_DU]
     return f + val, df + dval
 
 
@@ -162,12 +217,18 @@ def _lugre(P, D, v, z, friction):
     ev = math.exp(-v * v * D[D_INV_VS2])
     g = P[F_C_PL] + (P[F_S_PL] - P[F_C_PL]) * ev
     dg = -2.0 * v * D[D_INV_VS2] * (P[F_S_PL] - P[F_C_PL]) * ev
-    a = math.sqrt(v * v + D[D_VREG2])   # regularised |v|
+    a = math.sqrt(v * v + D[D_VREG2])  # regularised |v|
     zd = v - P[SIGMA0] * a * z / g
     dz_dv = 1.0 - P[SIGMA0] * z * (v / a * g - a * dg) / (g * g)
     dz_dz = -P[SIGMA0] * a / g
-    return (P[SIGMA0] * z + P[SIGMA1] * zd + P[B_PL] * v, zd, P[SIGMA1] * dz_dv + P[B_PL],
-            P[SIGMA0] + P[SIGMA1] * dz_dz, dz_dv, dz_dz)
+    return (
+        P[SIGMA0] * z + P[SIGMA1] * zd + P[B_PL] * v,
+        zd,
+        P[SIGMA1] * dz_dv + P[B_PL],
+        P[SIGMA0] + P[SIGMA1] * dz_dz,
+        dz_dv,
+        dz_dz,
+    )
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -234,8 +295,9 @@ def _rhs(P, D, aug, t, y, i_cmd, p_s, f, J, want_jac):
     fst, dfst_dx, dfst_dv = _stops(x, v, -P[X_PL_MAX], P[X_PL_MAX], P[K_STOP_PL], P[D_STOP_PL], D[D_INV_XEPS])
     imp = D[D_INV_MPL]
     f[IX_X] = v
-    f[IX_V] = (fmag + p_s * P[A_S] - pt * P[A_R] - p * P[A_0] - ps * P[A_SL] - P[K_PL] * x - P[F_SPRING0]
-               - ffr + fst) * imp
+    f[IX_V] = (
+        fmag + p_s * P[A_S] - pt * P[A_R] - p * P[A_0] - ps * P[A_SL] - P[K_PL] * x - P[F_SPRING0] - ffr + fst
+    ) * imp
 
     # sensing chamber
     vsen = P[V_SEN] - P[A_SL] * x

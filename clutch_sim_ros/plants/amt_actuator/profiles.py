@@ -1,10 +1,11 @@
 """Built-in input profiles of the AMT clutch actuator (1 kHz, current quantised to 1 mA like a bench log).
 
-    engage  ~2 s: rest, a step to the fill current (the piston crosses the free travel and touches the disk
-            spring), a ramp through the disk spring's peak to the end stop (the clutch opens), hold, a ramp
-            down and the release to 0 A (the disk spring pushes the piston home: the clutch closes again)
-    ramp    a slow triangle 0.5 A -> 1.6 A -> 0.5 A (the static law's hysteresis; 8 s by default)
+engage  ~2 s: rest, a step to the fill current (the piston crosses the free travel and touches the disk
+        spring), a ramp through the disk spring's peak to the end stop (the clutch opens), hold, a ramp
+        down and the release to 0 A (the disk spring pushes the piston home: the clutch closes again)
+ramp    a slow triangle 0.5 A -> 1.6 A -> 0.5 A (the static law's hysteresis; 8 s by default)
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,8 +25,9 @@ def engage_profile(duration: float | None = None, rate: float = 1000.0) -> tuple
     return t, {"current_cmd": np.round(_piecewise(t, knots_t, knots_i), 3)}
 
 
-def ramp_profile(duration: float | None = None, rate: float = 1000.0, lo: float = 0.5,
-                 hi: float = 1.6) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def ramp_profile(
+    duration: float | None = None, rate: float = 1000.0, lo: float = 0.5, hi: float = 1.6
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Slow triangle lo -> hi -> lo (A) after 0.2 s at lo, then 0.2 s at lo; 8 s by default."""
     T = 8.0 if duration is None else duration
     t = _grid(T, rate)

@@ -3,6 +3,7 @@ four PWM solenoid valves, pressure control valves, clutches with accumulators, t
 regulator (Watechagit & Srinivasan, SAE 2001). The equations live in `kernel.py`, the parameters in
 `params.py`, the application chart and the TCU shift scheduler in `schedule.py`; docs/plants/shift_hydraulics.md.
 """
+
 from __future__ import annotations
 
 from typing import Callable, ClassVar, Mapping
@@ -46,9 +47,15 @@ def _states() -> tuple[StateSpec, ...]:
 
 
 def _outputs() -> tuple[Signal, ...]:
-    out = [Signal(f"p_{c}", "Pa", f"{c} clutch pressure", measured=True, topic=f"clutch_{c.lower()}/pressure") for c in K.CLUTCHES]
+    out = [
+        Signal(f"p_{c}", "Pa", f"{c} clutch pressure", measured=True, topic=f"clutch_{c.lower()}/pressure")
+        for c in K.CLUTCHES
+    ]
     out.append(Signal("p_line", "Pa", "line pressure", measured=True, topic="line_pressure"))
-    out += [Signal(f"p_cmd_{c}", "Pa", f"{c} command pressure", topic=f"clutch_{c.lower()}/command_pressure") for c in K.CLUTCHES]
+    out += [
+        Signal(f"p_cmd_{c}", "Pa", f"{c} command pressure", topic=f"clutch_{c.lower()}/command_pressure")
+        for c in K.CLUTCHES
+    ]
     out += [Signal(f"x_clutch_{c}", "m", f"{c} clutch piston position") for c in K.CLUTCHES]
     out += [Signal(f"x_acc_{c}", "m", f"{c} accumulator piston position") for c in K.CLUTCHES]
     out += [Signal(f"i_sol_{c}", "A", f"{c} solenoid current (cycle mean when averaged)") for c in K.CLUTCHES]
@@ -63,10 +70,24 @@ class ShiftHydraulics(PlantModel):
     params: ClassVar[tuple[ParamSpec, ...]] = PARAMS
     states: ClassVar[tuple[StateSpec, ...]] = _states()
     inputs: ClassVar[tuple[Signal, ...]] = tuple(
-        Signal(f"duty_{c}", "1", f"{c} solenoid PWM duty cycle (0 = off: normally open, full pressure)",
-               role="command", topic=f"clutch_{c.lower()}/duty") for c in K.CLUTCHES) + (
-        Signal("n_pump", "rad/s", "pump (engine) speed", role="condition", default_param="n_pump_nominal",
-               topic="pump_speed"),)
+        Signal(
+            f"duty_{c}",
+            "1",
+            f"{c} solenoid PWM duty cycle (0 = off: normally open, full pressure)",
+            role="command",
+            topic=f"clutch_{c.lower()}/duty",
+        )
+        for c in K.CLUTCHES
+    ) + (
+        Signal(
+            "n_pump",
+            "rad/s",
+            "pump (engine) speed",
+            role="condition",
+            default_param="n_pump_nominal",
+            topic="pump_speed",
+        ),
+    )
     outputs: ClassVar[tuple[Signal, ...]] = _outputs()
     envelope = {"p": (-1e8, 1e8)}
     namespace = "shift"
@@ -74,8 +95,7 @@ class ShiftHydraulics(PlantModel):
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = _schedule.PROFILES
 
     def _load_kernel(self) -> PlantKernel:
-        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest,
-                           K.check)
+        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest, K.check)
 
     def validate(self, values):
         if values["A_cmd"] <= values["A_fb"] * 0.5:

@@ -22,6 +22,7 @@ flux and plunger are replaced by their PWM-cycle average (the plunger rests on o
 stops' share of the cycle is the duty corrected by the coil's pull-in and drop-out delays, see
 docs/plants/shift_hydraulics.md): the 12 solenoid states are then inactive and 40 states are integrated.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,28 +36,154 @@ NCL = 4
 
 # ---- parameter vector layout: the shared parameters, then the per-clutch block for each clutch ----
 SHARED_NAMES = (
-    "rho", "mu", "beta", "delta_lam", "eps_lift", "K_stop", "D_stop", "eps_stop",
-    "pwm_freq", "pwm_switched", "V_bat", "R_coil", "N_coil", "A_pole", "g_res", "x_sol_max", "m_sol", "B_sol",
-    "K_sol", "F_sol0", "d_sol_in", "d_sol_ex", "Cd_sol", "V_cmd",
-    "A_cmd", "A_fb", "m_pcv", "K_pcv", "F_pcv0", "w_pcv", "x_pcv_max", "V_feed", "theta_jet",
-    "d_inc", "m_c", "K_c", "F_c0", "V_c0", "K_pack", "D_pack", "A_a", "m_a", "K_a", "F_a0", "x_a_max",
-    "D_pump", "C_pump_leak", "n_pump_nominal", "V_line", "m_rv", "B_rv", "K_rv", "F_rv_ini", "dA_B", "dA_C",
-    "dA_D", "w_ex1", "x_ex1", "w_ex2", "x_ex2", "C_ex1", "C_ex2", "x_rv_max", "V_B", "d_B", "C_rvB",
-    "A_sw_OD", "A_sw_line", "A_sw_B", "dp_sw",
+    "rho",
+    "mu",
+    "beta",
+    "delta_lam",
+    "eps_lift",
+    "K_stop",
+    "D_stop",
+    "eps_stop",
+    "pwm_freq",
+    "pwm_switched",
+    "V_bat",
+    "R_coil",
+    "N_coil",
+    "A_pole",
+    "g_res",
+    "x_sol_max",
+    "m_sol",
+    "B_sol",
+    "K_sol",
+    "F_sol0",
+    "d_sol_in",
+    "d_sol_ex",
+    "Cd_sol",
+    "V_cmd",
+    "A_cmd",
+    "A_fb",
+    "m_pcv",
+    "K_pcv",
+    "F_pcv0",
+    "w_pcv",
+    "x_pcv_max",
+    "V_feed",
+    "theta_jet",
+    "d_inc",
+    "m_c",
+    "K_c",
+    "F_c0",
+    "V_c0",
+    "K_pack",
+    "D_pack",
+    "A_a",
+    "m_a",
+    "K_a",
+    "F_a0",
+    "x_a_max",
+    "D_pump",
+    "C_pump_leak",
+    "n_pump_nominal",
+    "V_line",
+    "m_rv",
+    "B_rv",
+    "K_rv",
+    "F_rv_ini",
+    "dA_B",
+    "dA_C",
+    "dA_D",
+    "w_ex1",
+    "x_ex1",
+    "w_ex2",
+    "x_ex2",
+    "C_ex1",
+    "C_ex2",
+    "x_rv_max",
+    "V_B",
+    "d_B",
+    "C_rvB",
+    "A_sw_OD",
+    "A_sw_line",
+    "A_sw_B",
+    "dp_sw",
 )
 CLUTCH_NAMES = ("A_c", "x_c_max", "B_c", "B_a", "Cd_inc", "Cd_inf", "Cd_exf", "B_pcv")
 NSH = len(SHARED_NAMES)
 NPC = len(CLUTCH_NAMES)
 NPARAM = NSH + NCL * NPC
 
-RHO, MU, BETA, DELTA, EPS_LIFT, K_STOP, D_STOP, EPS_STOP, \
-    PWM_F, PWM_SW, V_BAT, R_COIL, N_COIL, A_POLE, G_RES, XS_MAX, M_SOL, B_SOL, \
-    K_SOL, F_SOL0, D_SIN, D_SEX, CD_SOL, V_CMD, \
-    A_CMD, A_FB, M_PCV, K_PCV, F_PCV0, W_PCV, XV_MAX, V_FEED, THETA, \
-    D_INC, M_C, K_C, F_C0, V_C0, K_PACK, D_PACK, A_A, M_A, K_A, F_A0, XA_MAX, \
-    D_PUMP, C_PLEAK, N_PUMP_NOM, V_LINE, M_RV, B_RV, K_RV, F_RV0, DA_B, DA_C, \
-    DA_D, W_EX1, X_EX1, W_EX2, X_EX2, C_EX1, C_EX2, XRV_MAX, V_B, D_B, C_RVB, \
-    A_SW_OD, A_SW_L, A_SW_B, DP_SW = range(NSH)
+(
+    RHO,
+    MU,
+    BETA,
+    DELTA,
+    EPS_LIFT,
+    K_STOP,
+    D_STOP,
+    EPS_STOP,
+    PWM_F,
+    PWM_SW,
+    V_BAT,
+    R_COIL,
+    N_COIL,
+    A_POLE,
+    G_RES,
+    XS_MAX,
+    M_SOL,
+    B_SOL,
+    K_SOL,
+    F_SOL0,
+    D_SIN,
+    D_SEX,
+    CD_SOL,
+    V_CMD,
+    A_CMD,
+    A_FB,
+    M_PCV,
+    K_PCV,
+    F_PCV0,
+    W_PCV,
+    XV_MAX,
+    V_FEED,
+    THETA,
+    D_INC,
+    M_C,
+    K_C,
+    F_C0,
+    V_C0,
+    K_PACK,
+    D_PACK,
+    A_A,
+    M_A,
+    K_A,
+    F_A0,
+    XA_MAX,
+    D_PUMP,
+    C_PLEAK,
+    N_PUMP_NOM,
+    V_LINE,
+    M_RV,
+    B_RV,
+    K_RV,
+    F_RV0,
+    DA_B,
+    DA_C,
+    DA_D,
+    W_EX1,
+    X_EX1,
+    W_EX2,
+    X_EX2,
+    C_EX1,
+    C_EX2,
+    XRV_MAX,
+    V_B,
+    D_B,
+    C_RVB,
+    A_SW_OD,
+    A_SW_L,
+    A_SW_B,
+    DP_SW,
+) = range(NSH)
 # per-clutch offsets inside a clutch block (absolute index: NSH + NPC * k + offset)
 C_AC, C_XCM, C_BC, C_BA, C_CDINC, C_CDINF, C_CDEXF, C_BPCV = range(NPC)
 
@@ -74,9 +201,35 @@ NOUT = 4 + 1 + 4 + 4 + 4 + 4
 O_PC, O_PL, O_PCMD, O_XC, O_XA, O_ISOL = 0, 4, 5, 9, 13, 17
 
 # ---- derived constants ----
-D_KL, D_SQ2R, D_IMS, D_IMPCV, D_IMC, D_IMA, D_IMRV, D_BCMD, D_BFEED, D_BLINE, D_BB, D_KPHI, D_IMUA, \
-    D_AIN, D_DHIN, D_AB, D_DHB, D_COS2, D_SH_ON, D_SH_LO, D_SH_HI, D_DMIN, D_DMAX, D_PISIN, D_PISEX, D_XON, \
-    D_XOFF = range(27)
+(
+    D_KL,
+    D_SQ2R,
+    D_IMS,
+    D_IMPCV,
+    D_IMC,
+    D_IMA,
+    D_IMRV,
+    D_BCMD,
+    D_BFEED,
+    D_BLINE,
+    D_BB,
+    D_KPHI,
+    D_IMUA,
+    D_AIN,
+    D_DHIN,
+    D_AB,
+    D_DHB,
+    D_COS2,
+    D_SH_ON,
+    D_SH_LO,
+    D_SH_HI,
+    D_DMIN,
+    D_DMAX,
+    D_PISIN,
+    D_PISEX,
+    D_XON,
+    D_XOFF,
+) = range(27)
 ND = 27
 NWS = 1
 
@@ -147,8 +300,8 @@ def _derive(P, D):
     D[D_BFEED] = P[BETA] / P[V_FEED]
     D[D_BLINE] = P[BETA] / P[V_LINE]
     D[D_BB] = P[BETA] / P[V_B]
-    D[D_KPHI] = 1.0 / (mu0 * P[A_POLE] * P[N_COIL])          # i = phi * gap * KPHI  (eqs. 2, 4)
-    D[D_IMUA] = 1.0 / (mu0 * P[A_POLE])                       # F_mag = phi^2 / (2 mu0 A)  (eq. 5)
+    D[D_KPHI] = 1.0 / (mu0 * P[A_POLE] * P[N_COIL])  # i = phi * gap * KPHI  (eqs. 2, 4)
+    D[D_IMUA] = 1.0 / (mu0 * P[A_POLE])  # F_mag = phi^2 / (2 mu0 A)  (eq. 5)
     D[D_AB] = 0.25 * math.pi * P[D_B] ** 2
     D[D_DHB] = P[D_B]
     D[D_AIN] = 0.25 * math.pi * P[D_INC] ** 2
@@ -170,13 +323,13 @@ def _pwm_delays(P, D, mu0):
     tau_open = N * N * mu0 * A / (R * g_open)
     tau_closed = N * N * mu0 * A / (R * g_closed)
     i_on = P[V_BAT] / R
-    phi_open = mu0 * A * N * i_on / g_open                 # steady flux at the open gap
-    phi_closed = mu0 * A * N * i_on / g_closed             # steady flux when pulled in
-    phi_pull = math.sqrt(2.0 * mu0 * A * P[F_SOL0])          # force = spring preload
+    phi_open = mu0 * A * N * i_on / g_open  # steady flux at the open gap
+    phi_closed = mu0 * A * N * i_on / g_closed  # steady flux when pulled in
+    phi_pull = math.sqrt(2.0 * mu0 * A * P[F_SOL0])  # force = spring preload
     phi_drop = math.sqrt(2.0 * mu0 * A * (P[F_SOL0] + P[K_SOL] * P[XS_MAX]))
     D[D_XON] = P[XS_MAX]
     D[D_XOFF] = 0.0
-    if phi_pull >= phi_open:   # the coil cannot pull the plunger in: the valve stays open
+    if phi_pull >= phi_open:  # the coil cannot pull the plunger in: the valve stays open
         D[D_SH_ON] = 0.0
         D[D_DMIN] = 2.0
         D[D_DMAX] = 3.0
@@ -185,19 +338,21 @@ def _pwm_delays(P, D, mu0):
         return
     t_pull = -tau_open * math.log(1.0 - phi_pull / phi_open)
     t_drop = tau_closed * math.log(max(phi_closed / phi_drop, 1.0))
-    f_on = 0.5 * (phi_open * phi_open + phi_closed * phi_closed) * 0.5 / (mu0 * A) \
-        - P[F_SOL0] - 0.5 * P[K_SOL] * P[XS_MAX]
+    f_on = (
+        0.5 * (phi_open * phi_open + phi_closed * phi_closed) * 0.5 / (mu0 * A) - P[F_SOL0] - 0.5 * P[K_SOL] * P[XS_MAX]
+    )
     f_off = P[F_SOL0] + 0.5 * P[K_SOL] * P[XS_MAX]
     t_on = math.sqrt(2.0 * P[M_SOL] * P[XS_MAX] / max(f_on, 1e-3))
     t_off = math.sqrt(2.0 * P[M_SOL] * P[XS_MAX] / f_off)
     # where the plunger rests on its stops (the stops are springs): pulled in, and released by the preload
-    D[D_XON] = P[XS_MAX] + max(0.5 * phi_closed * phi_closed / (mu0 * A) - P[F_SOL0] - P[K_SOL] * P[XS_MAX],
-                               0.0) / P[K_STOP]
+    D[D_XON] = (
+        P[XS_MAX] + max(0.5 * phi_closed * phi_closed / (mu0 * A) - P[F_SOL0] - P[K_SOL] * P[XS_MAX], 0.0) / P[K_STOP]
+    )
     D[D_XOFF] = -P[F_SOL0] / P[K_STOP]
     fr = P[PWM_F]
     shift = (t_drop + 0.5 * t_off - t_pull - 0.5 * t_on) * fr
     D[D_SH_ON] = shift
-    D[D_DMIN] = t_pull * fr       # shorter pulses do not pull the plunger in
+    D[D_DMIN] = t_pull * fr  # shorter pulses do not pull the plunger in
     D[D_DMAX] = 1.0 - t_drop * fr  # shorter gaps do not let it drop out
     D[D_SH_LO] = (D[D_DMIN] + shift) / D[D_DMIN] if D[D_DMIN] > 0.0 else 1.0
     D[D_SH_HI] = 0.0
@@ -257,14 +412,14 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
         xs = y[o + S_XS]
         vs = y[o + S_VS]
         gap = P[G_RES] + xsm - xs
-        cur = phi * gap * D[D_KPHI]                       # eqs. 2, 4
+        cur = phi * gap * D[D_KPHI]  # eqs. 2, 4
         volt = coil_voltage(P, t, duty)
         nn = 1.0 / P[N_COIL]
-        f[o + S_PHI] = (volt - P[R_COIL] * cur) * nn      # eq. 1
-        fmag = 0.5 * phi * phi * D[D_IMUA]                 # eq. 5
+        f[o + S_PHI] = (volt - P[R_COIL] * cur) * nn  # eq. 1
+        fmag = 0.5 * phi * phi * D[D_IMUA]  # eq. 5
         fs, fsx, fsv = stops(xs, vs, 0.0, xsm, P[K_STOP], P[D_STOP], P[EPS_STOP])
         f[o + S_XS] = vs
-        f[o + S_VS] = (fmag - P[K_SOL] * xs - P[F_SOL0] - P[B_SOL] * vs + fs) * D[D_IMS]   # eq. 7
+        f[o + S_VS] = (fmag - P[K_SOL] * xs - P[F_SOL0] - P[B_SOL] * vs + fs) * D[D_IMS]  # eq. 7
         qi, qip, qih = port(cd, D[D_PISIN], xsm - xs, pl - pcmd, P, D)
         qe, qep, qeh = port(cd, D[D_PISEX], xs, pcmd, P, D)
         if jac:
@@ -279,11 +434,11 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
         de = effective_duty(D, duty)
         x_on = D[D_XON]
         x_off = D[D_XOFF]
-        q1, q1p, _ = port(cd, D[D_PISIN], xsm - x_off, pl - pcmd, P, D)    # open: ball lifted, exhaust shut
+        q1, q1p, _ = port(cd, D[D_PISIN], xsm - x_off, pl - pcmd, P, D)  # open: ball lifted, exhaust shut
         q0, q0p, _ = port(cd, D[D_PISIN], xsm - x_on, pl - pcmd, P, D)
         qi = (1.0 - de) * q1 + de * q0
         qip = (1.0 - de) * q1p + de * q0p
-        e1, e1p, _ = port(cd, D[D_PISEX], x_on, pcmd, P, D)         # pulled in: exhaust open
+        e1, e1p, _ = port(cd, D[D_PISEX], x_on, pcmd, P, D)  # pulled in: exhaust open
         e0, e0p, _ = port(cd, D[D_PISEX], x_off, pcmd, P, D)
         qe = de * e1 + (1.0 - de) * e0
         qep = de * e1p + (1.0 - de) * e0p
@@ -294,8 +449,8 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
     f[o + S_PCMD] = bc * (qi - qe - P[A_CMD] * vv)
     # ---- pressure control valve: spool (command area vs feedback area, spring), metering edges ----
     w = P[W_PCV]
-    qin, qinp, qinh = port(P[c + C_CDINF], w, xv, pl - pf, P, D)      # line -> feeding chamber (eq. 21)
-    qex, qexp, qexh = port(P[c + C_CDEXF], w, -xv, pf, P, D)          # feeding chamber -> exhaust (eq. 23)
+    qin, qinp, qinh = port(P[c + C_CDINF], w, xv, pl - pf, P, D)  # line -> feeding chamber (eq. 21)
+    qex, qexp, qexh = port(P[c + C_CDEXF], w, -xv, pf, P, D)  # feeding chamber -> exhaust (eq. 23)
     fs, fsx, fsv = stops(xv, vv, -P[XV_MAX], P[XV_MAX], P[K_STOP], P[D_STOP], P[EPS_STOP])
     bp = P[c + C_BPCV]
     f[o + S_XV] = vv
@@ -366,7 +521,7 @@ def _rhs(P, D, t, y, u, f, J, jac):
     vr = y[S_VRV]
     pb = y[S_PB]
     bl = D[D_BLINE]
-    draw = 0.0      # the clutches' draws on the line (eq. 41)
+    draw = 0.0  # the clutches' draws on the line (eq. 41)
     dpl = 0.0
     for k in range(NCL):
         q, dq_pcmd, dq_xv, dq_pf, dq_pl, dq_xs = _clutch(P, D, k, t, y, u, f, J, jac)
@@ -382,7 +537,7 @@ def _rhs(P, D, t, y, u, f, J, jac):
     q1, q1p, q1h = port(P[C_EX1], P[W_EX1], xr - P[X_EX1], pl, P, D)
     q2, q2p, q2h = port(P[C_EX2], P[W_EX2], xr - P[X_EX2], pl, P, D)
     qpump = P[D_PUMP] * u[U_NPUMP] - P[C_PLEAK] * pl
-    f[S_PL] = bl * (qpump - q1 - q2 - draw)                          # eqs. 41, 43
+    f[S_PL] = bl * (qpump - q1 - q2 - draw)  # eqs. 41, 43
     # steady flow forces on the metering lands (eqs. 37-38): F = 2 Cd A dp cos(theta), jet angle theta
     cs = D[D_COS2]
     a1, a1h = _open_area(P, P[W_EX1], xr - P[X_EX1])
@@ -392,7 +547,7 @@ def _rhs(P, D, t, y, u, f, J, jac):
     fs, fsx, fsv = stops(xr, vr, 0.0, P[XRV_MAX], P[K_STOP], P[D_STOP], P[EPS_STOP])
     frc = fsf2 - fsf1 + pb * P[DA_B] + pl * (P[DA_C] + P[DA_D]) - P[F_RV0] - P[K_RV] * xr - P[B_RV] * vr + fs
     f[S_XRV] = vr
-    f[S_VRV] = frc * D[D_IMRV]                                        # eq. 48 (spool)
+    f[S_VRV] = frc * D[D_IMRV]  # eq. 48 (spool)
     # switch valve: OD pressure against line pressure opens the B chamber to the OD circuit (eq. 42),
     # otherwise the chamber vents (smoothed over dp_sw so the rhs stays continuous); the B pressure on the
     # switch's holding land latches it open (snap action: it closes only well below its opening pressure)
@@ -404,11 +559,11 @@ def _rhs(P, D, t, y, u, f, J, jac):
     qv, qvp, _, _ = orifice(P[C_RVB], D[D_AB], D[D_DHB], pb, D)
     qb = sw * qf - (1.0 - sw) * qv
     bb = D[D_BB]
-    f[S_PB] = bb * qb                                                 # eq. 44
+    f[S_PB] = bb * qb  # eq. 44
     o = NB * OD
     vol = P[V_C0] + P[NSH + NPC * OD + C_AC] * y[o + S_XC] + P[A_A] * y[o + S_XA]
     bo = P[BETA] / vol
-    f[o + S_PC] -= bo * sw * qf                                       # the B chamber draws on the OD circuit
+    f[o + S_PC] -= bo * sw * qf  # the B chamber draws on the OD circuit
     if jac:
         J[S_PL, S_PL] = bl * (-P[C_PLEAK] - q1p - q2p - dpl)
         J[S_PL, S_XRV] = bl * (-q1h - q2h)

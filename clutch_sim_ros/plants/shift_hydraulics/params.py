@@ -1,5 +1,6 @@
 """The shift_hydraulics parameters, one by one with their source (docs/plants/shift_hydraulics.md explains
 the choices). Order = the kernel's parameter vector: the shared ones, then one block per clutch."""
+
 from __future__ import annotations
 
 import math
@@ -26,8 +27,15 @@ SHARED = (
     _p("D_stop", 20.0, "N s/m", "stop damping of the valve spools and the plunger", CHOSEN),
     _p("eps_stop", 1e-6, "m", "stop contact smoothing", CHOSEN),
     _p("pwm_freq", 50.0, "Hz", "PWM carrier frequency of the solenoid drivers", "INVECS-II duty solenoids (~50 Hz)"),
-    _p("pwm_switched", 0.0, "1", "1: switched coil voltage (resolve the carrier: solver.substeps); 0: cycle-averaged",
-       CHOSEN, allow_zero=True, vmax=1.0),
+    _p(
+        "pwm_switched",
+        0.0,
+        "1",
+        "1: switched coil voltage (resolve the carrier: solver.substeps); 0: cycle-averaged",
+        CHOSEN,
+        allow_zero=True,
+        vmax=1.0,
+    ),
     _p("V_bat", 12.0, "V", "driver supply voltage", "vehicle battery"),
     _p("R_coil", 3.0, "Ohm", "coil resistance R (eq. 1)", "typical PWM transmission solenoid"),
     _p("N_coil", 150.0, "1", "coil turns N (eq. 1)", CHOSEN),
@@ -68,8 +76,13 @@ SHARED = (
     _p("n_pump_nominal", 2000.0 * math.pi / 30.0, "rad/s", "pump speed when a log carries none (2000 rpm)", CHOSEN),
     _p("V_line", 5e-5, "m^3", "line-pressure main chamber + passages", CHOSEN),
     _p("m_rv", 2e-2, "kg", "regulator spool mass M_rv (eq. 48)", CHOSEN),
-    _p("B_rv", 200.0, "N s/m", "regulator spool damping B_rv (eq. 48): damps the line-pressure loop (Routh)",
-       f"{S002} tuned; value chosen"),
+    _p(
+        "B_rv",
+        200.0,
+        "N s/m",
+        "regulator spool damping B_rv (eq. 48): damps the line-pressure loop (Routh)",
+        f"{S002} tuned; value chosen",
+    ),
     _p("K_rv", 1e4, "N/m", "regulator spring rate K_rv (eq. 48)", CHOSEN),
     _p("F_rv_ini", 145.0, "N", "regulator spring preload F_srv,ini (eq. 48): 150 psi set point", f"{S002} 150 psi"),
     _p("dA_B", 1e-4, "m^2", "B-chamber land area difference (eq. 45): 90 psi in 3rd/4th", f"{S002} 90 psi"),
@@ -87,8 +100,14 @@ SHARED = (
     _p("C_rvB", 0.61, "1", "discharge coefficient C_rv,B", f"{S002} tuned; sharp-edge value"),
     _p("A_sw_OD", 1e-5, "m^2", "switch-valve area, OD side (eq. 42)", CHOSEN),
     _p("A_sw_line", 4e-6, "m^2", "switch-valve area, line side (eq. 42): opens at 40 % of line", CHOSEN),
-    _p("A_sw_B", 0.0, "m^2", "switch-valve holding land fed by the B chamber (latch; 0 = none)", CHOSEN,
-       allow_zero=True),
+    _p(
+        "A_sw_B",
+        0.0,
+        "m^2",
+        "switch-valve holding land fed by the B chamber (latch; 0 = none)",
+        CHOSEN,
+        allow_zero=True,
+    ),
     _p("dp_sw", 2e4, "Pa", "smoothing width of the switch valve", CHOSEN),
 )
 
@@ -114,6 +133,5 @@ def _clutch_params(c: str) -> tuple[ParamSpec, ...]:
 
 PARAMS: tuple[ParamSpec, ...] = SHARED + tuple(p for c in K.CLUTCHES for p in _clutch_params(c))
 assert tuple(p.name for p in SHARED) == K.SHARED_NAMES
-assert all(p.name.rsplit("_", 1)[0] == n for c in K.CLUTCHES
-           for p, n in zip(_clutch_params(c), K.CLUTCH_NAMES))
+assert all(p.name.rsplit("_", 1)[0] == n for c in K.CLUTCHES for p, n in zip(_clutch_params(c), K.CLUTCH_NAMES))
 assert len(PARAMS) == K.NPARAM

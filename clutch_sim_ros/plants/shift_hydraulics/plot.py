@@ -1,5 +1,6 @@
 """Pictures like seed 002's Figures 15-19: for each clutch-to-clutch shift found in a result, the off-going and
 on-coming clutch pressures and the line pressure, in psi."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -8,8 +9,9 @@ from .params import PSI
 from .schedule import CLUTCHES
 
 
-def find_shifts(t: np.ndarray, pressures: dict[str, np.ndarray], line: np.ndarray,
-                window: float = 1.5) -> list[tuple[str, str, float]]:
+def find_shifts(
+    t: np.ndarray, pressures: dict[str, np.ndarray], line: np.ndarray, window: float = 1.5
+) -> list[tuple[str, str, float]]:
     """(off-going, on-coming, time) of each shift: a clutch crossing half the line pressure downwards paired
     with another crossing it upwards within `window` seconds."""
     ups: list[tuple[float, str]] = []

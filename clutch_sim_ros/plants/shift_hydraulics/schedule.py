@@ -4,6 +4,7 @@ clutch-to-clutch shifts (fill, hold, ramp; the on-coming clutch fills before the
 The solenoids are normally open: duty 0 = full command pressure (clutch engaged at line pressure), duty 1 =
 exhaust (released). Profiles return (t [s], {input: array}) for `Plant.simulate` / `clutch-sim simulate`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,8 +14,16 @@ import numpy as np
 
 from ...errors import ConfigError
 
-__all__ = ["CLUTCHES", "APPLICATION", "ShiftTiming", "gear_duties", "shift_programme", "upshift_123",
-           "manoeuvre_43234", "PROFILES"]
+__all__ = [
+    "CLUTCHES",
+    "APPLICATION",
+    "ShiftTiming",
+    "gear_duties",
+    "shift_programme",
+    "upshift_123",
+    "manoeuvre_43234",
+    "PROFILES",
+]
 
 CLUTCHES = ("LR", "2ND", "UD", "OD")
 #: seed 002 Table 1 (forward gears; the REV clutch is not modelled): the clutches applied in each gear
@@ -31,12 +40,12 @@ ENGAGED, RELEASED = 0.0, 1.0
 class ShiftTiming:
     """One clutch-to-clutch shift's duty programme (times from the shift command)."""
 
-    fill_time: float = 0.12     # on-coming: duty 0 (full command pressure) to stroke the piston
-    on_hold: float = 0.55       # on-coming: duty after the fill (low pressure, piston at contact)
+    fill_time: float = 0.12  # on-coming: duty 0 (full command pressure) to stroke the piston
+    on_hold: float = 0.55  # on-coming: duty after the fill (low pressure, piston at contact)
     on_hold_time: float = 0.10  # on-coming: hold before the ramp
-    on_ramp: float = 0.45       # on-coming: ramp from on_hold to 0
-    off_step: float = 0.45      # off-going: duty it steps to when the on-coming fill ends (torque holding)
-    off_ramp: float = 0.30      # off-going: ramp from off_step to 1 (released)
+    on_ramp: float = 0.45  # on-coming: ramp from on_hold to 0
+    off_step: float = 0.45  # off-going: duty it steps to when the on-coming fill ends (torque holding)
+    off_ramp: float = 0.30  # off-going: ramp from off_step to 1 (released)
 
     def __post_init__(self) -> None:
         for name in ("fill_time", "on_hold_time", "on_ramp", "off_ramp"):
@@ -58,8 +67,9 @@ def _ramp(t: np.ndarray, t0: float, t1: float, d0: float, d1: float) -> np.ndarr
     return d0 + (d1 - d0) * np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
 
 
-def shift_programme(t: np.ndarray, start_gear: int, shifts: Sequence[tuple[float, int]],
-                    timing: ShiftTiming = ShiftTiming()) -> dict[str, np.ndarray]:
+def shift_programme(
+    t: np.ndarray, start_gear: int, shifts: Sequence[tuple[float, int]], timing: ShiftTiming = ShiftTiming()
+) -> dict[str, np.ndarray]:
     """Duty traces for a sequence of shifts [(time of the shift command, target gear), ...] from start_gear.
 
     Each shift has exactly one off-going and one on-coming clutch (clutch to clutch). The on-coming clutch
@@ -80,8 +90,11 @@ def shift_programme(t: np.ndarray, start_gear: int, shifts: Sequence[tuple[float
         tf = ts + timing.fill_time
         th = tf + timing.on_hold_time
         m = t >= ts
-        on_d = np.where(t < tf, ENGAGED, np.where(t < th, timing.on_hold,
-                                                  _ramp(t, th, th + timing.on_ramp, timing.on_hold, ENGAGED)))
+        on_d = np.where(
+            t < tf,
+            ENGAGED,
+            np.where(t < th, timing.on_hold, _ramp(t, th, th + timing.on_ramp, timing.on_hold, ENGAGED)),
+        )
         off_d = np.where(t < tf, ENGAGED, _ramp(t, tf, tf + timing.off_ramp, timing.off_step, RELEASED))
         duty[c_on][m] = on_d[m]
         duty[c_off][m] = off_d[m]

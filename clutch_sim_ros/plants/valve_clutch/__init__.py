@@ -1,6 +1,7 @@
 """`valve_clutch`: the solenoid pressure-reducing valve feeding a wet clutch (shared/plant-reference.md, seeds
 000/001/003). The equations live in `kernel.py`; this module declares the plant to the protocol.
 """
+
 from __future__ import annotations
 
 from typing import Callable, ClassVar, Mapping
@@ -59,8 +60,13 @@ PARAMS = (
     _p("k_pack", 6.0e5, "N/m", "plate-pack stiffness (stage 4)", _REF, (5.4e5, 6.6e5)),
     _p("w_s", 500.0, "Pa", "stage blending width"),
     _p("p_t", 0.0, "Pa", "tank pressure (gauge)", allow_zero=True),
-    _p("p_s_nominal", 1.0e6, "Pa", "supply used when a log carries no p_supply column",
-       "config/valve_clutch.yaml (not in the reference table)"),
+    _p(
+        "p_s_nominal",
+        1.0e6,
+        "Pa",
+        "supply used when a log carries no p_supply column",
+        "config/valve_clutch.yaml (not in the reference table)",
+    ),
 )
 
 #: parameter names in the kernel's order, and their indices
@@ -104,8 +110,14 @@ class ValveClutch(PlantModel):
     )
     inputs = (
         Signal("current_cmd", "A", "solenoid current command", role="command", topic="current_cmd"),
-        Signal("p_supply", "Pa", "supply pressure at the valve inlet (set point: the log's median)",
-               role="condition", default_param="p_s_nominal", topic="supply_cmd"),
+        Signal(
+            "p_supply",
+            "Pa",
+            "supply pressure at the valve inlet (set point: the log's median)",
+            role="condition",
+            default_param="p_s_nominal",
+            topic="supply_cmd",
+        ),
     )
     outputs = (  # order = the kernel's OUT_* layout
         Signal("p_clutch", "Pa", "clutch pressure", measured=True, topic="pressure"),
@@ -128,13 +140,15 @@ class ValveClutch(PlantModel):
     state_outputs = ("x_spool", "x_piston", "q_valve", "current", "v_spool")  # topics.STATE_FIELDS
     config_file = "valve_clutch.yaml"
     profiles: ClassVar[Mapping[str, Callable[..., tuple[np.ndarray, dict[str, np.ndarray]]]]] = _profiles.INPUT_PROFILES
-    derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {"p_pre": _phases.prestress_pressure, "p_con": _phases.contact_pressure}
+    derived: ClassVar[Mapping[str, Callable[[Mapping[str, float]], float]]] = {
+        "p_pre": _phases.prestress_pressure,
+        "p_con": _phases.contact_pressure,
+    }
 
     def _load_kernel(self) -> PlantKernel:
         from . import kernel as K
 
-        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest,
-                           K.check)
+        return PlantKernel(K.NX, K.NOUT, K.ND, K.NWS, K.derive, K.rhs, K.outputs, K.scales, K.active, K.rest, K.check)
 
     def reference_simulate(self, plant, inputs, rtol=1e-9, method="Radau"):
         """The plant reference's own form: Radau on the six equations with p_r as a state (§3)."""

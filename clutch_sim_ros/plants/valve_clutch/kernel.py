@@ -21,6 +21,7 @@ derived-constant vector D; the clutch-pressure inversion V(p) = V_cl starts from
 p_k + (V - V_k)/C_k of its previous solution (cached in the plant scratch `ws`), so it usually needs one V(p)
 evaluation, and none when the volume has not changed since the last inversion.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,24 +32,58 @@ from numba import njit
 from ...core.integrator import ERR_DIVERGED, ERR_NONFINITE, OK, SIGS
 
 # ---- parameter vector layout (must match params.PARAM_NAMES order) ----
-RHO, BETA, DP_TR, TAU_F, K_A, K_B, M_V, K_E, F_0, C_V, X_MAX, K_STOP, D_STOP, A_C, A_D, V_C, V_D, \
-    G_C, G_D, W, C_D, A_LEAK, A_P, V_DEAD, P_FILL, V0, K_S, F_R0, K_R, X_C, K_PACK, W_S, P_T, P_S_NOM = range(34)
+(
+    RHO,
+    BETA,
+    DP_TR,
+    TAU_F,
+    K_A,
+    K_B,
+    M_V,
+    K_E,
+    F_0,
+    C_V,
+    X_MAX,
+    K_STOP,
+    D_STOP,
+    A_C,
+    A_D,
+    V_C,
+    V_D,
+    G_C,
+    G_D,
+    W,
+    C_D,
+    A_LEAK,
+    A_P,
+    V_DEAD,
+    P_FILL,
+    V0,
+    K_S,
+    F_R0,
+    K_R,
+    X_C,
+    K_PACK,
+    W_S,
+    P_T,
+    P_S_NOM,
+) = range(34)
 NPARAM = 34
 
 # ---- augmentation hooks ----
-AUG_F_COULOMB = 0   # N        Coulomb spool friction, F = -F_c tanh(v / v_eps)
-AUG_V_EPS = 1       # m/s      friction smoothing velocity (default 1e-3 when zero)
-AUG_G_LEAK = 2      # m^3/(s Pa) laminar leakage clutch node -> tank
-AUG_R_SUP = 3       # Pa s/m^3 supply-line resistance (supply node active when > 0)
-AUG_TAU_SUP = 4     # s        supply-node time constant R_sup * C_sup
-AUG_I_LINE = 5      # Pa s^2/m^3 line inertance valve -> clutch (line states active when > 0)
-AUG_R_LINE = 6      # Pa s/m^3 line resistance
-AUG_C_VALVE = 7     # m^3/Pa   valve-chamber compliance when the line is active
-AUG_V_AIR = 8       # m^3      free entrained-air volume at atmospheric pressure (isothermal)
-AUG_P_ATM = 9       # Pa       atmospheric pressure (absolute reference of the air term)
-AUG_F_SEAL = 10     # N        piston seal friction (shifts stroke thresholds by F_seal / A_p)
-AUG_Q_EPS = 11      # m^3/s    flow at which the seal-friction direction saturates
-AUG_TAU_SEAL = 12   # s        direction-state time constant
+AUG_F_COULOMB = 0  # N        Coulomb spool friction, F = -F_c tanh(v / v_eps)
+AUG_V_EPS = 1  # m/s      friction smoothing velocity (default 1e-3 when zero)
+AUG_G_LEAK = 2  # m^3/(s Pa) laminar leakage clutch node -> tank
+AUG_R_SUP = 3  # Pa s/m^3 supply-line resistance (supply node active when > 0)
+AUG_TAU_SUP = 4  # s        supply-node time constant R_sup * C_sup
+AUG_I_LINE = 5  # Pa s^2/m^3 line inertance valve -> clutch (line states active when > 0)
+AUG_R_LINE = 6  # Pa s/m^3 line resistance
+AUG_C_VALVE = 7  # m^3/Pa   valve-chamber compliance when the line is active
+AUG_V_AIR = 8  # m^3      free entrained-air volume at atmospheric pressure (isothermal)
+AUG_P_ATM = 9  # Pa       atmospheric pressure (absolute reference of the air term)
+AUG_F_SEAL = 10  # N        piston seal friction (shifts stroke thresholds by F_seal / A_p)
+AUG_Q_EPS = 11  # m^3/s    flow at which the seal-friction direction saturates
+AUG_TAU_SEAL = 12  # s        direction-state time constant
 NAUG = 13
 
 NX = 10
@@ -59,15 +94,44 @@ OUT_P_CLUTCH, OUT_P_REDUCED, OUT_X, OUT_XP, OUT_Q, OUT_I, OUT_V, OUT_PC, OUT_PD,
 NOUT = 10
 
 # ---- derived constants (computed once per parameter set by _derive) ----
-D_KOR, D_DPTR2, D_INV_TAU, D_HKA, D_INV_MV, D_C1, D_C2, D_C3, D_C4, D_PPRE, D_PCON, D_INV_WS, D_VOFF, \
-    D_DC21, D_DC32, D_DC43, D_DC21W, D_DC32W, D_DC43W, D_SEAL_SH, D_PATM, D_INV_KR, D_INV_KRKP, D_INV_CV, \
-    D_INV_IL, D_INV_RS, D_INV_CSUP, D_INV_QE, D_INV_TSEAL, D_INV_VEPS = range(30)
+(
+    D_KOR,
+    D_DPTR2,
+    D_INV_TAU,
+    D_HKA,
+    D_INV_MV,
+    D_C1,
+    D_C2,
+    D_C3,
+    D_C4,
+    D_PPRE,
+    D_PCON,
+    D_INV_WS,
+    D_VOFF,
+    D_DC21,
+    D_DC32,
+    D_DC43,
+    D_DC21W,
+    D_DC32W,
+    D_DC43W,
+    D_SEAL_SH,
+    D_PATM,
+    D_INV_KR,
+    D_INV_KRKP,
+    D_INV_CV,
+    D_INV_IL,
+    D_INV_RS,
+    D_INV_CSUP,
+    D_INV_QE,
+    D_INV_TSEAL,
+    D_INV_VEPS,
+) = range(30)
 ND = 30
 
 # ---- plant scratch `ws` (integrator-owned, zeroed on a parameter change) ----
-WS_IC = 0        # [0:4] inversion cache [V_k, p_k, C_k, valid]
-WS_CCL = 4       # C_cl at the last Jacobian evaluation (the volume state's error scale)
-WS_PR = 5        # the last solved clutch pressure (the inversion's fallback guess)
+WS_IC = 0  # [0:4] inversion cache [V_k, p_k, C_k, valid]
+WS_CCL = 4  # C_cl at the last Jacobian evaluation (the volume state's error scale)
+WS_PR = 5  # the last solved clutch pressure (the inversion's fallback guess)
 NWS = 6
 
 
@@ -139,8 +203,11 @@ def _derive(P, aug, D):
     D[D_DC21W] = (c2 - c1) * ws
     D[D_DC32W] = (c3 - c2) * ws
     D[D_DC43W] = (c4 - c3) * ws
-    D[D_VOFF] = ((c2 - c1) * ws * _softplus(-P[P_FILL] / ws) + (c3 - c2) * ws * _softplus(-p_pre / ws)
-                 + (c4 - c3) * ws * _softplus(-p_con / ws))
+    D[D_VOFF] = (
+        (c2 - c1) * ws * _softplus(-P[P_FILL] / ws)
+        + (c3 - c2) * ws * _softplus(-p_pre / ws)
+        + (c4 - c3) * ws * _softplus(-p_con / ws)
+    )
     D[D_SEAL_SH] = aug[AUG_F_SEAL] / P[A_P]
     D[D_PATM] = aug[AUG_P_ATM] if aug[AUG_P_ATM] > 0.0 else 1.01325e5
     D[D_INV_KR] = 1.0 / P[K_R]
@@ -378,8 +445,8 @@ def _rhs(D, P, aug, y, pr, u, ps, f, J, want_jac, side):
     pc = y[IX_PC]
     pd = y[IX_PD]
     s = y[IX_S] if seal else 0.0
-    pn = y[IX_PV] if line else pr          # pressure of the valve's controlled chamber
-    pss = y[IX_PSUP] if sup else ps        # pressure at the valve supply port
+    pn = y[IX_PV] if line else pr  # pressure of the valve's controlled chamber
+    pss = y[IX_PSUP] if sup else ps  # pressure at the valve supply port
     for a in range(NX):
         f[a] = 0.0
 
@@ -552,7 +619,6 @@ def rhs_jac(P, aug, y, pr, u, ps, f, J, want_jac, side):
     return qv, c_cl
 
 
-
 @njit(cache=True, error_model="numpy", _nrt=False)
 def active_states(aug, act):
     """Fill `act` with the indices of the states in use; returns their number."""
@@ -661,7 +727,6 @@ def rhs_pressure_form_side(P, aug, z, u, ps, f6, J6, side):
     J6[5, 5] = dq_dpr / c_cl - q * dc / (c_cl * c_cl)
 
 
-
 # ------------------------------------------------------------------------------------------------
 # the plant-protocol functions (signatures: core/integrator.py SIGS)
 # ------------------------------------------------------------------------------------------------
@@ -669,7 +734,7 @@ def rhs_pressure_form_side(P, aug, z, u, ps, f6, J6, side):
 def _pressure(D, P, aug, y, ws):
     """p_r = P(V_cl) with the cached predictor; remembers the solution as the next fallback guess."""
     s = y[IX_S] if aug[AUG_F_SEAL] > 0.0 else 0.0
-    pr = _invert(D, P, aug, y[IX_VOL], s, ws[WS_PR], ws[WS_IC:WS_IC + 4])
+    pr = _invert(D, P, aug, y[IX_VOL], s, ws[WS_PR], ws[WS_IC : WS_IC + 4])
     ws[WS_PR] = pr
     return pr
 

@@ -16,6 +16,7 @@ zero-lap edge x ~ 0, so both one-sided linearisations are returned:
   acts through the edge leakage A_leak of the plant reference (N7) — that leakage is the only reason the
   discharging B has a non-zero supply entry (seed 001 has none because it has no leakage).
 """
+
 from __future__ import annotations
 
 import math
@@ -64,11 +65,16 @@ class LinearModel:
             if lam.imag < 0:
                 continue  # report each complex pair once
             wn = abs(lam)
-            out.append({
-                "re": float(lam.real), "im": float(lam.imag), "omega_rad_s": float(wn), "f_hz": float(wn / (2 * math.pi)),
-                "tau_s": float(-1.0 / lam.real) if lam.real != 0 else math.inf,
-                "zeta": float(-lam.real / wn) if wn > 0 else 1.0,
-            })
+            out.append(
+                {
+                    "re": float(lam.real),
+                    "im": float(lam.imag),
+                    "omega_rad_s": float(wn),
+                    "f_hz": float(wn / (2 * math.pi)),
+                    "tau_s": float(-1.0 / lam.real) if lam.real != 0 else math.inf,
+                    "zeta": float(-lam.real / wn) if wn > 0 else 1.0,
+                }
+            )
         return out
 
     def step_response(self, phase: str, t: np.ndarray, du: np.ndarray) -> np.ndarray:
@@ -96,12 +102,18 @@ class LinearModel:
 
     def to_dict(self) -> dict:
         return {
-            "operating_point": {"current_A": self.current, "supply_Pa": self.supply,
-                                "z0": dict(zip(self.state_names, map(float, self.z0)))},
-            "states": list(self.state_names), "inputs": list(self.input_names), "outputs": list(self.output_names),
+            "operating_point": {
+                "current_A": self.current,
+                "supply_Pa": self.supply,
+                "z0": dict(zip(self.state_names, map(float, self.z0))),
+            },
+            "states": list(self.state_names),
+            "inputs": list(self.input_names),
+            "outputs": list(self.output_names),
             "A": {p: self.A[p].tolist() for p in PHASES},
             "B": {p: self.B[p].tolist() for p in PHASES},
-            "C": self.C.tolist(), "D": self.D.tolist(),
+            "C": self.C.tolist(),
+            "D": self.D.tolist(),
             "eigenvalues": {p: [[float(v.real), float(v.imag)] for v in self.eigenvalues(p)] for p in PHASES},
             "modes": {p: self.modes(p) for p in PHASES},
         }
@@ -142,11 +154,11 @@ def linearize(config: ModelConfig | Plant, current: float, supply: float | None 
         K.rhs_pressure_form_side(P, aug, z0, float(current), ps, f6, J6, _SIDE[phase])
         A[phase] = J6
         b = np.zeros((6, 2))
-        b[0, 0] = 1.0 / P[K.TAU_F]                      # N1: di_f/dt = (i_cmd - i_f) / tau_f
+        b[0, 0] = 1.0 / P[K.TAU_F]  # N1: di_f/dt = (i_cmd - i_f) / tau_f
         # supply edge area on this phase's branch: open edge in charging, leakage only in discharging
         a_s = (P[K.W] * max(x0, 0.0) if phase == "charging" else 0.0) + P[K.A_LEAK]
         _, dqs_ddp, _ = K.orifice_flow(P, a_s, ps - pr0)
-        b[5, 1] = dqs_ddp / c_cl                        # N9-N11: dp_r/dt = (Q_s(p_s - p_r) - ...) / C_cl
+        b[5, 1] = dqs_ddp / c_cl  # N9-N11: dp_r/dt = (Q_s(p_s - p_r) - ...) / C_cl
         B[phase] = b
     C = np.zeros((2, 6))
     C[0, 5] = 1.0
@@ -156,6 +168,7 @@ def linearize(config: ModelConfig | Plant, current: float, supply: float | None 
 
 def format_report(lin: LinearModel) -> str:
     """Human-readable matrices, eigenvalues, break frequencies and time constants."""
+
     def mat(name: str, m: np.ndarray, rows: tuple[str, ...], cols: tuple[str, ...]) -> list[str]:
         w = 12
         lines = [f"{name} =", " " * 10 + "".join(f"{c:>{w}}" for c in cols)]
@@ -163,16 +176,30 @@ def format_report(lin: LinearModel) -> str:
             lines.append(f"  {rn:<8}" + "".join(f"{v:>{w}.4g}" for v in row))
         return lines
 
-    out = [f"operating point: i_cmd = {lin.current:.4g} A, p_s = {lin.supply:.6g} Pa",
-           "  z0: " + ", ".join(f"{n} = {v:.6g} {u}" for n, v, u in zip(lin.state_names, lin.z0, STATE_UNITS)),
-           "states z = (" + ", ".join(lin.state_names) + "), inputs u = (" + ", ".join(lin.input_names)
-           + "), outputs y = (" + ", ".join(lin.output_names) + "); SI units, deviations from the operating point", ""]
+    out = [
+        f"operating point: i_cmd = {lin.current:.4g} A, p_s = {lin.supply:.6g} Pa",
+        "  z0: " + ", ".join(f"{n} = {v:.6g} {u}" for n, v, u in zip(lin.state_names, lin.z0, STATE_UNITS)),
+        "states z = ("
+        + ", ".join(lin.state_names)
+        + "), inputs u = ("
+        + ", ".join(lin.input_names)
+        + "), outputs y = ("
+        + ", ".join(lin.output_names)
+        + "); SI units, deviations from the operating point",
+        "",
+    ]
     for phase in PHASES:
-        out.append(f"--- {phase} phase ({'x -> 0+, supply edge meters' if phase == 'charging' else 'x -> 0-, tank edge meters'}) ---")
+        out.append(
+            f"--- {phase} phase ({'x -> 0+, supply edge meters' if phase == 'charging' else 'x -> 0-, tank edge meters'}) ---"
+        )
         out += mat("A", lin.A[phase], lin.state_names, lin.state_names)
         out += mat("B", lin.B[phase], lin.state_names, lin.input_names)
-        out.append("eigenvalues [1/s]: " + ", ".join(
-            f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 0 else f"{v.real:.4g}" for v in lin.eigenvalues(phase)))
+        out.append(
+            "eigenvalues [1/s]: "
+            + ", ".join(
+                f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 0 else f"{v.real:.4g}" for v in lin.eigenvalues(phase)
+            )
+        )
         out.append(f"  {'omega [rad/s]':>14} {'f [Hz]':>10} {'tau [ms]':>10} {'zeta':>6}")
         for m in lin.modes(phase):
             out.append(f"  {m['omega_rad_s']:>14.4g} {m['f_hz']:>10.4g} {1e3 * m['tau_s']:>10.4g} {m['zeta']:>6.3f}")

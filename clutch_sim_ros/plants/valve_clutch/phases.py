@@ -11,6 +11,7 @@ together with the direction of the last command change and the pressure rate:
     release     pressure falling after the command was lowered
     rest        p < p_pre with the command off
 """
+
 from __future__ import annotations
 
 from typing import Mapping
@@ -21,9 +22,8 @@ __all__ = ["prestress_pressure", "contact_pressure", "PHASES", "label_phases", "
 
 PHASES = ("rest", "fill", "stroke", "engagement", "hold", "release")
 REST, FILL, STROKE, ENGAGEMENT, HOLD, RELEASE = range(len(PHASES))
-RATE_HOLD = 3.0e5      # Pa/s below which the pressure counts as settled (3 bar/s)
-CURRENT_OFF = 0.05     # A: command at or below this counts as "off"
-
+RATE_HOLD = 3.0e5  # Pa/s below which the pressure counts as settled (3 bar/s)
+CURRENT_OFF = 0.05  # A: command at or below this counts as "off"
 
 
 def prestress_pressure(params: Mapping[str, float]) -> float:
@@ -49,6 +49,7 @@ def command_direction(current: np.ndarray) -> np.ndarray:
             last = -1.0
         direction[k] = last
     return direction
+
 
 def _smooth(y: np.ndarray, n: int) -> np.ndarray:
     if n <= 1 or y.size < n:

@@ -5,6 +5,7 @@ from the same compiled kernel as the fast path (`kernel.rhs_pressure_form`), so 
 the integration scheme. Integration restarts at the command's break points (§3, "Integration"), and the
 initial state is the 30 s constant-input integration from the rest state of §3.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,7 +56,9 @@ def reference_initial_state(plant: Plant, current: float, supply: float, rtol: f
     return sol.y[:, -1]
 
 
-def reference_simulate(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau") -> dict[str, np.ndarray]:
+def reference_simulate(
+    plant: Plant, inputs: Inputs, rtol: float = 1e-9, method: str = "Radau"
+) -> dict[str, np.ndarray]:
     """Tight-tolerance solution at the inputs' time stamps; returns {'p_clutch', 'x_spool', 'nfev', ...}."""
     if plant.aug[[K.AUG_I_LINE, K.AUG_R_SUP, K.AUG_F_SEAL]].any():
         raise ValueError("the reference solver covers the six-state plant only (no line/supply/seal hooks)")
@@ -71,12 +74,21 @@ def reference_simulate(plant: Plant, inputs: Inputs, rtol: float = 1e-9, method:
     p[0], x[0] = z[5], z[1]
     nfev = 0
     for a, b in zip(brk[:-1], brk[1:]):
-        sol = solve_ivp(fun, (t[a], t[b]), z, method=method, jac=jac, rtol=rtol, atol=_atol(),
-                        t_eval=t[a:b + 1], dense_output=False)
+        sol = solve_ivp(
+            fun,
+            (t[a], t[b]),
+            z,
+            method=method,
+            jac=jac,
+            rtol=rtol,
+            atol=_atol(),
+            t_eval=t[a : b + 1],
+            dense_output=False,
+        )
         if not sol.success:
             raise SimulationError(f"reference solver failed between t = {t[a]:.4f} and {t[b]:.4f} s: {sol.message}")
-        p[a:b + 1] = sol.y[5]
-        x[a:b + 1] = sol.y[1]
+        p[a : b + 1] = sol.y[5]
+        x[a : b + 1] = sol.y[1]
         z = sol.y[:, -1]
         nfev += sol.nfev
     return {"t": t, "p_clutch": p, "x_spool": x, "nfev": np.array(nfev)}
