@@ -8,24 +8,23 @@ input (the wet clutch's supply pressure) is the median of its column, else the m
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
-from ..core.protocol import PlantModel
 from ..errors import CodecError
 from .logdata import BenchLog
 
 __all__ = ["required_columns", "log_inputs", "measured_outputs"]
 
 
-def required_columns(plant: PlantModel) -> tuple[str, ...]:
+def required_columns(plant: Any) -> tuple[str, ...]:
     """The columns a bench log must have to drive `plant`: time and its command inputs."""
     return ("time_s",) + tuple(s.column for s in plant.command_inputs())
 
 
 def log_inputs(
-    plant: PlantModel,
+    plant: Any,
     log: BenchLog,
     params: Mapping[str, float],
     path: str,
@@ -49,7 +48,7 @@ def log_inputs(
     return inputs
 
 
-def measured_outputs(plant: PlantModel, log: BenchLog) -> dict[str, np.ndarray]:
+def measured_outputs(plant: Any, log: BenchLog) -> dict[str, np.ndarray]:
     """The plant's measured outputs that the log carries, by signal name."""
     return {s.name: log.columns[s.column] for s in plant.measured_outputs() if s.column in log.columns}
 
