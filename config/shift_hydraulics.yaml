@@ -3,3 +3,4 @@
 plant: shift_hydraulics
 solver:
   substeps: 1
+  jacobian_reuse: true    # 52 states: keep the Jacobian/LU across steps while Newton converges with it

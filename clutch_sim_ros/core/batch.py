@@ -112,6 +112,7 @@ def run_jobs(
         int(solver.max_halvings),
         float(solver.newton_tol),
         int(solver.newton_max_iter),
+        int(solver.jacobian_reuse),
         sel,
         out_sel,
         status,

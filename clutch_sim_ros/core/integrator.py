@@ -149,6 +149,9 @@ def _functions(fa):
 # key: [0:np] cached P, [np:np+naug] cached aug, [-1] valid flag
 NVEC = 15
 R_F, R_Y1, R_Y2, R_BASE, R_K1, R_R, R_ISC, R_YT, R_YSAVE, R_UA, R_UB, R_SA, R_SL, R_SD, R_CNT = range(NVEC)
+# vec[R_CNT] beyond the counters: Jacobian reuse across steps allowed (solver.jacobian_reuse), the LU in mat[1]
+# valid, and the h*gamma it was factored for
+C_REUSE, C_LU_OK, C_LU_HG = 4, 5, 6
 MIN_STACK = 64
 
 
@@ -231,12 +234,21 @@ class Buffers:
         return self.w[self.iw[h] : self.iw[h] + n]
 
     def fill(
-        self, table: np.ndarray, P: np.ndarray, aug: np.ndarray, nsub: int, max_halvings: int, tol: float, maxit: int
+        self,
+        table: np.ndarray,
+        P: np.ndarray,
+        aug: np.ndarray,
+        nsub: int,
+        max_halvings: int,
+        tol: float,
+        maxit: int,
+        reuse: int = 0,
     ) -> None:
         self.iw[: 2 * len(FN_ORDER)] = table
         self.P[:] = P
         self.aug[:] = aug
         self.iw[H_NSUB], self.iw[H_MH], self.iw[H_MAXIT] = nsub, max_halvings, maxit
+        self.vec[R_CNT, C_REUSE] = float(reuse)  # step_kernel's vec is this view
         self.w[0] = tol
 
     def astuple(self):
@@ -395,8 +407,25 @@ def _newton(rhs, P, D, aug, t, Y, base, hg, u, act, na, mat, vec, piv, ws, tol2,
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _fresh_lu(rhs, P, D, aug, t, Y, u, hg, act, na, mat, vec, piv, ws):
+    """_factor, and the LU's validity for reuse recorded in vec[R_CNT]."""
+    ok = _factor(rhs, P, D, aug, t, Y, u, hg, act, na, mat, vec, piv, ws)
+    vec[R_CNT, C_LU_OK] = 1.0 if ok else 0.0
+    vec[R_CNT, C_LU_HG] = hg
+    return ok
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, tol, maxit):
     """One SDIRK2 step of size h from time t: y is advanced in place on success. u1 at t+gamma h, u2 at t+h."""
+    if _sdirk_stages(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, tol, maxit):
+        return True
+    vec[R_CNT, C_LU_OK] = 0.0  # a failed step may leave a half-built LU behind
+    return False
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sdirk_stages(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, tol, maxit):
     nx = y.shape[0]
     Y1 = vec[R_Y1]
     Y2 = vec[R_Y2]
@@ -406,15 +435,28 @@ def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, 
     tol2 = tol * tol
     t1 = t + hg
     t2 = t + h
-    # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it
-    if not _factor(rhs, P, D, aug, t1, y, u1, hg, act, na, mat, vec, piv, ws):
+    cnt = vec[R_CNT]
+    # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it. With reuse the LU
+    # of an earlier step of the same size is kept while simplified Newton converges with it (Hairer-Wanner)
+    reused = cnt[C_REUSE] > 0.5 and cnt[C_LU_OK] > 0.5 and cnt[C_LU_HG] == hg
+    if reused:
+        rhs(P, D, aug, t1, y, u1, vec[R_F], mat[0], False, ws)
+        cnt[0] += 1.0
+    elif not _fresh_lu(rhs, P, D, aug, t1, y, u1, hg, act, na, mat, vec, piv, ws):
         return False
     scales(P, D, aug, y, vec[R_ISC], ws)
     for k in range(nx):
         Y1[k] = y[k]
         base[k] = y[k]
     # stage 1: Y1 = y + hg f(Y1)
-    if not _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, False, True):
+    ok = _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, False, True)
+    if not ok and reused:  # the kept Jacobian is too old: a fresh one at y_n, simplified Newton again
+        if not _fresh_lu(rhs, P, D, aug, t1, y, u1, hg, act, na, mat, vec, piv, ws):
+            return False
+        for k in range(nx):
+            Y1[k] = y[k]
+        ok = _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, False, True)
+    if not ok:
         # restart as full Newton from y (the LU at y is still there; f is recomputed at y)
         for k in range(nx):
             Y1[k] = y[k]
@@ -422,7 +464,7 @@ def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, 
         if not _newton(rhs, P, D, aug, t1, Y1, base, hg, u1, act, na, mat, vec, piv, ws, tol2, maxit, True, True):
             return False
         # the LU now holds a Jacobian at an iterate of stage 1: refresh it for stage 2 below
-        if not _factor(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
+        if not _fresh_lu(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
             return False
     # stage 2: Y2 = y + h (1 - gamma) K1 + hg f(Y2), K1 = (Y1 - y) / hg exactly (no rhs call)
     ihg = 1.0 / hg
@@ -431,7 +473,7 @@ def _sdirk(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, piv, ws, 
         base[k] = y[k] + h * (1.0 - GAMMA) * K1[k]
         Y2[k] = y[k] + h * K1[k]  # explicit-Euler guess
     if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, False, False):
-        if not _factor(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
+        if not _fresh_lu(rhs, P, D, aug, t2, Y1, u2, hg, act, na, mat, vec, piv, ws):
             return False
         for k in range(nx):
             Y2[k] = y[k] + h * K1[k]
@@ -778,18 +820,20 @@ def equilibrate_kernel(fa, P, aug, y, u, mat, vec, key, D, ws, act, piv):
 
 
 @njit(
-    types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _M, _V, _V, _V),
+    types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _I8, _M, _V, _V, _V),
     cache=True,
     error_model="numpy",
 )
-def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, out, y_final, D, ws):
+def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, reuse, out, y_final, D, ws):
     """Offline simulation over a whole log: out[:, k] at every time stamp t[k], inputs U[k, :].
 
     Starts in steady state for U[0]. Returns (status, sample index of a failure or -1); y_final holds the
     last state (the failing one on failure). D and ws are the plant's derived-constant and scratch vectors.
+    reuse = 1: keep a step's Jacobian/LU for the next steps while Newton converges with it.
     """
     derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     mat, vec, key, act, piv = _scratch(y_final.shape[0], U.shape[1], P.shape[0], aug.shape[0])
+    vec[R_CNT, C_REUSE] = reuse
     return _simulate(
         derive,
         rhs,
@@ -819,7 +863,7 @@ def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, out, y_fin
 
 
 @njit(
-    types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I, _T3, _I),
+    types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I8, _I, _T3, _I),
     cache=True,
     parallel=True,
     error_model="numpy",
@@ -840,6 +884,7 @@ def simulate_batch_kernel(
     max_halvings,
     tol,
     maxit,
+    reuse,
     sel,
     out_sel,
     status,
@@ -859,6 +904,7 @@ def simulate_batch_kernel(
         D = np.zeros(max(nd, 1))
         ws = np.zeros(max(nws, 1))
         mat, vec, key, act, piv = _scratch(nx, U_all.shape[1], Pb.shape[1], augb.shape[1])
+        vec[R_CNT, C_REUSE] = reuse
         st, idx = _simulate(
             derive,
             rhs,

@@ -113,6 +113,7 @@ class SolverSettings:
     max_halvings: int = 8
     newton_tol: float = 1e-3
     newton_max_iter: int = 10
+    jacobian_reuse: bool = False  # keep a step's Jacobian/LU while Newton converges with it (large plants)
 
     def __post_init__(self) -> None:
         if not (1 <= self.substeps <= 40):
@@ -273,6 +274,11 @@ def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelCon
     _check_keys(src, "solver.", sraw, set(sfields), set())
     skw: dict[str, Any] = {}
     for k, v in sraw.items():
+        if sfields[k].type in ("bool", bool):
+            if not isinstance(v, bool):
+                raise ConfigError(f"{src}: solver.{k} must be true or false, got {v!r}")
+            skw[k] = v
+            continue
         num = _number(src, f"solver.{k}", v)
         skw[k] = int(num) if sfields[k].type in ("int", int) else num
     solver = SolverSettings(**skw)

@@ -206,3 +206,33 @@ def test_fast_path_matches_tight_radau_on_upshift(plant):
             rng = float(np.max(ref["p_line"]))
         nrmse = np.sqrt(np.mean((fast[f"p_{c}"] - ref[f"p_{c}"]) ** 2)) / rng
         assert nrmse <= 5e-3, (c, nrmse)
+
+
+def test_jacobian_reuse_changes_the_pressures_by_far_less_than_a_pascal():
+    """solver.jacobian_reuse (on in config/shift_hydraulics.yaml) only changes how Newton converges."""
+    from dataclasses import replace
+
+    from clutch_sim_ros.core.params import load_config
+    from clutch_sim_ros.core.plant import Inputs, Plant
+
+    cfg = load_config(plant="shift_hydraulics")
+    assert cfg.solver.jacobian_reuse
+    t, values = cfg.plant.profiles["upshift_123"](None, 1000.0)
+    inputs = Inputs.of(t, **values)
+    fresh = Plant(replace(cfg, solver=replace(cfg.solver, jacobian_reuse=False))).simulate(inputs)
+    kept = Plant(cfg).simulate(inputs)
+    for name in ("p_LR", "p_2ND", "p_UD", "p_OD", "p_line"):
+        assert np.max(np.abs(kept[name] - fresh[name])) < 1.0, name
+    assert np.ptp(kept["p_2ND"]) > 5e5  # the shift happened
+
+
+def test_jacobian_reuse_must_be_a_boolean(tmp_path):
+    import pytest
+
+    from clutch_sim_ros.core.params import load_config
+    from clutch_sim_ros.errors import ConfigError
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plant: shift_hydraulics\nsolver:\n  jacobian_reuse: 1\n")
+    with pytest.raises(ConfigError, match="solver.jacobian_reuse must be true or false"):
+        load_config(str(bad))
