@@ -176,7 +176,10 @@ def _source(plant_id: str, key: str, refs) -> str:
 def _load(plant_id: str, key: str, refs) -> ModuleType:
     folder = cache_dir()
     os.makedirs(folder, exist_ok=True)
-    name = f"plant_{plant_id}_{key}"
+    # per copy of the package (a source tree and its installed copy live side by side): a copy prunes only
+    # its own older files, never another copy's current one
+    prefix = f"plant_{plant_id}_{_copy_tag()}_"
+    name = prefix + key
     path = os.path.join(folder, name + ".py")
     if not os.path.isfile(path):
         # atomically: other processes (test workers, Dask workers) may generate the same file at once
@@ -184,7 +187,7 @@ def _load(plant_id: str, key: str, refs) -> ModuleType:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(_source(plant_id, key, refs))
         os.replace(tmp, path)
-        _prune(folder, plant_id, keep=name)
+        _prune(folder, prefix, keep=name)
     mod_name = f"clutch_sim_ros_specialised.{name}"
     spec = importlib.util.spec_from_file_location(mod_name, path)
     assert spec is not None and spec.loader is not None
@@ -194,9 +197,12 @@ def _load(plant_id: str, key: str, refs) -> ModuleType:
     return mod
 
 
-def _prune(folder: str, plant_id: str, keep: str) -> None:
-    """Generated files of this plant with another key belong to older sources."""
-    prefix = f"plant_{plant_id}_"
+def _copy_tag() -> str:
+    return hashlib.sha1(os.path.dirname(os.path.abspath(_integrator.__file__)).encode()).hexdigest()[:8]
+
+
+def _prune(folder: str, prefix: str, keep: str) -> None:
+    """Generated files of this plant and package copy with another key belong to older sources."""
     for f in os.listdir(folder):
         if f.startswith(prefix) and f.endswith(".py") and not f.startswith(keep):
             try:

@@ -92,3 +92,20 @@ def test_plants_that_cannot_be_bound_by_name_use_the_generic_integrator(monkeypa
     cfg = load_config()
     monkeypatch.setenv("CLUTCH_SIM_SPECIALISE", "0")
     assert S.entry_points("valve_clutch", cfg.plant.kernel.functions) is I
+
+
+def test_a_copy_of_the_package_never_prunes_another_copys_file(tmp_path, monkeypatch):
+    """The source tree and its installed copy have different keys; generating one must keep the other's file."""
+    monkeypatch.setenv("CLUTCH_SIM_CACHE_DIR", str(tmp_path))
+    folder = tmp_path / "specialised"
+    folder.mkdir()
+    other_copy = folder / "plant_valve_clutch_0000beef_0123456789abcdef.py"
+    other_copy.write_text("# another copy's current file\n")
+    own_old = folder / f"plant_valve_clutch_{S._copy_tag()}_00000000deadbeef.py"  # noqa: SLF001
+    own_old.write_text("# this copy's file of older sources\n")
+    cfg = load_config()
+    refs = S._importable(cfg.plant.kernel.functions)  # noqa: SLF001
+    monkeypatch.setattr(S, "_source", lambda *a: "# generated\n")
+    S._load("valve_clutch", "fedcba9876543210", refs)  # noqa: SLF001
+    assert other_copy.exists() and not own_old.exists()
+    assert (folder / f"plant_valve_clutch_{S._copy_tag()}_fedcba9876543210.py").exists()  # noqa: SLF001
