@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 
 from ..errors import ConfigError
+from .plugins import load_entry_points
 from .protocol import PlantModel
 
 __all__ = ["PLANTS", "DEFAULT_PLANT", "get_plant", "plant_ids", "register_plant"]
@@ -22,18 +23,7 @@ PLANTS: dict[str, tuple[str, str]] = {
 _cache: dict[str, PlantModel] = {}
 
 
-def _entry_points() -> None:
-    try:
-        from importlib.metadata import entry_points
-
-        for ep in entry_points(group="clutch_sim_ros.plants"):
-            mod, _, cls = ep.value.partition(":")
-            PLANTS.setdefault(ep.name, (mod, cls))
-    except Exception:  # noqa: BLE001 - a broken third-party entry point must not break the core
-        pass
-
-
-_entry_points()
+load_entry_points("clutch_sim_ros.plants", PLANTS)
 
 
 def register_plant(cls: type[PlantModel]) -> None:

@@ -10,6 +10,7 @@ import importlib
 from typing import TYPE_CHECKING, Mapping
 
 from ...errors import ConfigError
+from ..plugins import load_entry_points
 from .base import Effect, EffectParam
 
 if TYPE_CHECKING:
@@ -28,18 +29,7 @@ except ImportError:  # catalogue not present yet
     pass
 
 
-def _entry_points() -> None:
-    try:
-        from importlib.metadata import entry_points
-
-        for ep in entry_points(group="clutch_sim_ros.effects"):
-            mod, _, cls = ep.value.partition(":")
-            EFFECTS.setdefault(ep.name, (mod, cls))
-    except Exception:  # noqa: BLE001 - a broken third-party entry point must not break the core
-        pass
-
-
-_entry_points()
+load_entry_points("clutch_sim_ros.effects", EFFECTS)
 _cache: dict[str, Effect] = {}
 
 
