@@ -11,6 +11,12 @@ with the p99 ratio. Each pair is run twice: with normal scheduling, and with the
 rig (`realtime_priority`: SCHED_FIFO for the plant's process, one level lower for the TCU's, and the plant's
 level for the bare timer's, so the ratio compares like with like). Loopback DDS only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
+Late periods (> 2 ms) are split three ways: "host" when the hypervisor's steal counter (/proc/stat) moved in
+the same window, "load" when the plant loop's thread was runnable but queued behind other processes for
+>= 0.5 ms of it (its run-queue wait, /proc/<pid>/schedstat), and "ours" when neither: the node's own lateness.
+`--idle-probe` adds the thread CPU of one publish after the thread slept 0 / 0.1 / 0.8 / 5 ms (what a blocking
+wait between ticks costs the next tick in cold caches).
+
 Latency: this process subscribes both the TCU's /clutch/current_cmd and the plant's /clutch/current_applied
 (published in the same step as the pressure, right after it); each new command value is matched to the first
 plant output that applied it: latency = source_timestamp(applied) - source_timestamp(command), the DDS write
@@ -99,24 +105,40 @@ def run_baseline(duration: float, tmp: str, priority: int = 0) -> dict[str, floa
     return jitter_figures(data["period_s"]) | cpu_figures(data["period_cpu_s"], "period_cpu")
 
 
-def steal_in_windows(samples: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Whether the steal counter moved around each window [start, end]: from the last sample before the start to
-    the first after the end (samples: (time, steal ticks) every ~10 ms; the counter's own unit is 10 ms)."""
+def runqueue_wait_s(pid: int) -> float:
+    """Time the process's main thread (the plant loop) has spent runnable but waiting for a CPU so far [s]
+    (/proc/<pid>/schedstat, second field); nan where the kernel does not report it."""
+    try:
+        with open(f"/proc/{pid}/schedstat") as fh:
+            return int(fh.read().split()[1]) * 1e-9
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def growth_in_windows(samples: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """How much a counter sampled as (time, value) rows grew around each window [start, end] (from the last
+    sample before the start to the first after the end)."""
     if samples.size == 0:
-        return np.zeros(start.size, dtype=bool)
-    t, ticks = samples[:, 0], samples[:, 1]
+        return np.zeros(start.size)
+    t, v = samples[:, 0], samples[:, 1]
     i0 = np.clip(np.searchsorted(t, start, side="right") - 1, 0, t.size - 1)
     i1 = np.clip(np.searchsorted(t, end, side="left"), 0, t.size - 1)
-    return ticks[i1] > ticks[i0]
+    return v[i1] - v[i0]
+
+
+def steal_in_windows(samples: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Whether the steal counter moved around each window [start, end] (samples: (time, steal ticks) every
+    ~10 ms; the counter's own unit is 10 ms)."""
+    return growth_in_windows(samples, start, end) > 0
 
 
 def run_plant(duration: float, tmp: str, executor: str = "events",
               priority: int = 0) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
     """Plant + TCU for `duration` s: (loop figures, command -> plant output latencies, measured periods)."""
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64, Float64MultiArray
 
     from clutch_sim_ros import topics
@@ -141,6 +163,7 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
     probe_cmd_times: list[float] = []
     steal_mono: list[tuple[float, float]] = []  # (CLOCK_MONOTONIC s, steal ticks): the plant's wake times' clock
     steal_wall: list[tuple[float, float]] = []  # (system clock s, steal ticks): the DDS source timestamps' clock
+    runq_mono: list[tuple[float, float]] = []  # (CLOCK_MONOTONIC s, plant loop's run-queue wait s)
     last_applied = [None]
     plant_commands = [0]
 
@@ -188,6 +211,7 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
                 t_steal, ticks = time.monotonic(), steal_ticks()
                 steal_mono.append((t_steal, ticks))
                 steal_wall.append((time.time(), ticks))
+                runq_mono.append((t_steal, runqueue_wait_s(plant.pid)))
             if time.monotonic() - t_start >= 0.5 * k:  # keep the TCU busy: 3 <-> 6 bar every 0.5 s
                 shift.publish(Float64MultiArray(data=[3.0e5 if k % 2 == 0 else 6.0e5]))
                 k += 1
@@ -212,13 +236,18 @@ def run_plant(duration: float, tmp: str, executor: str = "events",
     lat = np.asarray(probe_latencies)
     lat_host = steal_in_windows(np.array(steal_wall).reshape(-1, 2), np.asarray(probe_cmd_times),
                                 np.asarray(probe_cmd_times) + lat)
-    ours = ~host
+    # late with the plant loop runnable but waiting for a CPU (other processes on the cores), not the host
+    queued = ~host & (growth_in_windows(np.array(runq_mono).reshape(-1, 2), wake - period, wake) >= 0.5e-3)
+    ours = ~host & ~queued
     figures = jitter_figures(period) | {
         "cost_med_us": 1e6 * np.median(cost[-n:]), "cost_p99_us": 1e6 * np.percentile(cost[-n:], 99),
         **cpu_figures(data["tick_cpu_s"][-n:], "tick_cpu"), **cpu_figures(data["period_cpu_s"][-n:], "period_cpu"),
-        "late_host": int(np.sum(late & host)), "late_ours": int(np.sum(late & ours)),
-        "periods_no_steal": int(ours.sum()), "stalls": int(data["stalls"].shape[0])}
+        "late_host": int(np.sum(late & host)), "late_queued": int(np.sum(late & queued)),
+        "late_ours": int(np.sum(late & ours)), "periods_no_steal": int((~host).sum()),
+        "stalls": int(data["stalls"].shape[0])}
     figures["late_ours_pct"] = 100 * figures["late_ours"] / max(figures["periods_no_steal"], 1)
+    figures["late_not_host_pct"] = 100 * (figures["late_ours"] + figures["late_queued"]) / max(
+        figures["periods_no_steal"], 1)
     figures["lat_no_steal_p99_us"] = 1e6 * float(np.percentile(lat[~lat_host], 99)) if (~lat_host).any() else np.nan
     figures["lat_no_steal_n"] = int((~lat_host).sum())
     return figures, lat, period
@@ -229,6 +258,8 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per measurement (default 60)")
     ap.add_argument("--executor", choices=("events", "single"), default="events",
                     help="executor of the plant loop (default: rclpy.experimental.EventsExecutor)")
+    ap.add_argument("--idle-probe", action="store_true",
+                    help="also print the cost of one publish after the thread slept 0.1 / 0.8 / 5 ms")
     ap.add_argument("--realtime-priority", type=int, default=80, metavar="N",
                     help="also measure both loops under SCHED_FIFO priority N (default 80; 0 = normal only)")
     args = ap.parse_args()
@@ -241,13 +272,15 @@ def main() -> int:
             c0 = cpu_times()
             base = run_baseline(args.duration, tmp, prio)
             c1 = cpu_times()
+            base["steal_pct"] = 100 * (c1[0] - c0[0]) / max(c1[1] - c0[1], 1.0)
             print(f"[{label}] plant node 1 kHz wall clock ({args.executor} executor) + tcu_controller "
                   f"(separate processes), {args.duration:g} s ...", flush=True)
+            c1 = cpu_times()
             plant, lat, _ = run_plant(args.duration, tmp, args.executor, prio)
             c2 = cpu_times()
-            base["steal_pct"] = 100 * (c1[0] - c0[0]) / max(c1[1] - c0[1], 1.0)
             plant["steal_pct"] = 100 * (c2[0] - c1[0]) / max(c2[1] - c1[1], 1.0)
             rows.append((label, base, plant, 1e6 * lat))
+        idle = idle_probe(tmp) if args.idle_probe else ""
         load = os.getloadavg()
     print(f"\nmachine: {os.cpu_count()} CPUs, load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
           "(1/5/15 min): other processes share the cores")
@@ -271,9 +304,10 @@ def main() -> int:
               f"median {base['period_cpu_med_us']:.0f} us, p99 {base['period_cpu_p99_us']:.0f} us "
               "(target: plant tick <= 100 us median, <= 250 us p99)")
         print(f"late periods (> 2 ms): {plant['late_host']} with hypervisor steal in the same window (host), "
-              f"{plant['late_ours']} without (ours) = {plant['late_ours_pct']:.3f} % of the "
-              f"{plant['periods_no_steal']} periods without steal (target <= 0.1 %); {plant['stalls']} stalls "
-              "caught up by the plant")
+              f"{plant['late_queued']} with the plant loop >= 0.5 ms runnable but queued behind other processes "
+              f"(load), {plant['late_ours']} with neither (ours) = {plant['late_ours_pct']:.3f} % of the "
+              f"{plant['periods_no_steal']} periods without steal (target <= 0.1 %; ours + load "
+              f"{plant['late_not_host_pct']:.3f} %); {plant['stalls']} stalls caught up by the plant")
         print(f"command -> plant output latency p99 without steal: {plant['lat_no_steal_p99_us']:.0f} us over "
               f"{plant['lat_no_steal_n']} commands (target <= 1500 us)")
         if lat_us.size:
@@ -282,7 +316,36 @@ def main() -> int:
                   "target p99 <= 1500 us)")
         else:
             print("command -> plant output latency: no matched commands")
+    if idle:
+        print("\n" + idle)
     return 0
+
+
+IDLE_PROBE = r"""
+import sys, time, numpy as np, rclpy
+from sensor_msgs.msg import FluidPressure
+from rclpy.qos import qos_profile_sensor_data
+rclpy.init()
+node = rclpy.create_node("idle_probe")
+pub = node.create_publisher(FluidPressure, "/idle_probe/pressure", qos_profile_sensor_data)  # no subscriber
+msg = FluidPressure()
+for idle in (0.0, 1e-4, 8e-4, 5e-3):
+    cpu = []
+    for i in range(1000):
+        if idle:
+            time.sleep(idle)
+        c = time.thread_time_ns(); msg.fluid_pressure = float(i); pub.publish(msg); cpu.append(time.thread_time_ns() - c)
+    print(f"{idle * 1e3:g} {np.median(cpu) / 1e3:.1f}")
+"""
+
+
+def idle_probe(tmp: str) -> str:
+    """Thread CPU of one FluidPressure publish (no subscriber) right after the thread slept 0 / 0.1 / 0.8 / 5 ms:
+    how much a blocking wait costs the next tick through cold caches (on a VM: the vCPU halted meanwhile)."""
+    out = subprocess.run([sys.executable, "-c", IDLE_PROBE], env=env(), check=True, capture_output=True,
+                         text=True, timeout=120).stdout.split()
+    pairs = ", ".join(f"{float(a):g} ms: {float(b):.0f} us" for a, b in zip(out[::2], out[1::2]))
+    return f"one publish (thread CPU, median of 1000) after the thread slept {pairs}"
 
 
 if __name__ == "__main__":
