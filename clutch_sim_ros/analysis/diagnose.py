@@ -63,6 +63,9 @@ STRONG_DBIC = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC 
 MIN_GAIN_STRONG = 0.10  # ... that the held-out log confirms with a smaller gain
 UNEXPLAINED_SIGMA = 2.0  # "unexplained": nothing named while the base error stands this many noise sigmas above
 # the noise, held out and in-sample (every effect case of seeds 2 and 5 was >= 2.5 in-sample)
+NAME_SIGMA = UNEXPLAINED_SIGMA  # an effect is named only where the residual stands this far out in-sample: below,
+# the base (or the model with the effects named so far) fits within the noise and model-form slack (seed 51
+# case_011, effect-free: 1.1 sigma, and entrained air "removed" 21 % of it with dBIC -50)
 N_CLOSEST = 3  # catalogue entries reported as the closest, with why each was rejected
 NEXT_POLISH_TOP = 4  # forward selection: polish / refine fewer candidates in the searches after the first
 NEXT_REFINE_TOP = 2
@@ -426,9 +429,10 @@ def _closest(
     noise_val: float,
     fit_idx: list[int],
     corr: float,
+    fit_sigma: float = math.inf,
 ) -> list[dict[str, Any]]:
     """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
-    strength distinguishable from its off value)."""
+    strength distinguishable from its off value, a residual that stands out in the fit logs)."""
     out = []
     for c in [r for r in ranking if math.isfinite(r.score) and r.effect in fitted][:N_CLOSEST]:
         e_c2 = max(float(np.mean(np.square(list(c.heldout_per_log.values())))) - noise_val**2, 0.0)
@@ -444,6 +448,11 @@ def _closest(
             )
         if c.dbic >= MIN_DBIC:
             why.append(f"dBIC {c.dbic:+.1f} (needs < {MIN_DBIC:g})")
+        if fit_sigma <= NAME_SIGMA:
+            why.append(
+                f"the base misses the fit logs by only {fit_sigma:.1f} noise sigmas (an effect is named above "
+                f"{NAME_SIGMA:g})"
+            )
         if strength["ci95_reaches_min"]:
             why.append("its strength is not distinguishable from zero (95 % interval reaches the off value)")
         out.append(
@@ -518,8 +527,8 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         d = stages[-1]
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
         noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
-        if math.sqrt(e_fit2) <= MIN_EXCESS * noise:
-            break  # the model with the named effects fits to the noise: nothing left to explain
+        if math.sqrt(e_fit2) <= NAME_SIGMA * noise:
+            break  # the model with the named effects fits within the noise: nothing left to name
         model_cfg = model_config(model_cfg, d.final_model)
         named = set(model_cfg.effects)
         rest = [c for c in (opt.candidates or effect_ids()) if c not in named]
@@ -955,8 +964,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             "noise_fit_nrmse": noise_fit,
             "base_excess_fit_nrmse": math.sqrt(e_fit2),
             "validation": how,
-            "rule": f"base error above noise > {MIN_EXCESS} sigma (fit and held-out logs), winner removes >= "
-            f"{100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
+            "rule": f"base error above noise > {NAME_SIGMA:g} sigma in the fit logs and > {MIN_EXCESS} sigma held "
+            f"out, winner removes >= {100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
             f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}",
         }
         chosen = None
@@ -981,7 +990,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             decision.update({"strength_ci95": strength_unc["ci95"], "strength_distinct_from_off": distinct})
             if (
                 math.sqrt(e_base2) > MIN_EXCESS * noise_val
-                and math.sqrt(e_fit2) > MIN_EXCESS * noise_fit
+                and math.sqrt(e_fit2) > NAME_SIGMA * noise_fit
                 and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val)
                 and distinct
             ):
@@ -1032,7 +1041,19 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
         )
         closest = (
-            [] if chosen is not None else _closest(sim, ranking, fitted, fps_of, e_base2, noise_val, fit_idx, corr)
+            []
+            if chosen is not None
+            else _closest(
+                sim,
+                ranking,
+                fitted,
+                fps_of,
+                e_base2,
+                noise_val,
+                fit_idx,
+                corr,
+                math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
+            )
         )
         bar.tick("final model")
     finally:
