@@ -49,6 +49,7 @@ class CaseResult:
     truth_effects: list[str] | None = None  # the concealed effects (a pair has two)
     predicted_effects: list[str] | None = None  # every effect the diagnosis named, in order
     verdict: str = ""
+    base_flags: list[str] | None = None  # base parameters the calibration left at a range limit
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -97,6 +98,7 @@ def run_case(
         "base_validation": d.base.nrmse_validation,
         "verdict": d.verdict,
         "predicted_effects": [e["effect"] for e in d.effects],
+        "base_flags": [f["parameter"] for f in d.flags if f["stage"] == "base calibration"],
     }
 
 

@@ -12,6 +12,7 @@ timeouts), so none outlives the command.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import signal
@@ -19,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Callable
 
 from ..procs import stop_processes
 
@@ -228,13 +230,78 @@ def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bo
             + note)
 
 
+@contextlib.contextmanager
+def _monitor(sim_clock: bool = False):
+    """This command's own node on its own context and executor: (node, executor), torn down on exit. rclpy's
+    signal handlers stay off: Ctrl-C is the watch loop's (`_watch`). `sim_clock`: the node's clock follows
+    /clock (it stamps outputs without a header)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("hil_monitor", context=ctx,
+                             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, sim_clock)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def _watch(ex, children: _Children, duration: float, sim: bool, first_seen: Callable[[], bool],
+           last_stamp: Callable[[], float], each_spin: Callable[[float], None], what: str) -> tuple[str | None, bool]:
+    """Spin the monitor until the scenario is over; returns (failure or None, interrupted).
+
+    Over: in sim time when the plant has run `duration` of plant time (its last sample's stamp) or exited,
+    then 0.5 s more for the last samples; in wall clock `duration` after the first sample. `each_spin(t)` runs
+    after every spin (t: seconds since the start; it starts nodes that wait for others). A node that dies,
+    or no first sample within START_TIMEOUT_S, is a failure. Ctrl-C only sets a flag here: a
+    KeyboardInterrupt raised inside rclpy's C++ take_message surfaces as a RuntimeError ("Unable to convert
+    call argument"), not as an interrupt."""
+    ctrl_c: list[bool] = []
+    previous = signal.signal(signal.SIGINT, lambda *_: ctrl_c.append(True))
+    failure = None
+    try:
+        t_start = time.monotonic()
+        t_first = None
+        while not ctrl_c:
+            ex.spin_once(timeout_sec=0.02)
+            failure = children.failed()
+            if failure:
+                break
+            each_spin(time.monotonic() - t_start)
+            if t_first is None:
+                if first_seen():
+                    t_first = time.monotonic()
+                elif time.monotonic() - t_start > START_TIMEOUT_S:
+                    failure = f"no {what} within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
+                    break
+                continue
+            if sim:
+                if children.procs["plant_node"].poll() is not None or last_stamp() >= duration - 1e-9:
+                    t_end = time.monotonic() + 0.5
+                    while time.monotonic() < t_end:
+                        ex.spin_once(timeout_sec=0.02)
+                    break
+            elif time.monotonic() - t_first >= duration:
+                break
+    except KeyboardInterrupt:
+        ctrl_c.append(True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    return failure, bool(ctrl_c)
+
+
 def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: str, children: _Children) -> int:
     import numpy as np
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import FluidPressure
 
     from .. import topics
@@ -269,19 +336,19 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
     if log_path is not None and sim:
         children.start("replay_node", "bench_replay", params_file, replay_params)
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays a KeyboardInterrupt
-    node = rclpy.create_node("hil_monitor", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     t_s: list[float] = []
     p_s: list[float] = []
     bench: list[float] = []
+    bench_t: list[float] = []
     diag = {"watchdog_trips": 0, "deadline_misses": 0, "worst": 0}
 
     def on_p(msg: FluidPressure) -> None:
         t_s.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         p_s.append(msg.fluid_pressure)
+
+    def on_bench(msg: FluidPressure) -> None:
+        bench_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        bench.append(msg.fluid_pressure)
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -291,60 +358,23 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
                 diag["deadline_misses"] = int(vals.get("deadline_misses", 0))
                 diag["worst"] = max(diag["worst"], level_of(st)) if vals.get("commands", "0") != "0" else diag["worst"]
 
-    deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
-    node.create_subscription(FluidPressure, topics.PRESSURE, on_p, deep)
-    bench_t: list[float] = []
+    def start_replay(_t: float) -> None:
+        if t_s and log_path is not None and not sim and "replay_node" not in children.procs:
+            # wall clock: the log's first pass starts once the plant runs, so it can be compared
+            children.start("replay_node", "bench_replay", params_file, replay_params)
 
-    def on_bench(msg: FluidPressure) -> None:
-        bench_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-        bench.append(msg.fluid_pressure)
-
-    node.create_subscription(FluidPressure, topics.BENCH_PRESSURE, on_bench, deep)
-    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
-    print(f"hil: {'sim time (lockstep)' if sim else 'wall clock'}, scenario {' '.join(args.scenario)}, "
-          f"{args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, logs {children.log_dir}",
-          flush=True)
-    interrupted = False
-    failure = None
-    # in the loop Ctrl-C only sets a flag: a KeyboardInterrupt raised inside rclpy's C++ take_message surfaces
-    # as a RuntimeError ("Unable to convert call argument"), not as an interrupt
-    ctrl_c = []
-    previous_sigint = signal.signal(signal.SIGINT, lambda *_: ctrl_c.append(True))
-    try:
-        t_start = time.monotonic()
-        t_first_wall = None
-        while not ctrl_c:
-            ex.spin_once(timeout_sec=0.02)
-            failure = children.failed()
-            if failure:
-                break
-            if t_s and log_path is not None and not sim and "replay_node" not in children.procs:
-                # wall clock: the log's first pass starts once the plant runs, so it can be compared
-                children.start("replay_node", "bench_replay", params_file, replay_params)
-            if t_first_wall is None:
-                if t_s and (sim or log_path is None or bench):  # wall-clock replay: from its first sample
-                    t_first_wall = time.monotonic()
-                elif time.monotonic() - t_start > START_TIMEOUT_S:
-                    failure = f"no clutch pressure within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
-                    break
-                continue
-            if sim:
-                plant = children.procs["plant_node"]
-                if plant.poll() is not None or (t_s and t_s[-1] >= args.duration - 1e-9):
-                    t_end = time.monotonic() + 0.5
-                    while time.monotonic() < t_end:
-                        ex.spin_once(timeout_sec=0.02)
-                    break
-            elif time.monotonic() - t_first_wall >= args.duration:
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        signal.signal(signal.SIGINT, previous_sigint)
-        interrupted = interrupted or bool(ctrl_c)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+    with _monitor() as (node, ex):
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(FluidPressure, topics.PRESSURE, on_p, deep)
+        node.create_subscription(FluidPressure, topics.BENCH_PRESSURE, on_bench, deep)
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, DIAG_QOS)
+        print(f"hil: {'sim time (lockstep)' if sim else 'wall clock'}, scenario {' '.join(args.scenario)}, "
+              f"{args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, logs {children.log_dir}",
+              flush=True)
+        failure, interrupted = _watch(
+            ex, children, float(args.duration), sim,
+            first_seen=lambda: bool(t_s) and (sim or log_path is None or bool(bench)),  # wall replay: its first
+            last_stamp=lambda: t_s[-1], each_spin=start_replay, what="clutch pressure")
 
     if failure:
         print(f"hil: error: {failure}", file=sys.stderr)
@@ -421,10 +451,7 @@ def _run_any_plant(args: argparse.Namespace, cfg) -> int:
 
 def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, children: _Children) -> int:
     import numpy as np
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import FluidPressure
     from std_msgs.msg import Float64
 
@@ -460,78 +487,43 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
     plant_params["initial_inputs"] = ",".join(f"{k}={v!r}" for k, v in u0.items())
     children.start("plant_node", "valve_plant", params_file, plant_params)
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
-    from rclpy.parameter import Parameter
+    traces: dict[str, tuple[list[float], list[float]]] = {s.name: ([], []) for s in measured}
+    first = traces[measured[0].name]
+
+    def start_replay(t: float) -> None:
+        if "replay_node" not in children.procs and (
+                sim or children.procs["plant_node"].poll() is None and t > 0.5):
+            if sim or node.count_publishers(topics.plant_topic(ns, measured[0])) > 0:
+                children.start("replay_node", "bench_replay", params_file, replay)
 
     # in sim time the monitor's clock follows /clock: it stamps the outputs that have no header (positions)
-    node = rclpy.create_node("hil_monitor", context=ctx,
-                             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, sim)])
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
-    traces: dict[str, tuple[list[float], list[float]]] = {s.name: ([], []) for s in measured}
-    for sig in measured:
-        ts, vs = traces[sig.name]
-        if sig.unit == "Pa":
-            def on_p(msg, ts=ts, vs=vs):
-                ts.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-                vs.append(msg.fluid_pressure)
-            node.create_subscription(FluidPressure, topics.plant_topic(ns, sig), on_p, deep)
-        else:
-            clock = node.get_clock()
+    with _monitor(sim_clock=sim) as (node, ex):
+        deep = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for sig in measured:
+            ts, vs = traces[sig.name]
+            if sig.unit == "Pa":
+                def on_p(msg, ts=ts, vs=vs):
+                    ts.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                    vs.append(msg.fluid_pressure)
+                node.create_subscription(FluidPressure, topics.plant_topic(ns, sig), on_p, deep)
+            else:
+                clock = node.get_clock()
 
-            def on_v(msg, ts=ts, vs=vs, clock=clock):
-                ts.append(clock.now().nanoseconds * 1e-9)
-                vs.append(msg.data)
-            node.create_subscription(Float64, topics.plant_topic(ns, sig), on_v, deep)
-    first = traces[measured[0].name]
-    print(f"hil: plant {model.id} under {ns}, {'sim time (lockstep)' if sim else 'wall clock'}, scenario "
-          f"{' '.join(args.scenario)}, {args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}",
-          flush=True)
-    ctrl_c: list[bool] = []
-    previous = signal.signal(signal.SIGINT, lambda *_: ctrl_c.append(True))
-    failure = None
-    try:
-        t_start = time.monotonic()
-        t_first = None
-        while not ctrl_c:
-            ex.spin_once(timeout_sec=0.02)
-            failure = children.failed()
-            if failure:
-                break
-            if "replay_node" not in children.procs and (
-                    sim or children.procs["plant_node"].poll() is None and time.monotonic() - t_start > 0.5):
-                if sim or node.count_publishers(topics.plant_topic(ns, measured[0])) > 0:
-                    children.start("replay_node", "bench_replay", params_file, replay)
-            if t_first is None:
-                if first[0]:
-                    t_first = time.monotonic()
-                elif time.monotonic() - t_start > START_TIMEOUT_S:
-                    failure = f"no {measured[0].name} within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
-                    break
-                continue
-            if sim:
-                if children.procs["plant_node"].poll() is not None or first[0][-1] >= args.duration - 1e-9:
-                    t_end = time.monotonic() + 0.5
-                    while time.monotonic() < t_end:
-                        ex.spin_once(timeout_sec=0.02)
-                    break
-            elif time.monotonic() - t_first >= args.duration:
-                break
-    except KeyboardInterrupt:
-        ctrl_c.append(True)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+                def on_v(msg, ts=ts, vs=vs, clock=clock):
+                    ts.append(clock.now().nanoseconds * 1e-9)
+                    vs.append(msg.data)
+                node.create_subscription(Float64, topics.plant_topic(ns, sig), on_v, deep)
+        print(f"hil: plant {model.id} under {ns}, {'sim time (lockstep)' if sim else 'wall clock'}, scenario "
+              f"{' '.join(args.scenario)}, {args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}",
+              flush=True)
+        failure, interrupted = _watch(ex, children, float(args.duration), sim, first_seen=lambda: bool(first[0]),
+                                      last_stamp=lambda: first[0][-1], each_spin=start_replay, what=measured[0].name)
     if failure:
         print(f"hil: error: {failure}", file=sys.stderr)
         return 1
     if not first[0]:
         print("hil: no samples received", file=sys.stderr)
-        return 130 if ctrl_c else 1
+        return 130 if interrupted else 1
     lines = []
     columns: dict[str, np.ndarray] = {}
     t_ref = None
@@ -552,7 +544,7 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
         columns[sig.column] = np.interp(t_ref, t, v)
     if sim and args.scenario[0] == "profile" and t_ref is not None:
         lines.append(_offline_agreement(cfg, args.scenario[1], t_ref, traces, measured))
-    if ctrl_c:
+    if interrupted:
         lines.append("interrupted (Ctrl-C): nodes shut down")
     for ln in lines:
         print(ln)
@@ -563,7 +555,7 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
         with open(os.path.join(args.out, "summary.txt"), "w") as fh:
             fh.write("\n".join(lines) + "\n")
         print(f"wrote {os.path.join(args.out, 'hil_outputs.csv')} and summary.txt")
-    return 130 if ctrl_c else 0
+    return 130 if interrupted else 0
 
 
 def _offline_agreement(cfg, profile: str, t_live, traces, measured) -> str:
