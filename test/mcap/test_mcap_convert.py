@@ -233,3 +233,40 @@ def test_mcap_round_trip_any_finite_doubles(tmp_path_factory):
             assert other.metadata == log.metadata
 
     check()
+
+
+def test_mcap_convert_shift_plant_bench_log_round_trips_through_every_form(tmp_path):
+    """Another plant's bench log (seed 002's shift plant: one duty and one pressure column per clutch, psi at
+    the edge) through `clutch-sim convert` CSV -> MCAP -> CSV and CSV -> Parquet -> CSV, bit for bit, and the
+    MCAP read by rosbags with one topic per column."""
+    rng = np.random.default_rng(11)
+    n = 800
+    t_s = np.arange(n) / 1000.0
+    cols = {"time_s": t_s}
+    for c in ("LR", "2ND", "UD", "OD"):
+        cols[f"duty_{c}_1"] = np.where(t_s > 0.2, 0.35, 1.0) if c == "2ND" else np.ones(n)
+        cols[f"p_{c}_psi"] = 40.0 + rng.normal(0.0, 0.3, n)
+    cols["p_line_psi"] = 90.0 + rng.normal(0.0, 0.5, n)
+    src_path = str(tmp_path / "shift_2nd.csv")
+    write_csv(src_path, cols, {"plant": "shift_hydraulics", "rig": "shift-bench-2"},
+              formats={k: "%.17g" for k in cols})
+    src = read_log(src_path, required=("time_s",))
+    assert "p_2ND_Pa" in src.columns and "duty_2ND_1" in src.columns  # psi converted to SI on reading
+    bag = str(tmp_path / "shift_2nd.mcap")
+    r = cli("convert", src_path, bag, "--require", "time_s,duty_2ND_1,p_2ND_Pa")
+    assert r.returncode == 0, r.stderr
+    assert f"{n * 9} messages on 9 topics" in r.stdout
+    rb = rosbags_decoded(bag)
+    assert len(rb) == n * 9 and len({topic for topic, _, _ in rb}) == 9
+    for out in ("back.csv", "shift.parquet"):
+        r = cli("convert", bag if out.endswith(".csv") else src_path, str(tmp_path / out), "--require", "time_s")
+        assert r.returncode == 0, r.stderr
+        assert_same_log(src, read_log(str(tmp_path / out), required=("time_s",)))
+    # the shift plant reads the converted log as its own bench log
+    from clutch_sim_ros.core.params import load_config
+    from clutch_sim_ros.io.plant_log import measured_outputs
+
+    cfg = load_config(None, plant="shift_hydraulics")
+    meas = measured_outputs(cfg.plant, read_log(str(tmp_path / "back.csv"), required=("time_s",)))
+    assert sorted(meas) == ["p_2ND", "p_LR", "p_OD", "p_UD", "p_line"]
+    assert np.array_equal(meas["p_2ND"], src.columns["p_2ND_Pa"])
