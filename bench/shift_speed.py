@@ -36,18 +36,24 @@ def main() -> None:
         t0 = time.perf_counter()
         res = plant.simulate(inputs)
         walls.append(time.perf_counter() - t0)
-    fast = min(walls)
+    fast = float(np.median(walls))
     t0 = time.perf_counter()
     ref = generic_reference(plant, inputs, rtol=a.rtol)
     radau = time.perf_counter() - t0
     span = float(t[-1] - t[0])
-    p, q = res["p_2ND"], ref["p_2ND"]
-    nrmse = float(np.sqrt(np.mean((p - q) ** 2)) / (np.max(q) - np.min(q)))
+    def nrmse_of(name: str) -> float:
+        p, q = res[name], ref[name]
+        return float(np.sqrt(np.mean((p - q) ** 2)) / (np.max(q) - np.min(q)))
+
+    nrmse = nrmse_of("p_2ND")
     print(f"load (1/5/15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     print(f"{a.profile}: {span:.1f} s simulated, {t.size} samples, {len(plant.model.states)} states")
-    print(f"fast path (SDIRK2, averaged PWM): {fast * 1e3:.1f} ms = {span / fast:.0f}x real time (min of {a.repeats})")
+    print(f"fast path (SDIRK2, averaged PWM): {fast * 1e3:.1f} ms = {span / fast:.0f}x real time (median of {a.repeats})")
     print(f"scipy Radau rtol={a.rtol:g}: {radau:.2f} s = {span / radau:.2f}x real time, {int(ref['nfev'])} rhs calls")
     print(f"fast path is {radau / fast:.0f}x faster than Radau; NRMSE(p_2ND) vs Radau = {100 * nrmse:.3f} %")
+    others = [s.name for s in plant.model.measured_outputs() if s.name != "p_2ND" and np.ptp(ref[s.name]) > 0]
+    print("NRMSE vs Radau of the other measured outputs: "
+          + ", ".join(f"{n} {100 * nrmse_of(n):.3f} %" for n in others))
 
 
 if __name__ == "__main__":

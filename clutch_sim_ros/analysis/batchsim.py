@@ -41,15 +41,15 @@ def set_jobs(jobs: int | None) -> int:
 class BatchSimulator:
     """Simulates models on a fixed set of logs; failed jobs come back as None (the caller penalises them).
 
-    What comes back per (model, log) is the plant's first measured output (the wet clutch's clutch pressure),
-    as the sensor reports it.
+    What comes back per (model, log) is the output that log is judged on (`LogData.output`: by default the
+    plant's first measured output the log carries, the wet clutch's clutch pressure), as the sensor reports it.
     """
 
     def __init__(self, config: ModelConfig, logs: Sequence[LogData]):
         self.config = config
         self.logs = list(logs)
         self._inputs = [lg.inputs() for lg in self.logs]
-        self.output = config.plant.measured_outputs()[0].name
+        self.outputs = [lg.output for lg in self.logs]  # the judged output of each log
         self.n_sims = 0  # (model, log) simulations run so far
 
     def plant(self, model: Model) -> Plant:
@@ -73,7 +73,7 @@ class BatchSimulator:
             self._inputs,
             jobs,
             self.config.solver,
-            [self.output],
+            sorted(set(self.outputs)),
             self.config.params,
         )
         self.n_sims += len(jobs)
@@ -81,8 +81,8 @@ class BatchSimulator:
         j = 0
         for _m in models:
             row: list[np.ndarray | None] = []
-            for _li in idx:
-                y = rows[j].get(self.output)
+            for li in idx:
+                y = rows[j].get(self.outputs[li])
                 row.append(y if y is not None and np.all(np.isfinite(y)) else None)
                 j += 1
             res.append(row)

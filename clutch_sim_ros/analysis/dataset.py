@@ -19,7 +19,7 @@ import numpy as np
 from ..core.params import ModelConfig, load_config
 from ..core.plant import Inputs
 from ..core.protocol import PlantModel
-from ..errors import CodecError
+from ..errors import CodecError, ConfigError
 from ..io.benchlog import BenchLog, read_log
 from ..io.plant_log import log_inputs, measured_outputs, required_columns
 
@@ -132,16 +132,21 @@ def log_data(path: str, t: np.ndarray, current: np.ndarray, supply: float, p_mea
     )
 
 
-def _from_bench(plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str) -> LogData:
+def _from_bench(
+    plant: PlantModel, log: BenchLog, params: Mapping[str, float], path: str, output: str | None = None
+) -> LogData:
     inputs = log_inputs(plant, log, params, path)
     measured = measured_outputs(plant, log)
-    return plant_log_data(plant, path, log.t, inputs, measured)
+    return plant_log_data(plant, path, log.t, inputs, measured, output)
 
 
-def load_logs(paths: Sequence[str], config: ModelConfig | float | None = None) -> list[LogData]:
+def load_logs(
+    paths: Sequence[str], config: ModelConfig | float | None = None, output: str | None = None
+) -> list[LogData]:
     """Read bench logs (CSV, Parquet or MCAP) for the config's plant (a float: the wet clutch's nominal supply).
 
-    A log without the plant's inputs or measured outputs is an error naming the file and column.
+    `output`: the measured output every log is judged on (default: the plant's first measured output that the
+    log carries). A log without the plant's inputs or that output is an error naming the file and column.
     """
     if not paths:
         raise CodecError("no bench log given")
@@ -152,11 +157,16 @@ def load_logs(paths: Sequence[str], config: ModelConfig | float | None = None) -
         if config is not None:
             cfg = cfg.with_params(p_s_nominal=float(config))
     plant = cfg.plant
+    if output is not None and output not in {s.name for s in plant.measured_outputs()}:
+        raise ConfigError(
+            f"plant {plant.id} has no measured output '{output}' "
+            f"(measured: {', '.join(s.name for s in plant.measured_outputs())})"
+        )
     out = []
     seen = set()
     for p in paths:
         if os.path.abspath(p) in seen:
             raise CodecError(f"{p}: given twice")
         seen.add(os.path.abspath(p))
-        out.append(_from_bench(plant, read_log(p, required=required_columns(plant)), cfg.params, p))
+        out.append(_from_bench(plant, read_log(p, required=required_columns(plant)), cfg.params, p, output))
     return out

@@ -111,7 +111,7 @@ def locate_windows(
             merged[-1][1] = b
         else:
             merged.append([a, b])
-    labels = label_phases(t, log.current, p_sim, params)
+    labels = label_phases(t, log.current, p_sim, params, log.output, log.input_values)
     out = []
     for a, b in merged:
         if (b - a) * dt < MIN_LEN_S:
@@ -189,7 +189,7 @@ def describe_residual(
         r_all.append(r)
         p_all.append(ps)
         dp_all.append(dp)
-        lab_all.append(label_phases(lg.t, lg.current, ps, params))
+        lab_all.append(label_phases(lg.t, lg.current, ps, params, lg.output, lg.input_values))
         fast_all.append(np.abs(dp) >= np.quantile(np.abs(dp), EDGE_QUANTILE))
         excess.append(np.maximum(r * r - sg * sg, 0.0))
         osc.append(_dominant_frequency(lg.t, r))

@@ -24,13 +24,22 @@ def names_of(params: Mapping[str, float]) -> tuple[str, ...]:
     return tuple(plant.phases) if plant is not None else PHASES
 
 
-def label_phases(t: np.ndarray, command: np.ndarray, y_sim: np.ndarray, params: Mapping[str, float]) -> np.ndarray:
-    """Phase index per sample (into names_of(params)) from the first command input and the judged output."""
+def label_phases(
+    t: np.ndarray,
+    command: np.ndarray,
+    y_sim: np.ndarray,
+    params: Mapping[str, float],
+    output: str | None = None,
+    inputs: Mapping[str, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Phase index per sample (into names_of(params)) from the first command input (or every input, `inputs`)
+    and the judged output `y_sim` (the signal `output`; default the plant's first measured output)."""
     plant = getattr(params, "plant", None)
     if plant is None or plant.id == "valve_clutch":
         return _clutch.label_phases(t, command, y_sim, params)
-    cmd = plant.command_inputs()[0].name if plant.command_inputs() else ""
-    return plant_phases(plant, t, {cmd: command}, {plant.measured_outputs()[0].name: y_sim}, params)
+    if inputs is None:
+        inputs = {plant.command_inputs()[0].name if plant.command_inputs() else "": command}
+    return plant_phases(plant, t, inputs, {output or plant.measured_outputs()[0].name: y_sim}, params)
 
 
 def plant_phases(

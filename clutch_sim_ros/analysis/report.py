@@ -116,7 +116,7 @@ def write_html_report(out_dir: str, d: Diagnosis, config: ModelConfig, logs: Seq
     written = []
     imgs = []
     for k, lg in enumerate(logs):
-        seg = segments(label_phases(lg.t, lg.current, d.sims_final[k], fitted.params))
+        seg = segments(label_phases(lg.t, lg.current, d.sims_final[k], fitted.params, lg.output, lg.input_values))
         png = os.path.join(out_dir, f"{k:02d}_{os.path.splitext(lg.name)[0]}.png")
         sims = {"nominal (before)": d.sims_nominal[k]}
         if d.verdict == "explained":

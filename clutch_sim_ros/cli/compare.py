@@ -15,6 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap)")
     p.add_argument("--config", help="model YAML (default: bundled nominal plant)")
     p.add_argument("--plant", help="plant id (default: the model YAML's, else valve_clutch)")
+    p.add_argument("--output", metavar="NAME", help="the measured output to judge (default: the plant's first "
+                   "measured output each log carries; e.g. p_2ND for the shift plant's 2ND clutch)")
     p.add_argument("--report", metavar="DIR", help="write a PNG per log (measured vs simulated vs residual)")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.set_defaults(func=run)
@@ -27,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.params import load_config
 
     cfg = load_config(args.config, plant=args.plant)
-    logs = load_logs(args.logs, cfg)
+    logs = load_logs(args.logs, cfg, args.output)
     res = compare_logs(cfg, logs)
     for r in res["logs"]:
         rs = r["residual"]

@@ -18,6 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG", help="bench logs (.csv/.mcap), in any order")
     p.add_argument("--config", help="model YAML (default: bundled nominal plant)")
     p.add_argument("--plant", help="plant id (default: the model YAML's, else valve_clutch)")
+    p.add_argument("--output", metavar="NAME", help="the measured output to judge (default: the plant's first "
+                   "measured output each log carries; e.g. p_2ND for the shift plant's 2ND clutch)")
     p.add_argument("--json", required=True, metavar="REPORT.json", help="diagnosis report")
     p.add_argument("--save-model", required=True, metavar="FITTED.yaml", help="complete fitted model config")
     p.add_argument("--report", metavar="DIR", help="also write before/after PNGs and index.html here")
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         if not os.path.isdir(d):
             raise ConfigError(f"{what} {path}: directory {d} does not exist")
     cfg = load_config(args.config, plant=args.plant)
-    logs = load_logs(args.logs, cfg)
+    logs = load_logs(args.logs, cfg, args.output)
     cands = [c.strip() for c in args.candidates.split(",") if c.strip()] if args.candidates else None
     t0 = time.perf_counter()
     opt = DiagnoseOptions(candidates=cands, validation=args.validate, jobs=args.jobs,
