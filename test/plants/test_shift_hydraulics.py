@@ -109,8 +109,9 @@ def test_scheduler_rejects_non_clutch_to_clutch_shift():
     assert gear_duties(4) == {"LR": 1.0, "2ND": 0.0, "UD": 1.0, "OD": 0.0}
 
 
-@pytest.mark.xfail(reason="open: the averaged model's pull-in/drop-out delay estimate under-predicts the "
-                          "switched exhaust share (measured 0.73 vs 0.90 MPa at duty 0.35)", strict=False)
+@pytest.mark.xfail(reason="open: at 50 Hz the switched command chamber swings 0.11-1.13 MPa within each period, "
+                          "so the cycle average of the orifice flows misses (0.73 vs 0.90 MPa at duty 0.35); the "
+                          "pulled-in share itself agrees (37.5 vs 37.7 %)", strict=False)
 def test_switched_pwm_matches_averaged_plateaus(plant):
     """Switched coil voltage (carrier resolved with sub-steps) vs the cycle-averaged model: the carrier-averaged
     clutch pressure of each duty plateau agrees within the averaged model's delay error — half a millisecond
