@@ -9,11 +9,12 @@ In one run, on the `engage` profile (2 s at 1 kHz output):
   * the seed's Dymola figure (0.88 s CPU for 7 s of the WHOLE AMT) next to it.
 For the nominal plant (LuGre plunger friction: stick-slip) and for a frictionless plunger (F_s_pl = F_c_pl = 0).
 
-    python bench/amt_speed.py [--repeats 7] [--variant nominal|frictionless|both]
+    python bench/amt_speed.py [--repeats 7] [--variant nominal|frictionless|both] [--substeps 2] [--newton-tol 1e-2]
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import sys
@@ -47,8 +48,11 @@ def timed(fn, repeats: int):
     return statistics.median(walls), statistics.median(cpus), res
 
 
-def run(variant: str, repeats: int) -> None:
+def run(variant: str, repeats: int, substeps: int | None = None, newton_tol: float | None = None) -> None:
     cfg = load_config(plant="amt_actuator")
+    if substeps is not None or newton_tol is not None:  # a solver setting other than the plant's default
+        cfg = dataclasses.replace(cfg, solver=dataclasses.replace(
+            cfg.solver, substeps=substeps or cfg.solver.substeps, newton_tol=newton_tol or cfg.solver.newton_tol))
     if variant == "frictionless":
         cfg = cfg.with_params(F_s_pl=0.0, F_c_pl=0.0)
     plant = Plant(cfg)
@@ -59,7 +63,8 @@ def run(variant: str, repeats: int) -> None:
     w_fast, c_fast, res = timed(lambda: plant.simulate(inp), repeats)
     w_tight, _, tight = timed(lambda: generic_reference(plant, inp, rtol=1e-8), 1)
     w_rad, c_rad, rad = timed(lambda: generic_reference(plant, inp, rtol=1e-6), max(1, repeats // 3))
-    print(f"--- amt_actuator, {variant} plunger friction, engage profile ({sim_s:.1f} s at 1 kHz output)")
+    print(f"--- amt_actuator, {variant} plunger friction, engage profile ({sim_s:.1f} s at 1 kHz output), "
+          f"{cfg.solver.substeps} sub-step(s), newton_tol {cfg.solver.newton_tol:g}")
     print(f"fast path      : {w_fast * 1e3:8.2f} ms wall ({c_fast * 1e3:.2f} ms CPU) -> real-time factor "
           f"{sim_s / w_fast:7.1f}x wall, {sim_s / c_fast:.1f}x CPU")
     print(f"Radau rtol 1e-6: {w_rad * 1e3:8.1f} ms wall ({c_rad * 1e3:.1f} ms CPU), nfev {int(rad['nfev'])} -> "
@@ -79,11 +84,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--variant", choices=("nominal", "frictionless", "both"), default="both")
+    ap.add_argument("--substeps", type=int, help="solver sub-steps per 1 ms sample (default: the plant's, 1)")
+    ap.add_argument("--newton-tol", type=float, help="Newton tolerance (default: the plant's, 1e-3)")
     a = ap.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
           f"({os.cpu_count()} CPUs)")
     for v in (("nominal", "frictionless") if a.variant == "both" else (a.variant,)):
-        run(v, a.repeats)
+        run(v, a.repeats, a.substeps, a.newton_tol)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
