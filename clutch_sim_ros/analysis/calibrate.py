@@ -16,6 +16,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..core.bounded import Bounded
 from ..core.effects import get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
@@ -44,45 +45,8 @@ EDGE_RUN = 3
 EDGE_DROP_SHARE = 2 / 3  # share of a fit's evaluations with those steps dropped from the Jacobian
 
 
-@dataclass(frozen=True)
-class FitParam:
-    """One fitted parameter: a plant parameter (effect None) or a parameter of `effect`."""
-
-    name: str
-    lo: float
-    hi: float
-    effect: str | None = None
-    scale: str = "lin"  # "lin", "log" (parameters spanning decades) or "sq" (strengths from an off value 0)
-    unit: str = ""
-
-    @property
-    def key(self) -> str:
-        return self.name if self.effect is None else f"{self.effect}.{self.name}"
-
-    def value(self, z: float) -> float:
-        z = min(max(float(z), 0.0), 1.0)
-        if self.scale == "log":
-            return float(math.exp(math.log(self.lo) + z * (math.log(self.hi) - math.log(self.lo))))
-        if self.scale == "sq":  # resolves small strengths: value ~ z^2 near the off value
-            return float(self.lo + z * z * (self.hi - self.lo))
-        return float(self.lo + z * (self.hi - self.lo))
-
-    def slope(self, z: float) -> float:
-        """d value / d z at z (the unit coordinate's local scale)."""
-        z = min(max(float(z), 0.0), 1.0)
-        if self.scale == "log":
-            return self.value(z) * (math.log(self.hi) - math.log(self.lo))
-        if self.scale == "sq":
-            return 2.0 * z * (self.hi - self.lo)
-        return self.hi - self.lo
-
-    def unit_coord(self, v: float) -> float:
-        v = min(max(float(v), self.lo), self.hi)
-        if self.scale == "log":
-            return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
-        if self.scale == "sq":
-            return math.sqrt((v - self.lo) / (self.hi - self.lo))
-        return (v - self.lo) / (self.hi - self.lo)
+#: a fitted parameter: a plant parameter (`effect` None) or a parameter of `effect` (core.bounded)
+FitParam = Bounded
 
 
 def uncertain_fit_params(config: ModelConfig, names: Sequence[str] | None = None) -> list[FitParam]:
@@ -90,7 +54,8 @@ def uncertain_fit_params(config: ModelConfig, names: Sequence[str] | None = None
     out = []
     for n, r in config.uncertain.items():
         if names is None or n in names:
-            out.append(FitParam(n, r.min, r.max))
+            nominal = min(max(float(getattr(config.params, n)), r.min), r.max)
+            out.append(Bounded(n, nominal, r.min, r.max, config.plant.spec(n).unit))
     return out
 
 
@@ -102,13 +67,8 @@ def effect_fit_params(effect_id: str, max_params: int = MAX_EFFECT_PARAMS) -> li
     eff = get_effect(effect_id)
     out = []
     for p in eff.params[:max_params]:
-        if p.log_scale and p.min > 0:
-            sc = "log"
-        elif p.min == 0.0 and p.default == 0.0:
-            sc = "sq"
-        else:
-            sc = "lin"
-        out.append(FitParam(p.name, p.min, p.max, effect=effect_id, scale=sc, unit=p.unit))
+        sc = "log" if p.scale == "log" else "sq" if p.min == 0.0 and p.default == 0.0 else "lin"
+        out.append(p.replace(scale=sc, effect=effect_id))
     return out
 
 
@@ -124,7 +84,7 @@ class FitResult:
 
     @property
     def values(self) -> dict[str, float]:
-        return {p.key: p.value(z) for p, z in zip(self.params, self.z)}
+        return {p.key: p.from_unit(z) for p, z in zip(self.params, self.z)}
 
     @property
     def mean_nrmse(self) -> float:
@@ -147,9 +107,9 @@ class FitProblem:
         effects = {k: dict(v) for k, v in self.fixed.effects.items()}
         for p, zi in zip(self.params, z):
             if p.effect is None:
-                plant[p.name] = p.value(zi)
+                plant[p.name] = p.from_unit(zi)
             else:
-                effects.setdefault(p.effect, {})[p.name] = p.value(zi)
+                effects.setdefault(p.effect, {})[p.name] = p.from_unit(zi)
         return Model(plant, effects)
 
     def _residual(self, sims: Sequence[np.ndarray | None]) -> np.ndarray:
@@ -249,7 +209,7 @@ def calibrate(
     if z0 is None:
         z0 = np.array(
             [
-                p.unit_coord(fixed.params.get(p.name, 0.5 * (p.lo + p.hi))) if p.effect is None else 0.5
+                p.to_unit(fixed.params.get(p.name, 0.5 * (p.min + p.max))) if p.effect is None else 0.5
                 for p in prob.params
             ]
         )
@@ -314,9 +274,9 @@ def bound_flags(result: FitResult, tol: float = 0.02) -> list[dict]:
             out.append(
                 {
                     "parameter": p.key,
-                    "value": p.value(z),
+                    "value": p.from_unit(z),
                     "bound": "min" if z <= tol else "max",
-                    "range": [p.lo, p.hi],
+                    "range": [p.min, p.max],
                     "unit": p.unit,
                 }
             )
@@ -355,10 +315,10 @@ def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int],
         se_z = float(np.sqrt(max(cov[k, k], 0.0)))
         lo_z, hi_z = z - Z_95 * se_z, z + Z_95 * se_z
         out[p.key] = {
-            "value": p.value(z),
+            "value": p.from_unit(z),
             "se": abs(p.slope(z)) * se_z,
             "se_unit": se_z,
-            "ci95": [p.value(lo_z), p.value(hi_z)],
+            "ci95": [p.from_unit(lo_z), p.from_unit(hi_z)],
             "ci95_reaches_min": bool(lo_z <= 0.0),
             "ci95_reaches_max": bool(hi_z >= 1.0),
             "slope": float(grad[k]),

@@ -175,9 +175,9 @@ def _grid(effect_id: str, fps: list[FitParam]) -> list[dict[str, float]]:
     """Strength grid of the effect's first parameter around its typical value; the others at typical."""
     typ = _typical(effect_id)
     p0 = fps[0]
-    vals = sorted({min(max(typ[p0.name] * f, p0.lo), p0.hi) for f in GRID_FACTORS})
+    vals = sorted({min(max(typ[p0.name] * f, p0.min), p0.max) for f in GRID_FACTORS})
     if p0.scale == "log" or typ[p0.name] <= 0:
-        vals = [p0.value(z) for z in np.linspace(0.05, 0.95, len(GRID_FACTORS))]
+        vals = [p0.from_unit(z) for z in np.linspace(0.05, 0.95, len(GRID_FACTORS))]
     out = []
     for v in vals:
         d = dict(typ)
@@ -191,11 +191,11 @@ def _small_start(effect_id: str, fps: list[FitParam]) -> dict[str, float]:
     d = _typical(effect_id)
     p0 = fps[0]
     if p0.scale == "sq":
-        d[p0.name] = p0.value(0.1)  # 1 % of the range
+        d[p0.name] = p0.from_unit(0.1)  # 1 % of the range
     elif p0.scale == "log":
-        d[p0.name] = p0.value(0.02)
+        d[p0.name] = p0.from_unit(0.02)
     else:
-        d[p0.name] = min(max(0.1 * d[p0.name], p0.lo), p0.hi)
+        d[p0.name] = min(max(0.1 * d[p0.name], p0.min), p0.max)
     return d
 
 
@@ -229,7 +229,7 @@ def _profile_starts(
         )
         dz = -(Vt[keep].T @ ((U[:, keep].T @ r) / sv[keep]))
         zu = np.clip(base_fit.z + dz, 0.0, 1.0)
-        corr_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, m.effects))
+        corr_models.append(Model({p.name: p.from_unit(z) for p, z in zip(unc, zu)}, m.effects))
         corr_owner.append((c, zu, m))
     best: dict[str, tuple[float, np.ndarray, Model]] = {}
     for (c, zu, m), sims in zip(corr_owner, sim.run(corr_models, fit_idx) if corr_models else []):
@@ -258,7 +258,7 @@ def _complete(sims: Sequence[np.ndarray | None]) -> TypeGuard[Sequence[np.ndarra
 
 def _effect_values(res: FitResult, effect_id: str) -> dict[str, float]:
     """The effect's complete values in a fit: its fitted parameters over the fixed (typical) rest."""
-    fitted = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect == effect_id}
+    fitted = {p.name: p.from_unit(z) for p, z in zip(res.params, res.z) if p.effect == effect_id}
     return {**res.model.effects[effect_id], **fitted}
 
 
@@ -282,16 +282,16 @@ def _strength_scan(
     """
     k = next(i for i, p in enumerate(res.params) if p.effect == effect_id and p.name == strength.name)
     prob = FitProblem(sim, res.params, res.model, fit_idx)
-    v0 = strength.value(res.z[k])
-    if v0 <= strength.lo:
+    v0 = strength.from_unit(res.z[k])
+    if v0 <= strength.min:
         return res
     best_z, best_cost = res.z, res.cost
     for rel in (SCAN_COARSE, SCAN_FINE):
-        centre = strength.value(best_z[k])
+        centre = strength.from_unit(best_z[k])
         pts = []
         for f in rel:
             z = best_z.copy()
-            z[k] = strength.unit_coord(centre * (1.0 + f))
+            z[k] = strength.to_unit(centre * (1.0 + f))
             pts.append(z)
         for z, r in zip(pts, prob.residuals_many(pts)):
             cost = float(r @ r)
@@ -563,7 +563,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     params = [p for c in named for p in effect_fit_params(c)] + unc
     start = last.final_model
     z0 = np.array(
-        [p.unit_coord(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name]) for p in params]
+        [p.to_unit(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name]) for p in params]
     )
     all_idx = list(range(len(clogs)))
     joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
@@ -578,7 +578,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     effects = []
     for d in stages:
         e = dict(d.effects[0])
-        joint_vals = {p.name: p.value(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}
+        joint_vals = {p.name: p.from_unit(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}
         e["params"] = {**e["params"], **joint_vals}
         e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
         effects.append(e)
@@ -681,7 +681,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         # ---- 3a. screening -------------------------------------------------------------------
         # every grid point twice: with the base-calibrated uncertain values (which may already compensate
         # for the effect, e.g. F_0 at a bound for a deadband) and with the nominal ones
-        unc_sets = [base_fit.z, np.array([p.unit_coord(getattr(config.params, p.name)) for p in unc])]
+        unc_sets = [base_fit.z, np.array([p.to_unit(getattr(config.params, p.name)) for p in unc])]
         screen_models, owners = [], []
         fps_of: dict[str, list[FitParam]] = {}
         for c in cands:
@@ -693,7 +693,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 eff = dict(base_effects)
                 eff[c] = g
                 for si, zu in enumerate(unc_sets):
-                    screen_models.append(Model({p.name: p.value(z) for p, z in zip(unc, zu)}, eff))
+                    screen_models.append(Model({p.name: p.from_unit(z) for p, z in zip(unc, zu)}, eff))
                     owners.append((c, si))
         screen = sim.run(screen_models, fit_idx) if screen_models else []
         # best grid point per (candidate, start set): (cost, effect values, uncertain z)
@@ -741,7 +741,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fixed_eff = dict(base_effects)
                 fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
                 fixed = Model(dict(base_fit.model.params), fixed_eff)
-                z0 = np.array([p.unit_coord(start[p.name]) for p in fps] + list(zu))
+                z0 = np.array([p.to_unit(start[p.name]) for p in fps] + list(zu))
                 res = calibrate(
                     sim,
                     fps + unc,
@@ -796,7 +796,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fps = fps_of[simpler]
                 eff_y = dict(base_effects)
                 eff_y[simpler] = {**_typical(simpler), **vals}
-                z0 = np.array([p.unit_coord(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc) :]))
+                z0 = np.array([p.to_unit(eff_y[simpler][p.name]) for p in fps] + list(res.z[-len(unc) :]))
                 red = calibrate(
                     sim,
                     fps + unc,
@@ -823,7 +823,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             eff_vals = dict(res.model.effects[c])
             for frac in FAIR_BASE_PATH:
                 eff = dict(base_effects)
-                eff[c] = {**eff_vals, strength.name: strength.lo + frac * (eff_vals[strength.name] - strength.lo)}
+                eff[c] = {**eff_vals, strength.name: strength.min + frac * (eff_vals[strength.name] - strength.min)}
                 leg = calibrate(
                     sim,
                     unc,
@@ -850,7 +850,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             fixed_eff = dict(base_effects)
             fixed_eff[c] = dict(small)
             fixed = Model(dict(base_fit.model.params), fixed_eff)
-            z0 = np.array([p.unit_coord(small[p.name]) for p in fps] + list(base_fit.z))
+            z0 = np.array([p.to_unit(small[p.name]) for p in fps] + list(base_fit.z))
             res = calibrate(
                 sim,
                 fps + unc,
@@ -918,7 +918,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             v = float(np.mean(list(held.values()))) if held else float("nan")
             score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0)) if held else float("inf")
             eff_vals = _effect_values(res, c)
-            unc_vals = {p.name: p.value(z) for p, z in zip(res.params, res.z) if p.effect is None}
+            unc_vals = {p.name: p.from_unit(z) for p, z in zip(res.params, res.z) if p.effect is None}
             ranking.append(
                 Candidate(c, eff_vals, unc_vals, res.mean_nrmse, v, b, db, score, k_par, heldout_per_log=held)
             )

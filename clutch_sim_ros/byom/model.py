@@ -19,6 +19,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..core.bounded import Bounded
 from ..errors import ConfigError, SimulationError
 
 __all__ = ["Param", "BaseModel", "SimulateFn", "RhsFn", "OutputFn", "X0Fn"]
@@ -29,52 +30,9 @@ OutputFn = Callable[[float, np.ndarray, np.ndarray, Mapping[str, float]], float]
 X0Fn = Callable[[Mapping[str, float], np.ndarray], np.ndarray]
 
 
-@dataclass(frozen=True)
-class Param:
-    """One physical parameter: nominal value, bounds the fit must respect, unit, and why it is there.
-
-    `log_scale` makes the fit (and its multi-start grid) work in log space, for parameters that span
-    decades (time constants, natural frequencies); it needs `min > 0`.
-    """
-
-    name: str
-    value: float
-    min: float
-    max: float
-    unit: str = ""
-    doc: str = ""
-    log_scale: bool = False
-
-    def __post_init__(self) -> None:
-        if not self.name.isidentifier():
-            raise ConfigError(f"parameter name {self.name!r} is not an identifier")
-        for field in ("value", "min", "max"):
-            if not math.isfinite(float(getattr(self, field))):
-                raise ConfigError(f"parameter {self.name}: {field} must be finite, got {getattr(self, field)!r}")
-        if not (self.min <= self.value <= self.max) or self.min >= self.max:
-            raise ConfigError(f"parameter {self.name}: need min < max and min <= value <= max, "
-                              f"got min={self.min}, value={self.value}, max={self.max}")
-        if self.log_scale and self.min <= 0:
-            raise ConfigError(f"parameter {self.name}: log_scale needs min > 0, got {self.min}")
-
-    def to_unit(self, v: float) -> float:
-        """Parameter value -> [0, 1] fit coordinate (log or linear)."""
-        if self.log_scale:
-            return (math.log(v) - math.log(self.min)) / (math.log(self.max) - math.log(self.min))
-        return (v - self.min) / (self.max - self.min)
-
-    def from_unit(self, z: float) -> float:
-        """[0, 1] fit coordinate -> parameter value, clipped into the bounds."""
-        z = min(max(float(z), 0.0), 1.0)
-        if self.log_scale:
-            return float(math.exp(math.log(self.min) + z * (math.log(self.max) - math.log(self.min))))
-        return float(self.min + z * (self.max - self.min))
-
-    def replace(self, **changes: float) -> "Param":
-        kw = {"name": self.name, "value": self.value, "min": self.min, "max": self.max, "unit": self.unit,
-              "doc": self.doc, "log_scale": self.log_scale}
-        kw.update(changes)
-        return Param(**kw)  # type: ignore[arg-type]
+#: a base model's parameter: the package's one bounded-parameter type, `Param(name, value, min, max, unit,
+#: doc, log_scale=False)`; the value must lie within the bounds, `log_scale` for parameters spanning decades
+Param = Bounded
 
 
 class BaseModel:

@@ -106,7 +106,7 @@ def effect_stderr(config, logs, d, uncertain) -> dict[str, float]:
     params = effect_fit_params(d.effect) + uncertain_fit_params(config, uncertain)
     values = {**d.final_model.params, **d.final_model.effects[d.effect]}
     params = [p for p in params if p.name in values]
-    z = np.array([p.unit_coord(values[p.name]) for p in params])
+    z = np.array([p.to_unit(values[p.name]) for p in params])
     prob = FitProblem(BatchSimulator(config, logs), params, d.final_model, list(range(len(logs))))
     r = prob.fun(z)
     J = prob.jac(z)
@@ -117,7 +117,7 @@ def effect_stderr(config, logs, d, uncertain) -> dict[str, float]:
         if p.effect is None:
             continue
         h = 1e-6 if z[k] + 1e-6 <= 1.0 else -1e-6
-        dv_dz = (p.value(z[k] + h) - p.value(z[k])) / h
+        dv_dz = (p.from_unit(z[k] + h) - p.from_unit(z[k])) / h
         out[p.name] = float(math.sqrt(max(cov[k, k], 0.0)) * abs(dv_dz))
     return out
 

@@ -53,9 +53,9 @@ def test_calibration_recovers_perturbed_uncertain_parameters(tmp_path):
 
 def test_fit_param_scales_round_trip():
     for sc, lo in (("lin", 0.0), ("sq", 0.0), ("log", 1e-16)):
-        p = FitParam("x", lo, 1e-12 if sc == "log" else 2.0, scale=sc)
+        p = FitParam("x", lo, lo, 1e-12 if sc == "log" else 2.0, scale=sc)
         for z in (0.0, 0.3, 1.0):
-            assert p.unit_coord(p.value(z)) == pytest.approx(z, abs=1e-9)
+            assert p.to_unit(p.from_unit(z)) == pytest.approx(z, abs=1e-9)
 
 
 def test_fd_differences_drop_sample_crossings_of_sharp_edges_but_keep_smooth_changes():
@@ -84,7 +84,7 @@ def test_dead_time_fit_leaves_the_delay_absorbing_base_calibration(tmp_path):
     base = calibrate(sim, unc, Model({p.name: getattr(cfg.params, p.name) for p in unc}, {}), [0, 1, 2], max_nfev=30)
     fps = effect_fit_params("dead_time")
     start = Model(dict(base.model.params), {"dead_time": {"delay_s": 0.008}})
-    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=np.array([fps[0].unit_coord(0.008)] + list(base.z)),
+    res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=np.array([fps[0].to_unit(0.008)] + list(base.z)),
                     max_nfev=17)
     assert res.mean_nrmse < 0.4 * base.mean_nrmse
     assert res.mean_nrmse < 0.005

@@ -260,7 +260,7 @@ def test_an_absent_effect_is_not_distinguishable_from_zero(tmp_path):
     nominal = Model({p.name: getattr(cfg.params, p.name) for p in unc}, {})
     base = calibrate(sim, unc, nominal, [0, 1, 2], max_nfev=30)        # as the diagnosis: the base first
     start = Model(dict(base.model.params), {"leakage": {"G_leak": 1e-14}})   # nested in the base, as step 6b
-    z0 = np.concatenate([[fps[0].unit_coord(1e-14)], base.z])
+    z0 = np.concatenate([[fps[0].to_unit(1e-14)], base.z])
     res = calibrate(sim, fps + unc, start, [0, 1, 2], z0=z0, max_nfev=12)
     u = uncertainty(sim, res, [0, 1, 2], corr_length=3.0)
     assert u["leakage.G_leak"]["ci95_reaches_min"]           # the data cannot tell it from no leakage

@@ -18,7 +18,7 @@ array forms; a test checks that they agree).
 Implementer contract:
 
 1. `id` is a short snake_case identifier, unique in the registry (it is the key in YAML `effects:`).
-2. `params` lists 1-3 `EffectParam`s with physically meaningful units and bounds (min < default < max).
+2. `params` lists 1-3 `EffectParam`s (`core.bounded.Bounded`) with physically meaningful units and bounds (min < default < max).
 3. The three methods are pure functions of their arguments; the defaults do nothing.
 4. With every parameter at its "off" value the effect must leave the nominal plant unchanged.
 5. The module docstring states the physics, the seed it comes from and what it looks like in a log.
@@ -29,11 +29,11 @@ Implementer contract:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, Mapping
 
 import numpy as np
 
+from ..bounded import Bounded
 from ._discrete import IDENTITY, Stream
 
 if TYPE_CHECKING:
@@ -42,15 +42,8 @@ if TYPE_CHECKING:
 __all__ = ["EffectParam", "Effect"]
 
 
-@dataclass(frozen=True)
-class EffectParam:
-    name: str
-    default: float
-    min: float
-    max: float
-    unit: str
-    doc: str = ""
-    log_scale: bool = False  # fit in log space (parameters spanning decades)
+#: an effect's parameter is the package's one bounded-parameter type (its value is the effect's default)
+EffectParam = Bounded
 
 
 class Effect:
