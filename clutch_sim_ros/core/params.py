@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from .bounded import Bounded
 from .protocol import PlantModel
 from .registry import DEFAULT_PLANT, get_plant
 
@@ -94,17 +95,8 @@ class ParamValues(Mapping[str, float]):
 PlantParams = ParamValues
 
 
-@dataclass(frozen=True)
-class ParamRange:
-    """Bounds within which an uncertain parameter may be calibrated."""
-
-    name: str
-    min: float
-    max: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.min) and math.isfinite(self.max) and self.min < self.max):
-            raise ConfigError(f"uncertain.{self.name}: need finite min < max, got [{self.min}, {self.max}]")
+#: the range within which an uncertain parameter may be calibrated (its value: the configured nominal)
+ParamRange = Bounded
 
 
 @dataclass(frozen=True)
@@ -261,13 +253,13 @@ def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelCon
         if not isinstance(rng, Mapping):
             raise ConfigError(f"{src}: uncertain.{name}: expected {{min: .., max: ..}}")
         _check_keys(src, f"uncertain.{name}.", rng, {"min", "max"}, {"min", "max"})
-        r = ParamRange(
-            name, _number(src, f"uncertain.{name}.min", rng["min"]), _number(src, f"uncertain.{name}.max", rng["max"])
-        )
+        lo, hi = _number(src, f"uncertain.{name}.min", rng["min"]), _number(src, f"uncertain.{name}.max", rng["max"])
+        if not lo < hi:
+            raise ConfigError(f"{src}: uncertain.{name}: need min < max, got [{lo}, {hi}]")
         val = values[name]
-        if not (r.min <= val <= r.max):
-            raise ConfigError(f"{src}: parameters.{name} = {val} lies outside uncertain range [{r.min}, {r.max}]")
-        uncertain[name] = r
+        if not (lo <= val <= hi):
+            raise ConfigError(f"{src}: parameters.{name} = {val} lies outside uncertain range [{lo}, {hi}]")
+        uncertain[name] = Bounded(name, val, lo, hi, plant.spec(name).unit)
 
     sraw = data.get("solver") or {}
     sfields = {f.name: f for f in fields(SolverSettings)}
