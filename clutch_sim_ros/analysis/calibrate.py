@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -20,9 +20,11 @@ from ..core.bounded import Bounded
 from ..core.effects import get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
-from .batchsim import BatchSimulator, Model
+from .batchsim import Model
 
 __all__ = [
+    "Simulator",
+    "FitSettings",
     "FitParam",
     "FitProblem",
     "FitResult",
@@ -91,14 +93,64 @@ class FitResult:
         return float(np.mean(self.nrmse)) if self.nrmse else float("nan")
 
 
+class FitLog(Protocol):
+    """A log as the fitting path sees it: the judged output as measured, its length and its range."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def p_meas(self) -> np.ndarray: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def span(self) -> float: ...
+
+
+class Simulator(Protocol):
+    """What the one fitting path needs of a simulator: its logs and the judged output of many models on
+    them (None where a simulation failed). `BatchSimulator` is the plants' one (the compiled batch kernel);
+    `byom.adapter.ModelSimulator` adapts a bring-your-own model and its sample masks."""
+
+    n_sims: int
+
+    @property
+    def logs(self) -> Sequence[FitLog]: ...
+
+    def run(
+        self, models: Sequence[Model], log_indices: Sequence[int] | None = None
+    ) -> list[list[np.ndarray | None]]: ...
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Numerical settings of the fitting path (the defaults suit the plants' compiled simulations).
+
+    `fd_step` is the forward-difference step in unit coordinates; `drop_edges` runs the first leg of a fit
+    without the sample-crossing steps of sharp edges in the Jacobian (FitProblem.jac); `xtol` / `ftol` are
+    scipy's trust-region stops."""
+
+    fd_step: float = FD_STEP
+    drop_edges: bool = True
+    xtol: float = 1e-4
+    ftol: float = 1e-4
+
+
 class FitProblem:
     """Residuals of a parametrised model on a subset of the simulator's logs."""
 
-    def __init__(self, sim: BatchSimulator, params: Sequence[FitParam], fixed: Model, log_indices: Sequence[int]):
+    def __init__(
+        self,
+        sim: Simulator,
+        params: Sequence[FitParam],
+        fixed: Model,
+        log_indices: Sequence[int],
+        fd_step: float = FD_STEP,
+    ):
         self.sim = sim
         self.params = list(params)
         self.fixed = fixed
         self.log_indices = list(log_indices)
+        self.fd_step = fd_step
         self.drop_edges = True  # Jacobian without sample-crossing steps of sharp edges (see jac)
         self._cache: dict[bytes, np.ndarray] = {}
 
@@ -144,7 +196,7 @@ class FitProblem:
         z = np.asarray(z, dtype=np.float64)
         pts, steps = [], []
         for k in range(z.size):
-            h = FD_STEP if z[k] + FD_STEP <= 1.0 else -FD_STEP
+            h = self.fd_step if z[k] + self.fd_step <= 1.0 else -self.fd_step
             zk = z.copy()
             zk[k] += h
             pts.append(zk)
@@ -191,17 +243,21 @@ class FitProblem:
 
 
 def calibrate(
-    sim: BatchSimulator,
+    sim: Simulator,
     params: Sequence[FitParam],
     fixed: Model,
     log_indices: Sequence[int],
     z0: np.ndarray | None = None,
     max_nfev: int = 30,
     on_iter: Callable[[], None] | None = None,
-    ftol: float = 1e-4,
+    settings: FitSettings | None = None,
 ) -> FitResult:
-    """Bounded least squares (trust-region reflective) from z0 (default: the fixed model's values / mid-range)."""
-    prob = FitProblem(sim, params, fixed, log_indices)
+    """Bounded least squares (trust-region reflective) from z0 (default: the fixed model's values / mid-range).
+
+    THE fitting path of the package: every plant's calibration and effect fits, and bring-your-own models
+    through their adapter (byom.adapter), go through it."""
+    st = settings or FitSettings()
+    prob = FitProblem(sim, params, fixed, log_indices, fd_step=st.fd_step)
     if not prob.params:
         z = np.zeros(0)
         nr = prob.per_log_nrmse(z)
@@ -239,7 +295,8 @@ def calibrate(
     # xtol stop), where the plain differences, not slopes but of the right size, keep the steps short.
     z, left = z0, max_nfev
     try:
-        for drop_edges, budget in ((True, max(1, round(EDGE_DROP_SHARE * max_nfev))), (False, max_nfev)):
+        legs = ((True, max(1, round(EDGE_DROP_SHARE * max_nfev))), (False, max_nfev)) if st.drop_edges else ()
+        for drop_edges, budget in legs or ((False, max_nfev),):
             budget = min(budget, left)
             if budget < 1:
                 break
@@ -252,8 +309,8 @@ def calibrate(
                 method="trf",
                 x_scale=1.0,
                 max_nfev=budget,
-                ftol=ftol,
-                xtol=1e-4,
+                ftol=st.ftol,
+                xtol=st.xtol,
                 gtol=1e-10,
             )
             left -= sol.nfev
@@ -286,7 +343,13 @@ def bound_flags(result: FitResult, tol: float = 0.02) -> list[dict]:
 Z_95 = 1.959963984540054  # two-sided 95 % quantile of the normal distribution
 
 
-def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int], corr_length: float) -> dict[str, dict]:
+def uncertainty(
+    sim: Simulator,
+    res: FitResult,
+    log_indices: Sequence[int],
+    corr_length: float,
+    settings: FitSettings | None = None,
+) -> dict[str, dict]:
     """Standard error and 95 % confidence interval of every fitted parameter, {key: {...}}.
 
     From the Jacobian of the weighted residual at the fit (Gauss-Newton: cov = (J^T W J)^-1), each log's
@@ -298,7 +361,7 @@ def uncertainty(sim: BatchSimulator, res: FitResult, log_indices: Sequence[int],
     """
     if not res.params:
         return {}
-    prob = FitProblem(sim, res.params, res.model, log_indices)
+    prob = FitProblem(sim, res.params, res.model, log_indices, fd_step=(settings or FitSettings()).fd_step)
     J = prob.jac(res.z)
     r = prob.fun(res.z)
     w = np.empty_like(r)

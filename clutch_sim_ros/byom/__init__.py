@@ -10,8 +10,16 @@ See docs/byom.md for the interface, the effect catalogue and the protocol.
 from __future__ import annotations
 
 from .diagnose import DiagnosisReport, diagnose, plot_report
-from .effects import (Effect, SignalScale, catalogue, deadzone, get_effect, play_operator, register_effect,
-                      registered_ids)
+from .effects import (
+                      Effect,
+                      SignalScale,
+                      catalogue,
+                      deadzone,
+                      get_effect,
+                      play_operator,
+                      register_effect,
+                      registered_ids,
+)
 from .fit import NRMSE_SOURCE, Dataset, FitResult, fit, noise_floor, nrmse, predict, rmse
 from .model import BaseModel, Param
 

@@ -1,10 +1,11 @@
 """Fit / predict / score a base model with a chain of effects, by bounded least squares on free-run output.
 
 Every fit is of the FREE-RUN simulation (no one-step-ahead prediction): the model sees only the input,
-so a good held-out score means the physics, not the measured output, carries the prediction. Parameters
-are fitted in [0, 1] coordinates (log for `log_scale` ones) so one finite-difference step suits all of
-them; a cheap grid screen picks the starting points for the effect parameters (dead times, resonances
-and play widths have local minima) before `scipy.optimize.least_squares` refines the best few.
+so a good held-out score means the physics, not the measured output, carries the prediction. The fit is
+the package's one fitting path (`analysis.calibrate`: bounded parameters in [0, 1] unit coordinates, log
+for `log_scale` ones, trust-region least squares) through `byom.adapter.ModelSimulator`; a cheap grid
+screen picks the starting points for the effect parameters (dead times, resonances and play widths have
+local minima) before the best few are refined.
 """
 from __future__ import annotations
 
@@ -14,9 +15,12 @@ from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import least_squares
 
-from ..errors import ConfigError, FitError, SimulationError
+from ..analysis.batchsim import Model
+from ..analysis.calibrate import FitProblem, FitSettings, calibrate
+from ..analysis.calibrate import FitResult as CalibrationResult
+from ..errors import ConfigError, FitError
+from .adapter import ModelSimulator, apply_chain
 from .effects import Effect, SignalScale
 from .model import BaseModel, Param
 
@@ -122,57 +126,30 @@ class FitResult:
     aic: float
     bic: float
     at_bounds: list[str] = field(default_factory=list)
-    nfev: int = 0
+    nfev: int = 0  # free runs of the record the fit took
     success: bool = True
-
-
-def _apply_chain(model: BaseModel, effects: Sequence[Effect], base_values: Mapping[str, float],
-                 effect_values: Sequence[Mapping[str, float]], t: np.ndarray, u: np.ndarray) -> np.ndarray:
-    u_eff = np.array(u, dtype=np.float64, copy=True)
-    for eff, vals in zip(effects, effect_values):
-        if eff.where == "input":
-            if u_eff.ndim == 1:
-                u_eff = np.asarray(eff.apply(u_eff, t, vals), dtype=np.float64)
-            else:  # effects act on the first input channel
-                u_eff[:, 0] = eff.apply(u_eff[:, 0], t, vals)
-    y = model.simulate(base_values, t, u_eff)
-    for eff, vals in zip(effects, effect_values):
-        if eff.where == "output":
-            y = np.asarray(eff.apply(y, t, vals), dtype=np.float64)
-    return y
+    params: list[Param] = field(default_factory=list, repr=False)  # the fitted parameters (the fit's layout)
+    z: np.ndarray | None = field(default=None, repr=False)  # their unit coordinates at the fit
+    simulator: ModelSimulator | None = field(default=None, repr=False)
+    fit: CalibrationResult | None = field(default=None, repr=False)  # the fitting path's own result
 
 
 def predict(model: BaseModel, effects: Sequence[Effect], base_values: Mapping[str, float],
             effect_values: Sequence[Mapping[str, float]], t: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Free-run output of base model + effects (input effects in list order, then the model, then output
     effects in list order)."""
-    if len(effects) != len(effect_values):
-        raise ConfigError(f"{len(effects)} effects but {len(effect_values)} value sets")
-    return _apply_chain(model, effects, base_values, effect_values, np.asarray(t, dtype=np.float64), u)
+    return apply_chain(model, effects, base_values, effect_values, np.asarray(t, dtype=np.float64), u)
 
 
-def _layout(model: BaseModel, effects: Sequence[Effect], fit_base: bool) -> list[tuple[int, Param]]:
-    """(owner, param) for every free parameter; owner -1 = base model, i = effects[i]."""
-    lay: list[tuple[int, Param]] = [(-1, p) for p in model.params] if fit_base else []
-    for i, e in enumerate(effects):
-        lay += [(i, p) for p in e.bound_params]
+def _layout(model: BaseModel, effects: Sequence[Effect], fit_base: bool) -> list[Param]:
+    """Every free parameter: the base model's (effect None), then each effect's (effect = its id)."""
+    lay: list[Param] = list(model.params) if fit_base else []
+    for e in effects:
+        lay += [p.replace(effect=e.id) for p in e.bound_params]
     return lay
 
 
-def _unpack(z: np.ndarray, lay: Sequence[tuple[int, Param]], base_fixed: Mapping[str, float],
-            n_eff: int) -> tuple[dict[str, float], list[dict[str, float]]]:
-    base = dict(base_fixed)
-    effv: list[dict[str, float]] = [{} for _ in range(n_eff)]
-    for zi, (owner, p) in zip(z, lay):
-        v = p.from_unit(zi)
-        if owner < 0:
-            base[p.name] = v
-        else:
-            effv[owner][p.name] = v
-    return base, effv
-
-
-def _start_grid(lay: Sequence[tuple[int, Param]], z0: np.ndarray, free_from: int, max_points: int) -> list[np.ndarray]:
+def _start_grid(lay: Sequence[Param], z0: np.ndarray, free_from: int, max_points: int) -> list[np.ndarray]:
     """Starting points: z0, plus a small grid over the parameters from index `free_from` on."""
     idx = list(range(free_from, len(lay)))
     if not idx:
@@ -199,13 +176,20 @@ def _scores(data: Dataset, y_sim: np.ndarray, k: int) -> tuple[float, float, flo
     return r_fit, r_val, nrmse(data.y[f], y_sim[f]), nrmse(data.y[v], y_sim[v]), aic, bic
 
 
+#: the fitting path's settings for user models: a fine forward-difference step (their outputs are smooth
+#: free runs, not sampled edges of a stiff plant), and scipy's tight default stops
+SETTINGS = FitSettings(fd_step=1e-3, drop_edges=False, xtol=1e-8, ftol=1e-8)
+
+
 def fit(model: BaseModel, effects: Sequence[Effect], data: Dataset, *, base_start: Mapping[str, float] | None = None,
         effect_start: Sequence[Mapping[str, float]] | None = None, fit_base: bool = True, n_refine: int = 3,
         max_starts: int = 28, max_nfev: int = 300) -> FitResult:
     """Bounded least squares of base (+ effects) on the fit samples; scored on the validation samples.
 
-    `base_start` (e.g. the calibrated base values) and `effect_start` (e.g. values from an earlier stage)
-    seed the search; effect parameters without a start are screened on a grid.
+    The fit runs on the package's one fitting path (`analysis.calibrate.calibrate`, through the adapter
+    `byom.adapter.ModelSimulator`). `base_start` (e.g. the calibrated base values) and `effect_start` (e.g.
+    values from an earlier stage) seed the search; effect parameters without a start are screened on a grid
+    first, and the best `n_refine` starts are refined.
     """
     effects = list(effects)
     base0 = dict(model.values())
@@ -215,50 +199,40 @@ def fit(model: BaseModel, effects: Sequence[Effect], data: Dataset, *, base_star
     if not lay:
         raise FitError(f"model {model.name}: nothing to fit (no parameters)")
     known = list(effect_start or [])
+    start_values = [{p.name: float(known[i][p.name]) if i < len(known) and p.name in known[i] else p.value
+                     for p in e.bound_params} for i, e in enumerate(effects)]
     z0 = np.empty(len(lay))
     free_from = len(lay)
-    for j, (owner, p) in enumerate(lay):
-        if owner < 0:
-            z0[j] = p.to_unit(min(max(base0[p.name], p.min), p.max))
-        elif owner < len(known) and p.name in known[owner]:
-            z0[j] = p.to_unit(min(max(known[owner][p.name], p.min), p.max))
+    owner = {e.id: i for i, e in enumerate(effects)}
+    for j, p in enumerate(lay):
+        if p.effect is None:
+            z0[j] = p.to_unit(base0[p.name])
         else:
-            z0[j] = p.to_unit(p.value)
-            free_from = min(free_from, j)
-    f = data.fit
-
-    def resid(z: np.ndarray) -> np.ndarray:
-        b, ev = _unpack(z, lay, base0, len(effects))
-        try:
-            y = _apply_chain(model, effects, b, ev, data.t, data.u)
-        except SimulationError:
-            return np.full(int(f.sum()), 1e6)
-        return y[f] - data.y[f]
-
+            i = owner[p.effect]
+            z0[j] = p.to_unit(start_values[i][p.name])
+            if not (i < len(known) and p.name in known[i]):
+                free_from = min(free_from, j)
+    sim = ModelSimulator(model, effects, data, {"fit": data.fit, "validate": data.validate})
+    fixed = Model(base0, {e.id: dict(v) for e, v in zip(effects, start_values)})
     starts = _start_grid(lay, z0, free_from, max_starts)
-    costs = [float(np.sum(resid(z) ** 2)) for z in starts]
-    order = np.argsort(costs)[: max(1, n_refine)]
-    best = None
-    nfev = 0
-    for j in order:
-        try:
-            r = least_squares(resid, starts[j], bounds=(0.0, 1.0), diff_step=1e-3, x_scale=1.0,
-                              max_nfev=max_nfev, method="trf")
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            raise FitError(f"model {model.name} + {[e.id for e in effects]}: least squares failed: {exc}") from exc
-        nfev += int(r.nfev)
-        if best is None or r.cost < best.cost:
-            best = r
-    assert best is not None
-    b, ev = _unpack(best.x, lay, base0, len(effects))
-    y_sim = _apply_chain(model, effects, b, ev, data.t, data.u)
+    screen = FitProblem(sim, lay, fixed, [0], fd_step=SETTINGS.fd_step).residuals_many(starts)
+    order = np.argsort([float(r @ r) for r in screen])[: max(1, n_refine)]
+    try:
+        fits = [calibrate(sim, lay, fixed, [0], z0=starts[j], max_nfev=max_nfev, settings=SETTINGS) for j in order]
+    except FitError as exc:
+        raise FitError(f"model {model.name} + {[e.id for e in effects]}: {exc}") from None
+    best = min(fits, key=lambda r: r.cost)
+    b = {**base0, **{k: float(v) for k, v in best.model.params.items()}}
+    ev = [dict(best.model.effects[e.id]) for e in effects]
+    y_sim = apply_chain(model, effects, b, ev, data.t, data.u)
     k = len(lay)
     r_fit, r_val, n_fit, n_val, aic, bic = _scores(data, y_sim, k)
     at_bounds = []
-    for zj, (owner, p) in zip(best.x, lay):
-        where = model.name if owner < 0 else effects[owner].id
-        if (zj <= 1e-3 and p.min != p.value) or (zj >= 1 - 1e-3 and p.max != p.value):
-            side = "lower" if zj <= 1e-3 else "upper"
-            at_bounds.append(f"{where}.{p.name} at its {side} bound ({p.from_unit(zj):.4g} {p.unit})".rstrip())
-    return FitResult(tuple(e.id for e in effects), b, ev, y_sim, r_fit, r_val, n_fit, n_val, k, int(f.sum()),
-                     aic, bic, at_bounds, nfev, bool(best.success))
+    for zj, p in zip(best.z, lay):
+        where = model.name if p.effect is None else p.effect
+        side = p.at_bound(zj, 1e-3)
+        if side and getattr(p, side) != p.value:
+            at_bounds.append(f"{where}.{p.name} at its {'lower' if side == 'min' else 'upper'} bound "
+                             f"({p.from_unit(zj):.4g} {p.unit})".rstrip())
+    return FitResult(tuple(e.id for e in effects), b, ev, y_sim, r_fit, r_val, n_fit, n_val, k, int(data.fit.sum()),
+                     aic, bic, at_bounds, sim.n_sims, True, lay, best.z, sim, best)

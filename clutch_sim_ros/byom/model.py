@@ -13,8 +13,6 @@ single-output model. A base model is its parameters with bounds plus ONE of
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
