@@ -51,21 +51,18 @@ from .calibrate import (
 )
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
-from .metrics import noise_floor, nrmse
+from .metrics import corr_length, noise_floor, nrmse
+from .policy import EvidencePolicy
 
 __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
 
 GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typical strength
-MIN_EXCESS = 0.5  # base model error must exceed 0.5 noise sigma (in NRMSE units) to look for physics
-MIN_GAIN = 0.25  # the winner must remove >= 25 % of the base error power above noise (held out)
-MIN_DBIC = -2.0  # ... and improve the penalised in-sample fit (BIC) by at least 2
-STRONG_DBIC = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
-MIN_GAIN_STRONG = 0.10  # ... that the held-out log confirms with a smaller gain
-UNEXPLAINED_SIGMA = 2.0  # "unexplained": nothing named while the base error stands this many noise sigmas above
-# the noise, held out and in-sample (every effect case of seeds 2 and 5 was >= 2.5 in-sample)
-NAME_SIGMA = UNEXPLAINED_SIGMA  # an effect is named only where the residual stands this far out in-sample: below,
+# The decision rule is the policy object `DiagnoseOptions.policy` (analysis/policy.py). Its defaults and why:
+# "unexplained" needs the base error >= 2 noise sigmas out held out and in-sample (every effect case of seeds 2
+# and 5 was >= 2.5 in-sample); an effect is named only where the residual stands 2 sigmas out in-sample: below,
 # the base (or the model with the effects named so far) fits within the noise and model-form slack (seed 51
-# case_011, effect-free: 1.1 sigma, and entrained air "removed" 21 % of it with dBIC -50)
+# case_011, effect-free: 1.1 sigma, and entrained air "removed" 21 % of it with dBIC -50).
+DEFAULT_POLICY = EvidencePolicy()
 N_CLOSEST = 3  # catalogue entries reported as the closest, with why each was rejected
 NEXT_POLISH_TOP = 4  # forward selection: polish / refine fewer candidates in the searches after the first
 NEXT_REFINE_TOP = 2
@@ -92,6 +89,7 @@ class DiagnoseOptions:
     progress: bool = True
     uncertain: Sequence[str] | None = None  # restrict the calibrated parameters (default: all uncertain)
     max_effects: int = 3  # forward selection: name at most this many effects
+    policy: EvidencePolicy = field(default_factory=EvidencePolicy)  # when an effect is named (analysis/policy.py)
 
 
 @dataclass
@@ -310,42 +308,27 @@ def _strength_scan(
 
 
 def evidenced(gain: float, dbic: float, rest_sigma: float = 0.0) -> bool:
-    """The winner's evidence: a clear held-out gain with a better BIC, or a smaller held-out gain confirming
-    very strong in-sample evidence when what it leaves is near the noise (`rest_sigma`: the held-out error
-    above the noise left with the winner, in noise sigmas). A small gain on a residual that still stands
-    far out is the least bad catalogue entry, not an explanation (a 40 Hz sensor-line resonance: a dead time
-    removed 11 % with dBIC -60 and left 23 sigma)."""
-    small_ok = gain >= MIN_GAIN_STRONG and dbic < STRONG_DBIC and rest_sigma <= UNEXPLAINED_SIGMA
-    return (gain >= MIN_GAIN and dbic < MIN_DBIC) or small_ok
+    """The default policy's evidence rule (EvidencePolicy.evidenced)."""
+    return DEFAULT_POLICY.evidenced(gain, dbic, rest_sigma)
 
 
-def _prefer_nested(ranking: list[Candidate]) -> list[Candidate]:
+def _prefer_nested(ranking: list[Candidate], policy: EvidencePolicy = DEFAULT_POLICY) -> list[Candidate]:
     """Occam among nested candidates: when the leader reproduces a simpler fitted candidate with some of its
     parameters fixed (Effect.nests), the simpler one leads unless the leader's extra freedom is very strongly
     evidenced in-sample (its BIC, which already pays for the extra parameters, lower by more than
-    -STRONG_DBIC). A dead time fits a true dead time as well as a sensor lag with no lag share does; the
+    -policy.strong_dbic). A dead time fits a true dead time as well as a sensor lag with no lag share does; the
     better held-out figure of either is then chance."""
     if not ranking or not math.isfinite(ranking[0].score):
         return ranking
     lead = ranking[0]
     for simpler in get_effect(lead.effect).nests if lead.effect != "none" else {}:
         alt = next((r for r in ranking if r.effect == simpler and math.isfinite(r.score)), None)
-        if alt is not None and lead.bic - alt.bic > STRONG_DBIC:
+        if alt is not None and not policy.prefers_richer(lead.bic - alt.bic):
             return [alt] + [r for r in ranking if r is not alt]
     return ranking
 
 
-def _corr_length(r: np.ndarray) -> float:
-    """Samples to the first zero of the residual autocorrelation (>= 1): how many samples are one."""
-    r = r - np.mean(r)
-    n = r.size
-    if n < 8 or not np.any(r):
-        return 1.0
-    f = np.fft.rfft(r, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:n]
-    ac /= ac[0]
-    neg = np.nonzero(ac < 0.0)[0]
-    return float(max(1, min(neg[0] if neg.size else n // 10, n // 10)))
+_corr_length = corr_length
 
 
 def _fmt_value(v: float, unit: str) -> str:
@@ -430,6 +413,7 @@ def _closest(
     fit_idx: list[int],
     corr: float,
     fit_sigma: float = math.inf,
+    policy: EvidencePolicy = DEFAULT_POLICY,
 ) -> list[dict[str, Any]]:
     """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
     strength distinguishable from its off value, a residual that stands out in the fit logs)."""
@@ -440,18 +424,18 @@ def _closest(
         strength = uncertainty(sim, fitted[c.effect], fit_idx, corr)[f"{c.effect}.{fps_of[c.effect][0].name}"]
         why = []
         rest = math.sqrt(e_c2) / noise_val if noise_val > 0 else 0.0
-        if not evidenced(gain, min(c.dbic, MIN_DBIC - 1.0), rest):
+        if not policy.evidenced(gain, min(c.dbic, policy.min_dbic - 1.0), rest):
             why.append(
                 f"removes {100 * gain:.0f} % of the held-out error above the noise and leaves {rest:.1f} "
-                f"noise sigmas (needs {100 * MIN_GAIN:.0f} %, or {100 * MIN_GAIN_STRONG:.0f} % with dBIC < "
-                f"{STRONG_DBIC:g} leaving <= {UNEXPLAINED_SIGMA:g} sigmas)"
+                f"noise sigmas (needs {100 * policy.min_gain:.0f} %, or {100 * policy.min_gain_strong:.0f} % with "
+                f"dBIC < {policy.strong_dbic:g} leaving <= {policy.unexplained_sigma:g} sigmas)"
             )
-        if c.dbic >= MIN_DBIC:
-            why.append(f"dBIC {c.dbic:+.1f} (needs < {MIN_DBIC:g})")
-        if fit_sigma <= NAME_SIGMA:
+        if c.dbic >= policy.min_dbic:
+            why.append(f"dBIC {c.dbic:+.1f} (needs < {policy.min_dbic:g})")
+        if not policy.worth_searching(fit_sigma, 1.0):
             why.append(
                 f"the base misses the fit logs by only {fit_sigma:.1f} noise sigmas (an effect is named above "
-                f"{NAME_SIGMA:g})"
+                f"{policy.name_sigma:g})"
             )
         if strength["ci95_reaches_min"]:
             why.append("its strength is not distinguishable from zero (95 % interval reaches the off value)")
@@ -527,7 +511,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         d = stages[-1]
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
         noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
-        if math.sqrt(e_fit2) <= NAME_SIGMA * noise:
+        if not opt.policy.worth_searching(math.sqrt(e_fit2), noise):
             break  # the model with the named effects fits within the noise: nothing left to name
         model_cfg = model_config(model_cfg, d.final_model)
         named = set(model_cfg.effects)
@@ -941,7 +925,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                     )
                 )
         ranking.sort(key=lambda r: (r.score if r.score == r.score else float("inf"), r.effect))
-        ranking = _prefer_nested(ranking)
+        ranking = _prefer_nested(ranking, opt.policy)
         bar.tick("validated")
         # ---- decision ----------------------------------------------------------------------------
         held_idx = sorted(base_held)
@@ -964,9 +948,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             "noise_fit_nrmse": noise_fit,
             "base_excess_fit_nrmse": math.sqrt(e_fit2),
             "validation": how,
-            "rule": f"base error above noise > {NAME_SIGMA:g} sigma in the fit logs and > {MIN_EXCESS} sigma held "
-            f"out, winner removes >= {100 * MIN_GAIN:.0f} % of it held out with dBIC < {MIN_DBIC}, or >= "
-            f"{100 * MIN_GAIN_STRONG:.0f} % with dBIC < {STRONG_DBIC}",
+            "rule": opt.policy.rule,
         }
         chosen = None
         if best is not None:
@@ -988,11 +970,15 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
             distinct = not strength_unc["ci95_reaches_min"]
             decision.update({"strength_ci95": strength_unc["ci95"], "strength_distinct_from_off": distinct})
-            if (
-                math.sqrt(e_base2) > MIN_EXCESS * noise_val
-                and math.sqrt(e_fit2) > NAME_SIGMA * noise_fit
-                and evidenced(gain, best.dbic, math.sqrt(e_c2) / noise_val)
-                and distinct
+            if opt.policy.names(
+                math.sqrt(e_base2),
+                noise_val,
+                math.sqrt(e_fit2),
+                noise_fit,
+                gain,
+                best.dbic,
+                math.sqrt(e_c2) / noise_val,
+                distinct,
             ):
                 chosen = best
         # ---- 5. final model on all logs ------------------------------------------------------
@@ -1033,8 +1019,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             final_unc, effects = {}, []
         base_unc = uncertainty(sim, base_all, list(range(n)), corr)
         fin_raw = sim.run([final_model])[0]
-        stands_out = bool(windows) and (
-            math.sqrt(e_base2) > UNEXPLAINED_SIGMA * noise_val and math.sqrt(e_fit2) > UNEXPLAINED_SIGMA * noise_fit
+        stands_out = bool(windows) and opt.policy.stands_out(
+            math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
         )
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
         residual = describe_residual(
@@ -1053,6 +1039,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 fit_idx,
                 corr,
                 math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
+                opt.policy,
             )
         )
         bar.tick("final model")
@@ -1192,7 +1179,7 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             if o.effect != "none"
             and math.isfinite(o.bic)
             and d.effect in get_effect(o.effect).nests
-            and abs(o.bic - held.bic) < -STRONG_DBIC
+            and abs(o.bic - held.bic) < -DEFAULT_POLICY.strong_dbic
         ),
         None,
     )

@@ -24,7 +24,7 @@ from .dataset import LogData
 from .metrics import noise_floor
 from .phases import command_direction, label_phases, names_of
 
-__all__ = ["Window", "locate_windows", "moving_rms", "describe_residual"]
+__all__ = ["Window", "locate_windows", "residual_runs", "residual_shape", "moving_rms", "describe_residual"]
 
 K_NOISE = 3.0  # residual moving RMS must exceed this many noise sigmas ...
 MIN_FRACTION = 0.01  # ... and 1 % of the log's range
@@ -58,7 +58,7 @@ def moving_rms(r: np.ndarray, n: int) -> np.ndarray:
     return np.sqrt(np.convolve(pad, k, mode="valid"))
 
 
-def _shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, phase: str) -> tuple[str, float]:
+def residual_shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, phase: str) -> tuple[str, float]:
     dp = np.gradient(p_sim, t)
     A = np.column_stack([-dp, np.ones_like(dp)])
     coef, *_ = np.linalg.lstsq(A, r, rcond=None)
@@ -81,6 +81,20 @@ def _shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, 
     return ("oscillation" if np.mean(np.diff(np.sign(r)) != 0) > 0.05 else "mismatch"), tau
 
 
+def residual_runs(r: np.ndarray, threshold: float, smooth_n: int, gap_n: int) -> list[list[int]]:
+    """Sample ranges [a, b) where the residual's moving RMS (over `smooth_n` samples) exceeds `threshold`,
+    runs closer than `gap_n` samples merged: where a model misses its log (any model, any log)."""
+    above = moving_rms(np.asarray(r, dtype=np.float64), smooth_n) > threshold
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], above.astype(np.int8), [0]))))
+    merged: list[list[int]] = []
+    for a, b in zip(edges[::2].tolist(), edges[1::2].tolist()):
+        if merged and a - merged[-1][1] <= gap_n:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    return merged
+
+
 def locate_windows(
     log: LogData, p_sim: np.ndarray, params: PlantParams, sigma: float | None = None, max_windows: int = 12
 ) -> list[Window]:
@@ -90,27 +104,7 @@ def locate_windows(
     dt = float(np.median(np.diff(t)))
     sigma = noise_floor(pm) if sigma is None else sigma
     thr = max(K_NOISE * sigma, MIN_FRACTION * log.span)
-    mrms = moving_rms(r, max(1, int(round(SMOOTH_S / dt))))
-    above = mrms > thr
-    runs = []
-    k = 0
-    n = t.size
-    while k < n:
-        if above[k]:
-            j = k
-            while j < n and above[j]:
-                j += 1
-            runs.append([k, j])
-            k = j
-        else:
-            k += 1
-    merged: list[list[int]] = []
-    gap = int(round(MERGE_GAP_S / dt))
-    for a, b in runs:
-        if merged and a - merged[-1][1] <= gap:
-            merged[-1][1] = b
-        else:
-            merged.append([a, b])
+    merged = residual_runs(r, thr, max(1, int(round(SMOOTH_S / dt))), int(round(MERGE_GAP_S / dt)))
     labels = label_phases(t, log.current, p_sim, params, log.output, log.input_values)
     out = []
     for a, b in merged:
@@ -120,7 +114,7 @@ def locate_windows(
         names = names_of(params)
         phase = names[int(np.bincount(seg, minlength=len(names)).argmax())]
         rw = r[a:b]
-        shape, tau = _shape(t[a:b], rw, p_sim[a:b], pm[a:b], phase)
+        shape, tau = residual_shape(t[a:b], rw, p_sim[a:b], pm[a:b], phase)
         out.append(
             Window(
                 log.name,

@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["nrmse", "mean_nrmse", "noise_floor", "residual_stats"]
+__all__ = ["nrmse", "mean_nrmse", "noise_floor", "residual_stats", "corr_length"]
 
 _MAD_TO_SIGMA = 1.0 / 0.6744897501960817
 
@@ -64,3 +64,17 @@ def residual_stats(measured: np.ndarray, simulated: np.ndarray) -> dict[str, flo
         "p95_abs_Pa": float(np.percentile(np.abs(r), 95)),
         "noise_floor_Pa": noise_floor(measured),
     }
+
+
+def corr_length(r: np.ndarray) -> float:
+    """Samples to the first zero of the residual autocorrelation (>= 1): how many samples are one."""
+    r = np.asarray(r, dtype=np.float64)
+    r = r - np.mean(r)
+    n = r.size
+    if n < 8 or not np.any(r):
+        return 1.0
+    f = np.fft.rfft(r, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac /= ac[0]
+    neg = np.nonzero(ac < 0.0)[0]
+    return float(max(1, min(neg[0] if neg.size else n // 10, n // 10)))

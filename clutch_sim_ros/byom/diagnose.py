@@ -4,12 +4,19 @@ Protocol (documented in docs/byom.md):
 1. calibrate the base model alone on the fit samples (bounded least squares, free run);
 2. for every candidate effect, fit base + effect jointly (base values warm-started from step 1) and
    score it on the held-out validation samples (free run from the record's first sample);
-3. rank by validation RMSE; a candidate is *eligible* only if it lowers the validation RMSE by more
-   than `min_gain` (5 %) of the current one, lowers the BIC on the fit samples, and the current model's
-   validation RMSE still stands above `noise_factor` x the noise floor estimated from the data;
+3. rank by validation RMSE; a candidate is *eligible* by the decision policy (`analysis.policy.
+   RelativeGainPolicy`): it lowers the validation RMSE by more than `min_gain` (5 %) of the current one,
+   lowers the BIC on the fit samples, and the current model's validation RMSE still stands above
+   `noise_factor` x the noise floor estimated from the data;
 4. the best eligible candidate is adopted, and (up to `max_effects`) the search repeats on top of it
    (candidates within 1 % of the best validation RMSE count as a tie: fewer parameters, then lower BIC,
-   wins); nothing eligible at the first stage -> the answer is `none`.
+   wins); nothing eligible at the first stage -> the verdict is `none`, or `unexplained` when the base
+   still misses the validation samples by more than the policy's bar (the closest candidates are listed
+   with why each was rejected).
+
+The fits are the package's one fitting path (`analysis.calibrate`, through `byom.adapter`), so every named
+effect's parameters carry standard errors and 95 % intervals (`analysis.calibrate.uncertainty`), and the
+report carries the REPORT.json contract of `clutch-sim diagnose` (`verdict`, `effects`, `windows`, ...).
 """
 from __future__ import annotations
 
@@ -21,6 +28,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..analysis.calibrate import uncertainty
+from ..analysis.locate import residual_runs, residual_shape
+from ..analysis.metrics import corr_length
+from ..analysis.policy import RelativeGainPolicy
 from ..errors import ConfigError
 from .effects import Effect, catalogue
 from .fit import NRMSE_SOURCE, Dataset, FitResult, fit, noise_floor
@@ -57,11 +68,20 @@ class DiagnosisReport:
     nrmse_source: str = NRMSE_SOURCE
     baselines: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    verdict: str = "none"  # explained | none | unexplained
+    named: list[dict[str, Any]] = field(default_factory=list)  # {effect, params, uncertainty, gain_heldout}
+    windows: list[dict[str, Any]] = field(default_factory=list)  # where the calibrated base misses the record
+    closest: list[dict[str, Any]] = field(default_factory=list)  # nothing named: the nearest, why rejected
+    rule: str = ""
     y_before: np.ndarray | None = None
     y_after: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        d = {k: v for k, v in self.__dict__.items() if k not in ("y_before", "y_after")}
+        """The JSON report: the REPORT.json contract of `clutch-sim diagnose` (`effect`, `verdict`, `effects`
+        as a list of {effect, params, uncertainty, gain_heldout}, `windows`, `ranking`, `flags`, ...)."""
+        d = {k: v for k, v in self.__dict__.items() if k not in ("y_before", "y_after", "named", "effects")}
+        d["effects"] = self.named
+        d["effect_ids"] = list(self.effects)
         return _jsonable(d)
 
     def write_json(self, path: str) -> None:
@@ -86,7 +106,14 @@ class DiagnosisReport:
                   f"   (NRMSE {100 * self.nrmse_before:.2f}% -> {100 * self.nrmse_after:.2f}%)"]
         for name, val in self.baselines.items():
             lines.append(f"  compare: {name}: validation RMSE {val:.4g}")
-        lines += [f"missing physics: {', '.join(self.effects) if self.effects else 'none'}", self.explanation]
+        lines += [f"verdict: {self.verdict}; missing physics: {', '.join(self.effects) if self.effects else 'none'}",
+                  self.explanation]
+        for e in self.named:
+            for name, un in e["uncertainty"].items():
+                lines.append(f"  {e['effect']}.{name} = {un['value']:.4g} +- {un['se']:.2g} "
+                             f"(95 %: {un['ci95'][0]:.4g} .. {un['ci95'][1]:.4g}) {un['unit']}".rstrip())
+        for c in self.closest:
+            lines.append(f"closest: {c['effect']}: {'; '.join(c['rejected_because'])}")
         for fl in self.flags:
             lines.append(f"flag: {fl}")
         for n in self.notes:
@@ -120,12 +147,14 @@ def _entry(stage: int, eff: Effect, res: FitResult, current: FitResult, eligible
 def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None = None,
              extra_effects: Sequence[Effect] = (), max_effects: int = 2, min_gain: float = 0.05,
              noise_factor: float = 1.2, baselines: Mapping[str, float] | None = None,
-             progress: bool = False) -> DiagnosisReport:
-    """Rank the candidate effects for `model` on `data` (see the module docstring for the protocol)."""
+             progress: bool = False, policy: RelativeGainPolicy | None = None) -> DiagnosisReport:
+    """Rank the candidate effects for `model` on `data` (see the module docstring for the protocol).
+    `policy` replaces the decision rule that `min_gain` / `noise_factor` otherwise parametrise."""
     if max_effects < 1:
         raise ConfigError(f"max_effects must be >= 1, got {max_effects}")
     if not 0 <= min_gain < 1:
         raise ConfigError(f"min_gain must be in [0, 1), got {min_gain}")
+    rule = policy or RelativeGainPolicy(min_gain=min_gain, noise_factor=noise_factor)
     scale = data.scale
     cands = catalogue(scale, effects, extra_effects)
     bar = None
@@ -141,6 +170,7 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         bar.update(1)
     sigma = noise_floor(data.y)
     chain: list[Effect] = []
+    gains: list[float] = []  # validation-RMSE gain of each adopted effect at its stage
     current = base
     ranking: list[dict[str, Any]] = []
     for stage in range(1, max_effects + 1):
@@ -155,11 +185,9 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
             results.append((c, res))
             if bar is not None:
                 bar.update(1)
-        above_noise = current.rmse_validation > noise_factor * sigma
         entries = []
         for c, res in results:
-            ok = bool(above_noise and res.rmse_validation < (1 - min_gain) * current.rmse_validation
-                      and res.bic < current.bic)
+            ok = rule.names(current.rmse_validation, res.rmse_validation, current.bic, res.bic, sigma)
             entries.append((res.rmse_validation, c, res, ok))
         entries.sort(key=lambda e: float(f"{e[0]:.6g}"))  # stable: catalogue order breaks exact ties
         ranking += [_entry(stage, c, res, current, ok) for _, c, res, ok in entries]
@@ -173,10 +201,14 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         for r in ranking:
             if r["stage"] == stage and r["effect"] == c.id:
                 r["adopted"] = True
+        gains.append(1.0 - res.rmse_validation / current.rmse_validation)
         chain.append(c)
         current = res
     if bar is not None:
         bar.close()
+    verdict = "explained" if chain else "unexplained" if rule.stands_out(base.rmse_validation, sigma) else "none"
+    named = _named(chain, current, gains, data)
+    closest = [] if chain else _closest(ranking, base, sigma, rule)
 
     u = f" {data.output_unit}" if data.output_unit else ""
     if chain:  # the values of the final joint fit (they move a little when later effects join)
@@ -185,10 +217,16 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
                        f"{'it' if len(chain) == 1 else 'them'} brings the held-out free-run RMSE from "
                        f"{base.rmse_validation:.4g} to {current.rmse_validation:.4g}{u} "
                        f"(NRMSE {100 * base.nrmse_validation:.2f}% -> {100 * current.nrmse_validation:.2f}%).")
+    elif verdict == "unexplained":
+        near = ", ".join(c["effect"] for c in closest) or "none"
+        explanation = (f"Unexplained: the calibrated base model '{model.name}' misses the held-out samples (RMSE "
+                       f"{base.rmse_validation:.4g}{u}, {base.rmse_validation / max(sigma, 1e-300):.1f} x the noise "
+                       f"floor {sigma:.3g}{u}), and no candidate removes enough of it ({rule.rule}). Closest: {near}; "
+                       "none is named because it was only the least bad.")
     else:
         explanation = (f"No candidate beats the calibrated base model '{model.name}' beyond the noise: held-out "
                        f"RMSE {base.rmse_validation:.4g}{u}, noise floor {sigma:.3g}{u}, required gain "
-                       f"{100 * min_gain:.0f}% and a lower BIC.")
+                       f"{100 * rule.min_gain:.0f}% and a lower BIC.")
     fitted: dict[str, Any] = {"base": dict(current.base_values)}
     for e, v in zip(chain, current.effect_values):
         fitted[e.id] = {p.name: {"value": v[p.name], "unit": p.unit, "min": p.min, "max": p.max}
@@ -199,12 +237,67 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
     flags += [f"final model: {b}" for b in current.at_bounds if b.split(" (")[0] not in seen]
     return DiagnosisReport(
         model=model.name, data=data.name, protocol=data.protocol or "fit/validate masks given by the caller",
-        effect=chain[0].id if chain else "none", effects=[e.id for e in chain], explanation=explanation,
+        effect=chain[0].id if chain else verdict, effects=[e.id for e in chain], explanation=explanation,
         ranking=ranking, rmse_before=base.rmse_validation, rmse_after=current.rmse_validation,
         nrmse_before=base.nrmse_validation, nrmse_after=current.nrmse_validation, rmse_fit_before=base.rmse_fit,
         rmse_fit_after=current.rmse_fit, noise_floor=sigma, base_params=dict(base.base_values),
         fitted_params=fitted, flags=flags, output_unit=data.output_unit,
-        baselines=dict(baselines or {}), y_before=base.y_sim, y_after=current.y_sim)
+        baselines=dict(baselines or {}), y_before=base.y_sim, y_after=current.y_sim, verdict=verdict, named=named,
+        windows=_windows(data, base.y_sim, sigma), closest=closest, rule=rule.rule)
+
+
+def _named(chain: Sequence[Effect], final: FitResult, gains: Sequence[float], data: Dataset) -> list[dict[str, Any]]:
+    """Each named effect with its values in the final joint fit, their standard errors and 95 % intervals
+    (the fitting path's Gauss-Newton covariance, inflated by the residual's correlation length) and its gain."""
+    if not chain or final.fit is None or final.simulator is None:
+        return []
+    r = data.y[data.fit] - final.y_sim[data.fit]
+    unc = uncertainty(final.simulator, final.fit, [0], corr_length(r))
+    out = []
+    for e, vals, gain in zip(chain, final.effect_values, gains):
+        out.append({"effect": e.id, "title": e.title, "params": dict(vals), "gain_heldout": gain,
+                    "uncertainty": {k.split(".", 1)[1]: v for k, v in unc.items() if k.startswith(e.id + ".")}})
+    return out
+
+
+def _closest(ranking: Sequence[dict[str, Any]], base: FitResult, sigma: float,
+             rule: RelativeGainPolicy, n: int = 3) -> list[dict[str, Any]]:
+    """Nothing named: the first stage's best candidates and the rules each failed."""
+    out = []
+    for r in [r for r in ranking if r["stage"] == 1][:n]:
+        gain = 1.0 - r["rmse_validation"] / max(base.rmse_validation, 1e-300)
+        why = []
+        if gain <= rule.min_gain:
+            why.append(f"lowers the validation RMSE by {100 * gain:.1f} % (needs > {100 * rule.min_gain:.0f} %)")
+        if r["delta_bic"] >= 0:
+            why.append(f"dBIC {r['delta_bic']:+.1f} (needs < 0)")
+        if not rule.worth_searching(base.rmse_validation, sigma):
+            why.append(f"the base is within {rule.noise_factor:g} x the noise floor on the validation samples")
+        out.append({"effect": r["effect"], "params": r["params"], "gain_heldout": gain, "delta_bic": r["delta_bic"],
+                    "rejected_because": why or ["no rule failed alone"]})
+    return out
+
+
+def _windows(data: Dataset, y_base: np.ndarray, sigma: float, max_windows: int = 12) -> list[dict[str, Any]]:
+    """Where the calibrated base misses the record: residual runs above 3 noise sigmas (and 2 % of the output
+    range), smoothed over 1 % of the record, with the part (fit / validation) and the residual's shape."""
+    r = data.y - y_base
+    n = data.t.size
+    span = float(np.ptp(data.y)) or 1.0
+    smooth = max(1, n // 100)
+    runs = residual_runs(r, max(3.0 * sigma, 0.02 * span), smooth, smooth)
+    out = []
+    for a, b in runs:
+        if b - a < max(3, smooth // 2):
+            continue
+        part = "validation" if data.validate[a:b].mean() >= 0.5 else "fit"
+        shape, lag = residual_shape(data.t[a:b], r[a:b], y_base[a:b], data.y[a:b], part)
+        out.append({"log": data.name, "t_start": float(data.t[a]), "t_end": float(data.t[b - 1]), "phase": part,
+                    "rms": float(np.sqrt(np.mean(r[a:b] ** 2))), "mean": float(np.mean(r[a:b])), "shape": shape,
+                    "lag": lag, "time_unit": data.time_unit})
+    out = [w for w in out if w["t_end"] > w["t_start"]]
+    out.sort(key=lambda w: -w["rms"])
+    return out[:max_windows]
 
 
 def plot_report(report: DiagnosisReport, data: Dataset, path: str) -> None:

@@ -34,7 +34,8 @@ def test_cli_diagnoses_the_actuator_and_writes_the_report(tmp_path, capsys):
     assert rc == 0
     assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rep = json.loads(out.read_text())
-    assert set(rep["effects"]) == {"asymmetric_gain", "line_dynamics"}
+    assert {e["effect"] for e in rep["effects"]} == {"asymmetric_gain", "line_dynamics"}
+    assert rep["verdict"] == "explained" and rep["effect_ids"] == [e["effect"] for e in rep["effects"]]
     assert rep["rmse_after"] < rep["rmse_before"]
     assert "missing physics: asymmetric_gain, line_dynamics" in capsys.readouterr().out
 

@@ -57,6 +57,54 @@ def test_actuator_diagnosis_names_the_load_resonance_and_improves_held_out(actua
     assert {"effect", "explanation", "ranking", "rmse_before", "rmse_after", "nrmse_before", "nrmse_after"} <= set(js)
 
 
+def test_actuator_runs_through_the_one_engine_and_meets_the_report_contract(actuator_report, monkeypatch):
+    """The byom path on a real dataset through the one engine: the fits are analysis.calibrate's, the named
+    effects carry standard errors from it, and REPORT.json passes the diagnose contract checker."""
+    import numpy as np
+
+    import clutch_sim_ros.analysis.calibrate as one_path
+    from clutch_sim_ros.analysis.batchsim import Model
+    from clutch_sim_ros.byom import fit
+    from clutch_sim_ros.byom.adapter import ModelSimulator
+
+    rep, js = actuator_report
+    assert js["verdict"] == "explained" and [e["effect"] for e in js["effects"]] == rep.effects
+    for e in js["effects"]:
+        assert set(e) >= {"effect", "params", "uncertainty", "gain_heldout"} and e["gain_heldout"] > 0.05
+        for name, un in e["uncertainty"].items():
+            lo, hi = un["ci95"]
+            assert un["se"] > 0 and lo <= e["params"][name] <= hi, (e["effect"], name, un)
+    assert js["windows"] and all(w["t_start"] < w["t_end"] for w in js["windows"])
+    checker = os.path.join(REPO, "..", "shared", "checks", "report_contract.py")
+    if os.path.isfile(checker):  # the shared checker (tests may read ../shared; the project never needs it)
+        spec = importlib.util.spec_from_file_location("report_contract", checker)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        assert mod.problems(js, []) == []
+    # every least-squares step of a byom fit is the one fitting path's
+    calls = []
+    real = one_path.least_squares
+    monkeypatch.setattr(one_path, "least_squares", lambda *a, **k: calls.append(1) or real(*a, **k))
+    ex = _example("actuator")
+    u, p = ex.load()
+    res = fit(ex.base_model(), [], ex.dataset(u, p))
+    assert calls and isinstance(res.fit, one_path.FitResult) and isinstance(res.simulator, ModelSimulator)
+    y = res.simulator.simulate(Model(res.base_values, {}))
+    assert np.allclose(y, res.y_sim)
+
+
+def test_no_second_fitting_path_in_byom():
+    """byom has no optimiser of its own: no module of it imports scipy.optimize."""
+    import ast
+
+    for f in os.listdir(os.path.join(REPO, "clutch_sim_ros", "byom")):
+        if f.endswith(".py"):
+            tree = ast.parse(open(os.path.join(REPO, "clutch_sim_ros", "byom", f), encoding="utf-8").read())
+            mods = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+            mods += [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+            assert not [m for m in mods if m and m.startswith("scipy.optimize")], f
+
+
 def test_festo_diagnosis_names_hysteresis_or_deadband_and_improves_held_out(festo_report):
     rep, js = festo_report
     assert rep.rmse_after < 0.5 * rep.rmse_before, rep.table()

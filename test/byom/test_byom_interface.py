@@ -161,6 +161,21 @@ def test_diagnosis_answers_none_without_missing_physics():
     assert "No candidate" in rep.explanation
 
 
+def test_physics_in_no_catalogue_is_answered_unexplained_with_the_closest_entries():
+    # the rig's output carries a 0.7 Hz oscillation that does not come from the input (a pump pulsation
+    # on the sensor line, say): no input or output transform in the catalogue can produce it
+    data = _synthetic(None)
+    data.y = data.y + 0.3 * np.sin(2 * np.pi * 0.7 * data.t)
+    rep = diagnose(FIRST_ORDER, data, effects=["dead_time", "sensor_lag", "input_deadband", "line_dynamics"])
+    assert rep.verdict == "unexplained" and rep.effect == "unexplained", rep.table()
+    assert rep.effects == [] and rep.named == []
+    assert rep.closest and all(c["rejected_because"] for c in rep.closest)
+    assert rep.windows, "the windows say where the base misses the record"
+    assert "Unexplained" in rep.explanation
+    d = json.loads(json.dumps(rep.to_dict()))
+    assert d["verdict"] == "unexplained" and d["effects"] == []
+
+
 def test_a_rig_specific_candidate_is_fitted_and_named():
     cubic = Effect("valve_cubic", "cubic valve characteristic", "input",
                    lambda x, t, v: x + v["c3"] * x ** 3, [Param("c3", 0.0, 0.0, 3.0, "1/u^2")],

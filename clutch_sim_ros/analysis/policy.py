@@ -1,0 +1,116 @@
+"""Decision policies of the diagnosis: when is a missing effect named, when is the answer `unexplained`?
+
+The search (calibrate, fit every candidate, validate) is the same for every model; what counts as evidence
+depends on the data the engine is given, so it is an explicit object the caller may replace:
+
+* `EvidencePolicy` (plants, several logs validated leave-one-log-out): errors in noise sigmas above the
+  noise floor, a held-out gain of the excess error power, and an in-sample BIC;
+* `RelativeGainPolicy` (bring-your-own models, one recording with fit / validation masks): a relative gain
+  of the validation RMSE, a lower BIC and a validation error that still stands above the noise.
+
+Both answer the same three questions: is there anything to look for (`worth_searching`), does this
+candidate explain it (`names`), and, with nothing named, does the residual still stand out
+(`stands_out`: the verdict `unexplained` rather than `none`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["EvidencePolicy", "RelativeGainPolicy"]
+
+
+@dataclass(frozen=True)
+class EvidencePolicy:
+    """The plants' rule. Errors are RMS excesses above the noise (NRMSE units) and `*_sigma` thresholds are in
+    noise sigmas; `gain` is the share of the base's held-out excess error power a candidate removes."""
+
+    min_excess: float = 0.5  # held-out base excess above the noise needed to look for physics
+    name_sigma: float = 2.0  # an effect is named only where the residual stands this far out in-sample
+    min_gain: float = 0.25  # the winner removes >= 25 % of the base's held-out excess ...
+    min_dbic: float = -2.0  # ... and improves the penalised in-sample fit (BIC) by at least 2
+    strong_dbic: float = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
+    min_gain_strong: float = 0.10  # ... that the held-out logs confirm with a smaller gain
+    unexplained_sigma: float = 2.0  # nothing named while the base error stands this far out: `unexplained`
+
+    def worth_searching(self, excess_fit: float, noise_fit: float) -> bool:
+        """The model's in-sample error stands far enough out of the noise for an effect to be named."""
+        return excess_fit > self.name_sigma * noise_fit
+
+    def evidenced(self, gain: float, dbic: float, rest_sigma: float = 0.0) -> bool:
+        """A clear held-out gain with a better BIC, or a smaller held-out gain confirming very strong in-sample
+        evidence when what it leaves is near the noise (`rest_sigma`: the held-out excess left with the winner,
+        in noise sigmas). A small gain on a residual that still stands far out is the least bad catalogue
+        entry, not an explanation (a 40 Hz sensor-line resonance: a dead time removed 11 % with dBIC -60 and
+        left 23 sigma)."""
+        small_ok = gain >= self.min_gain_strong and dbic < self.strong_dbic and rest_sigma <= self.unexplained_sigma
+        return (gain >= self.min_gain and dbic < self.min_dbic) or small_ok
+
+    def names(
+        self,
+        excess_heldout: float,
+        noise_heldout: float,
+        excess_fit: float,
+        noise_fit: float,
+        gain: float,
+        dbic: float,
+        rest_sigma: float,
+        strength_distinct: bool,
+    ) -> bool:
+        """Name the best candidate: the base error stands out held out and in-sample, the candidate's
+        evidence holds, and its strength is distinguishable from the effect's off value."""
+        return (
+            excess_heldout > self.min_excess * noise_heldout
+            and self.worth_searching(excess_fit, noise_fit)
+            and self.evidenced(gain, dbic, rest_sigma)
+            and strength_distinct
+        )
+
+    def stands_out(self, excess_heldout: float, noise_heldout: float, excess_fit: float, noise_fit: float) -> bool:
+        return (
+            excess_heldout > self.unexplained_sigma * noise_heldout and excess_fit > self.unexplained_sigma * noise_fit
+        )
+
+    def prefers_richer(self, dbic_richer_vs_simpler: float) -> bool:
+        """Occam among nested candidates: the richer one leads only on very strong in-sample evidence."""
+        return dbic_richer_vs_simpler <= self.strong_dbic
+
+    @property
+    def rule(self) -> str:
+        return (
+            f"base error above noise > {self.name_sigma:g} sigma in the fit logs and > {self.min_excess} sigma held "
+            f"out, winner removes >= {100 * self.min_gain:.0f} % of it held out with dBIC < {self.min_dbic}, or >= "
+            f"{100 * self.min_gain_strong:.0f} % with dBIC < {self.strong_dbic}"
+        )
+
+
+@dataclass(frozen=True)
+class RelativeGainPolicy:
+    """The bring-your-own rule on one recording: RMSEs in the data's units, `noise` the noise floor."""
+
+    min_gain: float = 0.05  # the candidate lowers the validation RMSE by more than 5 % of the current one
+    noise_factor: float = 1.2  # ... while the current validation RMSE stands above 1.2 x the noise floor
+    unexplained_factor: float = 2.0  # nothing named while the base stands 2 x above the noise: `unexplained`
+
+    def worth_searching(self, rmse_validation: float, noise: float) -> bool:
+        return rmse_validation > self.noise_factor * noise
+
+    def names(
+        self, rmse_current: float, rmse_candidate: float, bic_current: float, bic_candidate: float, noise: float
+    ) -> bool:
+        return (
+            self.worth_searching(rmse_current, noise)
+            and rmse_candidate < (1.0 - self.min_gain) * rmse_current
+            and bic_candidate < bic_current
+        )
+
+    def stands_out(self, rmse_validation: float, noise: float) -> bool:
+        return rmse_validation > self.unexplained_factor * noise
+
+    @property
+    def rule(self) -> str:
+        return (
+            f"validation RMSE above {self.noise_factor:g} x the noise floor, the candidate lowers it by > "
+            f"{100 * self.min_gain:.0f} % with a lower BIC; nothing named while it stands > "
+            f"{self.unexplained_factor:g} x the noise: unexplained"
+        )
