@@ -94,12 +94,13 @@ class DiagnosisReport:
         u = f" [{self.output_unit}]" if self.output_unit else ""
         lines = [f"diagnosis of {self.model} on {self.data}", f"protocol: {self.protocol}",
                  f"noise floor (from data): {self.noise_floor:.4g}{u}; NRMSE from {self.nrmse_source}", "",
-                 "(ok: * beats the current model by the rule, > adopted)",
+                 "(ok: * beats the current model by the rule, > adopted, x beats it but its strength is not "
+                 "distinguishable from off)",
                  f"{'stage':>5}  {'candidate':<26}{'RMSE fit':>10}{'RMSE val':>10}{'NRMSE val':>10}{'dBIC':>10}"
                  "  ok  params"]
         for r in self.ranking:
             ps = ", ".join(f"{k}={v:.3g}" for k, v in r["params"].items())
-            mark = ">" if r["adopted"] else ("*" if r["eligible"] else " ")
+            mark = ">" if r["adopted"] else ("*" if r["eligible"] else "x" if r.get("rejected_because") else " ")
             lines.append(f"{r['stage']:>5}  {r['effect']:<26}{r['rmse_fit']:>10.4g}{r['rmse_validation']:>10.4g}"
                          f"{100 * r['nrmse_validation']:>9.2f}%{r['delta_bic']:>10.1f}  {mark}   {ps}")
         lines += ["", f"held-out (validation) RMSE{u}: before {self.rmse_before:.4g} -> after {self.rmse_after:.4g}"
@@ -192,11 +193,19 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         entries.sort(key=lambda e: float(f"{e[0]:.6g}"))  # stable: catalogue order breaks exact ties
         ranking += [_entry(stage, c, res, current, ok) for _, c, res, ok in entries]
         winners = [(c, res) for _, c, res, ok in entries if ok]  # best validation first, catalogue order on ties
+        # an effect whose strength is not distinguishable from its off value is not named: the next one is
+        while winners and not _distinct(winners[0][0], winners[0][1], data):
+            c0 = winners.pop(0)[0]
+            for r in ranking:
+                if r["stage"] == stage and r["effect"] == c0.id:
+                    r["eligible"] = False
+                    r["rejected_because"] = "its strength is not distinguishable from off (95 % interval reaches it)"
         if not winners:
             break
         c, res = winners[0]
         # near-tie (validation within 1 %): prefer the simpler candidate, then the lower BIC
         ties = [(cc, rr) for cc, rr in winners if rr.rmse_validation <= 1.01 * res.rmse_validation]
+        ties = [w for w in ties if w is winners[0] or _distinct(w[0], w[1], data)]
         c, res = min(ties, key=lambda w: (w[1].n_params, round(w[1].bic, 1), ties.index(w)))
         for r in ranking:
             if r["stage"] == stage and r["effect"] == c.id:
@@ -244,6 +253,24 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         fitted_params=fitted, flags=flags, output_unit=data.output_unit,
         baselines=dict(baselines or {}), y_before=base.y_sim, y_after=current.y_sim, verdict=verdict, named=named,
         windows=_windows(data, base.y_sim, sigma), closest=closest, rule=rule.rule)
+
+
+def _distinct(effect: Effect, res: FitResult, data: Dataset) -> bool:
+    """Is the effect's strength (its first parameter) distinguishable from its off value? Decided where the
+    off value is the parameter's lower bound (the effect at that value leaves its signal unchanged: a delay,
+    a width, a gap): the 95 % interval from the fitting path must not reach it. Effects whose off value lies
+    elsewhere (a gain ratio of 1, a very fast resonance) pass."""
+    p0 = effect.bound_params[0]
+    vals = {**res.effect_values[-1], p0.name: p0.min}
+    x = (data.u if data.u.ndim == 1 else data.u[:, 0]) if effect.where == "input" else res.y_sim
+    scale = max(float(np.ptp(x)), 1e-12)
+    if not np.allclose(effect.apply(np.array(x, dtype=np.float64), data.t, vals), x, rtol=0.0, atol=1e-9 * scale):
+        return True
+    if res.fit is None or res.simulator is None:
+        return True
+    r = data.y[data.fit] - res.y_sim[data.fit]
+    un = uncertainty(res.simulator, res.fit, [0], corr_length(r)).get(f"{effect.id}.{p0.name}")
+    return un is None or not un["ci95_reaches_min"]
 
 
 def _named(chain: Sequence[Effect], final: FitResult, gains: Sequence[float], data: Dataset) -> list[dict[str, Any]]:

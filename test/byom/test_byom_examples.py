@@ -93,6 +93,19 @@ def test_actuator_runs_through_the_one_engine_and_meets_the_report_contract(actu
     assert np.allclose(y, res.y_sim)
 
 
+def test_festo_deadband_indistinguishable_from_zero_is_not_named(festo_report):
+    """On the Festo staircase the deadband lowers the validation error most at stage 3, but its half-width's
+    95 % interval reaches zero (level 0 is the only plateau inside it): it is not named, the next one is."""
+    rep, js = festo_report
+    stage3 = [r for r in js["ranking"] if r["stage"] == 3]
+    dead = next(r for r in stage3 if r["effect"] == "input_deadband")
+    assert dead.get("rejected_because") and not dead["adopted"]
+    assert "input_deadband" not in rep.effects and len(rep.effects) == 3
+    for e in js["effects"]:
+        un = next(iter(e["uncertainty"].values()))
+        assert un["ci95"][0] > 0, e  # every named strength is distinguishable from zero
+
+
 def test_no_second_fitting_path_in_byom():
     """byom has no optimiser of its own: no module of it imports scipy.optimize."""
     import ast
