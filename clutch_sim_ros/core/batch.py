@@ -113,6 +113,7 @@ def run_jobs(
         float(solver.newton_tol),
         int(solver.newton_max_iter),
         int(solver.jacobian_reuse),
+        float(solver.local_error_tol),
         sel,
         out_sel,
         status,

@@ -25,7 +25,12 @@ Integrator: Alexander's 2-stage SDIRK (order 2, L-stable, stiffly accurate). Sim
 and one LU per step (shared by both stages, never reused across steps); the first stage-1 iteration reuses
 f(y_n) from the Jacobian call; iterations stop when the scaled increment is below the tolerance. A stalling
 stage restarts as full Newton (fresh Jacobian every iteration), and a failing step is retried as two halves
-(an explicit stack, up to `max_halvings` deep). NaN/divergence checks return a status code instead of
+(an explicit stack, up to `max_halvings` deep). Optionally (solver.local_error_tol > 0) a converged step is
+also retried as two halves, up to ERR_MAX_DEPTH deep, where its local error estimate exceeds the tolerance:
+the estimate is the difference to the embedded first-order solution y_n + h K1, hg (K2 - K1), filtered by the
+step's LU of (I - hg J) as for stiff problems (Hairer & Wanner, IV.8), in the states' absolute tolerances.
+The fixed step stays the rule; the test only refines the few steps across fast transients (a plunger's
+stick-slip), which a fixed 1 ms step smears. NaN/divergence checks return a status code instead of
 writing NaN. Hot internal functions are compiled with `_nrt=False` (no reference counting of the array
 arguments: they allocate nothing; the atomic inc/decrefs cost ~3x the arithmetic on this machine).
 """
@@ -150,8 +155,14 @@ def _functions(fa):
 NVEC = 15
 R_F, R_Y1, R_Y2, R_BASE, R_K1, R_R, R_ISC, R_YT, R_YSAVE, R_UA, R_UB, R_SA, R_SL, R_SD, R_CNT = range(NVEC)
 # vec[R_CNT] beyond the counters: Jacobian reuse across steps allowed (solver.jacobian_reuse), the LU in mat[1]
-# valid, and the h*gamma it was factored for
-C_REUSE, C_LU_OK, C_LU_HG = 4, 5, 6
+# valid, and the h*gamma it was factored for; the local-error tolerance (solver.local_error_tol, 0: off), the
+# halving depth of the step being taken, and the count of steps rejected by the local-error test
+C_REUSE, C_LU_OK, C_LU_HG, C_ETOL, C_DEPTH, C_EREJ = 4, 5, 6, 7, 8, 9
+# ... and the local-error control's memory: the sub-steps the next sample starts with, the largest accepted
+# error estimate, the deepest accepted step and whether a step was rejected, all of the current sample
+C_NEXT, C_EMAX, C_DMAX, C_ESAMPLE = 10, 11, 12, 13
+ERR_MAX_DEPTH = 4  # the local-error test halves a step at most this often (down to 1/16 of it)
+ERR_COARSEN = 128.0  # the next sample starts a level coarser when the largest error estimate^2 x this < tol^2
 MIN_STACK = 64
 
 
@@ -243,12 +254,14 @@ class Buffers:
         tol: float,
         maxit: int,
         reuse: int = 0,
+        etol: float = 0.0,
     ) -> None:
         self.iw[: 2 * len(FN_ORDER)] = table
         self.P[:] = P
         self.aug[:] = aug
         self.iw[H_NSUB], self.iw[H_MH], self.iw[H_MAXIT] = nsub, max_halvings, maxit
         self.vec[R_CNT, C_REUSE] = float(reuse)  # step_kernel's vec is this view
+        self.vec[R_CNT, C_ETOL] = float(etol)
         self.w[0] = tol
 
     def astuple(self):
@@ -479,9 +492,35 @@ def _sdirk_stages(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, pi
             Y2[k] = y[k] + h * K1[k]
         if not _newton(rhs, P, D, aug, t2, Y2, base, hg, u2, act, na, mat, vec, piv, ws, tol2, maxit, True, False):
             return False
+    etol = cnt[C_ETOL]
+    if etol > 0.0:
+        e2 = _local_error2(Y2, base, K1, hg, act, na, mat, vec, piv)
+        if cnt[C_DEPTH] < ERR_MAX_DEPTH and e2 > etol * etol:
+            cnt[C_EREJ] += 1.0
+            cnt[C_ESAMPLE] = 1.0
+            return False
+        if e2 > cnt[C_EMAX]:
+            cnt[C_EMAX] = e2
     for k in range(nx):
         y[k] = Y2[k]
     return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _local_error2(Y2, base, K1, hg, act, na, mat, vec, piv):
+    """Mean square of the filtered local error estimate (I - hg J)^-1 hg (K2 - K1), in absolute tolerances.
+    hg K2 = Y2 - base (stage 2's own equation): no rhs call."""
+    r = vec[R_R]
+    isc = vec[R_ISC]
+    for a in range(na):
+        ia = act[a]
+        r[a] = (Y2[ia] - base[ia]) - hg * K1[ia]
+    _lu_solve(mat[1], r, na, piv)
+    err = 0.0
+    for a in range(na):
+        e = r[a] * isc[act[a]]
+        err += e * e
+    return err / max(na, 1)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -492,6 +531,65 @@ def _interp_inputs(u0, u1, frac, out):
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _advance(
+    rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
+):
+    """Integrate over one sample interval [t0, t0 + dt]: fixed sub-steps (_advance_fixed), or, with the local-
+    error test on and one sub-step configured, as many halvings as the last sample needed. A sample whose steps
+    were rejected by the test makes the next one start at the level that passed; a sample whose largest error
+    estimate is below 1/32 of the tolerance (a step twice as long would pass: the estimate is O(h^2)) lets the
+    next one start a level coarser. So a fast transient costs refined steps only while it lasts."""
+    cnt = vec[R_CNT]
+    etol = cnt[C_ETOL]
+    if etol <= 0.0 or nsub != 1:
+        return _advance_fixed(
+            rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
+        )
+    nxt = cnt[C_NEXT]
+    cnt[C_EMAX] = 0.0
+    cnt[C_DMAX] = 0.0
+    cnt[C_ESAMPLE] = 0.0
+    if nxt <= 1.0:
+        st = _advance_fixed(
+            rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, 1, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
+        )
+    else:
+        n = int(nxt)
+        depth = math.log2(nxt)
+        st = _advance_stack(
+            rhs,
+            scales,
+            check,
+            P,
+            D,
+            aug,
+            y,
+            t0,
+            dt,
+            u0,
+            u1,
+            n,
+            1.0 / n,
+            depth,
+            max(max_halvings, ERR_MAX_DEPTH),
+            mat,
+            vec,
+            act,
+            na,
+            piv,
+            ws,
+            tol,
+            maxit,
+        )
+    if st == OK:
+        if cnt[C_ESAMPLE] > 0.5:
+            cnt[C_NEXT] = 2.0 ** min(cnt[C_DMAX], ERR_MAX_DEPTH)
+        elif nxt > 1.0 and ERR_COARSEN * cnt[C_EMAX] < etol * etol:
+            cnt[C_NEXT] = 0.5 * nxt
+    return st
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _advance_fixed(
     rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
 ):
     """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
@@ -507,6 +605,7 @@ def _advance(
         for k in range(nx):
             ysave[k] = y[k]
         cnt[3] += 1.0
+        cnt[C_DEPTH] = 0.0
         _interp_inputs(u0, u1, GAMMA, ua)
         if _sdirk(rhs, scales, P, D, aug, t0, y, dt, ua, u1, mat, vec, act, na, piv, ws, tol, maxit):
             return check(P, D, aug, y)
@@ -620,12 +719,15 @@ def _advance_stack(
         _interp_inputs(u0, u1, a + ln, ub)
         for k in range(nx):
             ysave[k] = y[k]
+        cnt[C_DEPTH] = d
         ok = _sdirk(rhs, scales, P, D, aug, t0 + a * dt, y, h, ua, ub, mat, vec, act, na, piv, ws, tol, maxit)
         cnt[3] += 1.0
         if ok:
             st = check(P, D, aug, y)
             if st != OK:
                 return st
+            if d > cnt[C_DMAX]:
+                cnt[C_DMAX] = d
         else:
             cnt[2] += 1.0
             for k in range(nx):
@@ -820,20 +922,22 @@ def equilibrate_kernel(fa, P, aug, y, u, mat, vec, key, D, ws, act, piv):
 
 
 @njit(
-    types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _I8, _M, _V, _V, _V),
+    types.UniTuple(types.int64, 2)(_I, _V, _V, _V, _M, _I8, _I8, _F, _I8, _I8, _F, _M, _V, _V, _V),
     cache=True,
     error_model="numpy",
 )
-def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, reuse, out, y_final, D, ws):
+def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, reuse, etol, out, y_final, D, ws):
     """Offline simulation over a whole log: out[:, k] at every time stamp t[k], inputs U[k, :].
 
     Starts in steady state for U[0]. Returns (status, sample index of a failure or -1); y_final holds the
     last state (the failing one on failure). D and ws are the plant's derived-constant and scratch vectors.
-    reuse = 1: keep a step's Jacobian/LU for the next steps while Newton converges with it.
+    reuse = 1: keep a step's Jacobian/LU for the next steps while Newton converges with it. etol > 0: the
+    local-error test (see the module docstring).
     """
     derive, rhs, outputs, scales, active, rest, check = _functions(fa)
     mat, vec, key, act, piv = _scratch(y_final.shape[0], U.shape[1], P.shape[0], aug.shape[0])
     vec[R_CNT, C_REUSE] = reuse
+    vec[R_CNT, C_ETOL] = etol
     return _simulate(
         derive,
         rhs,
@@ -863,7 +967,7 @@ def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, reuse, out
 
 
 @njit(
-    types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I8, _I, _T3, _I),
+    types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I8, _F, _I, _T3, _I),
     cache=True,
     parallel=True,
     error_model="numpy",
@@ -885,6 +989,7 @@ def simulate_batch_kernel(
     tol,
     maxit,
     reuse,
+    etol,
     sel,
     out_sel,
     status,
@@ -905,6 +1010,7 @@ def simulate_batch_kernel(
         ws = np.zeros(max(nws, 1))
         mat, vec, key, act, piv = _scratch(nx, U_all.shape[1], Pb.shape[1], augb.shape[1])
         vec[R_CNT, C_REUSE] = reuse
+        vec[R_CNT, C_ETOL] = etol
         st, idx = _simulate(
             derive,
             rhs,

@@ -106,6 +106,7 @@ class SolverSettings:
     newton_tol: float = 1e-3
     newton_max_iter: int = 10
     jacobian_reuse: bool = False  # keep a step's Jacobian/LU while Newton converges with it (large plants)
+    local_error_tol: float = 0.0  # > 0: halve steps whose local error exceeds this many absolute tolerances
 
     def __post_init__(self) -> None:
         if not (1 <= self.substeps <= 40):
@@ -116,6 +117,8 @@ class SolverSettings:
             raise ConfigError(f"solver.newton_tol must be in (0, 1), got {self.newton_tol}")
         if not (2 <= self.newton_max_iter <= 100):
             raise ConfigError(f"solver.newton_max_iter must be 2..100, got {self.newton_max_iter}")
+        if not (0.0 <= self.local_error_tol < 1e12):
+            raise ConfigError(f"solver.local_error_tol must be >= 0 (0: off), got {self.local_error_tol}")
 
 
 @dataclass(frozen=True)
@@ -264,7 +267,7 @@ def config_from_dict(data: Mapping[str, Any], src: str = "<memory>") -> ModelCon
     sraw = data.get("solver") or {}
     sfields = {f.name: f for f in fields(SolverSettings)}
     _check_keys(src, "solver.", sraw, set(sfields), set())
-    skw: dict[str, Any] = {}
+    skw: dict[str, Any] = dict(plant.solver_defaults)
     for k, v in sraw.items():
         if sfields[k].type in ("bool", bool):
             if not isinstance(v, bool):

@@ -144,6 +144,7 @@ class Plant:
         s = config.solver
         self.nsub, self.max_halvings, self.tol, self.maxit = s.substeps, s.max_halvings, s.newton_tol, s.newton_max_iter
         self.reuse = int(s.jacobian_reuse)
+        self.etol = float(s.local_error_tol)
         k = self.kernel
         self.fns = k.table  # the plant functions as the integrator's address table
         self.entries = k.entries  # the integrator's entry points for this plant (specialised or generic)
@@ -198,6 +199,7 @@ class Plant:
             self.tol,
             self.maxit,
             self.reuse,
+            self.etol,
             out,
             yf,
             np.zeros(max(k.nd, 1)),
@@ -270,7 +272,17 @@ class Stepper:
         # all memory in one Buffers (two arrays: a compiled call costs per array argument); y, out and the
         # input rows are views into it. The parameters are a snapshot of the plant's at this point.
         mem = self._mem = I.Buffers(k.nx, len(self.model.inputs), plant.P.size, plant.aug.size, k.nd, k.nws, k.nout)
-        mem.fill(plant.fns, plant.P, plant.aug, plant.nsub, plant.max_halvings, plant.tol, plant.maxit, plant.reuse)
+        mem.fill(
+            plant.fns,
+            plant.P,
+            plant.aug,
+            plant.nsub,
+            plant.max_halvings,
+            plant.tol,
+            plant.maxit,
+            plant.reuse,
+            plant.etol,
+        )
         self.y = mem.y
         self.out = mem.out
         self.t = 0.0

@@ -139,6 +139,8 @@ class PlantModel:
     state_outputs: ClassVar[tuple[str, ...] | None] = None  # outputs in the nodes' state vector (None: every
     #   output that is neither measured nor has a topic of its own)
 
+    solver_defaults: ClassVar[Mapping[str, float | int | bool]] = {}  # the plant's own solver settings (the model
+    #   YAML's `solver:` keys override them)
     specialise: ClassVar[bool] = False  # compile the integrator with this plant's functions bound
     #   (direct, inlinable calls: ~20 % faster, one extra cold compile of ~40 s; core/specialise.py)
     _kernel: PlantKernel | None = None

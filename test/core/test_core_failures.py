@@ -61,7 +61,7 @@ def test_status_codes_from_kernel_are_never_ok_with_nan():
     U[100, 0] = np.nan
     out = np.zeros((K.NOUT, t.size))
     yf = np.zeros(K.NX)
-    st, idx = integrator.simulate_kernel(plant.fns, plant.P, plant.aug, t, U, 1, 8, 1e-3, 10, 0, out, yf,
+    st, idx = integrator.simulate_kernel(plant.fns, plant.P, plant.aug, t, U, 1, 8, 1e-3, 10, 0, 0.0, out, yf,
                                          np.zeros(K.ND), np.zeros(K.NWS))
     assert st != integrator.OK
     assert idx == 99

@@ -32,7 +32,7 @@ def test_specialised_entry_points_give_the_generic_integrators_numbers(plant_id)
         out = np.zeros((k.nout, inputs.t.size))
         yf = np.zeros(k.nx)
         st, _ = entries.simulate_kernel(plant.fns, plant.P, plant.aug, inputs.t, U, plant.nsub, plant.max_halvings,
-                                        plant.tol, plant.maxit, plant.reuse, out, yf, np.zeros(max(k.nd, 1)),
+                                        plant.tol, plant.maxit, plant.reuse, plant.etol, out, yf, np.zeros(max(k.nd, 1)),
                                         np.zeros(max(k.nws, 1)))
         assert st == I.OK
         runs.append(out)

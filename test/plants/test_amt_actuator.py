@@ -87,13 +87,15 @@ def test_friction_hysteresis_and_stick_slip():
     assert gap - gap0 > 0.25 * 2 * P["F_c_pl"] / area
     assert gap < 2 * P["F_s_pl"] / area
     assert abs(gap0) < 0.25 * 2 * P["F_c_pl"] / area
-    # stick: in the engage hold the plunger stands still with its friction at the breakaway bound
+    # stick: in the engage hold the plunger stands still while its presliding (bristle) friction builds up
+    # towards the breakaway force; the accurate solution (Radau, and the fast path with its local-error test)
+    # creeps at < 4 um/s with the friction at 0.05-0.08 N, below the Coulomb level. (The fixed 1 ms step without
+    # the test let the friction run up to 0.19 N and froze the pressure: an artefact this test once asserted.)
     te, ue, eng = _simulate(plant, "engage")
-    # (presliding: it creeps a few um inside the overlap while its friction builds up to the breakaway bound)
     hold = (te > 1.12) & (te < 1.2)
     assert np.all(np.abs(eng.v_plunger[hold]) < 2e-5)     # 20 um/s: far below the 2 mm/s Stribeck velocity
-    assert np.all(np.abs(eng.F_friction[hold]) > P["F_c_pl"])
-    assert np.ptp(eng.p_cyl[hold]) < 0.05e5
+    f_hold = np.abs(eng.F_friction[hold])
+    assert f_hold[-1] > f_hold[0] and np.all(f_hold < P["F_s_pl"])
     # slip: the ramp down breaks it loose (the plunger moves again)
     assert np.max(np.abs(eng.v_plunger[(te > 1.2) & (te < 1.45)])) > 1e-4
 
@@ -142,6 +144,37 @@ def test_fast_path_matches_the_radau_reference_on_engage():
         e = float(np.sqrt(np.mean(((ref[name] - res[name]) / np.ptp(ref[name])) ** 2)))
         print(f"{name}: NRMSE {100 * e:.4f} %")
         assert e <= 2e-3
+
+
+def test_local_error_test_holds_the_stick_slip_engagement_to_the_reference():
+    """With the plunger's stick-slip (the nominal plant) the fixed 1 ms step drifts from the reference in
+    presliding; the plant's local-error test (solver.local_error_tol, on by default for this plant) refines the
+    steps while the transient lasts and brings p_cyl within 0.2 % NRMSE of Radau (bench/amt_speed.py times it)."""
+    import dataclasses
+
+    cfg = load_config(plant="amt_actuator")
+    assert cfg.solver.local_error_tol > 0  # the plant's own solver default
+    t, u = AmtActuator.profiles["engage"]()
+    inp = Inputs.of(t, **u)
+    ref = generic_reference(Plant(cfg), inp, rtol=1e-6)
+    fixed = Plant(dataclasses.replace(cfg, solver=dataclasses.replace(cfg.solver, local_error_tol=0.0)))
+    errs = {}
+    for name, plant in (("adaptive", Plant(cfg)), ("fixed", fixed)):
+        y = plant.simulate(inp)["p_cyl"]
+        errs[name] = float(np.sqrt(np.mean(((ref["p_cyl"] - y) / np.ptp(ref["p_cyl"])) ** 2)))
+    print(errs)
+    assert errs["adaptive"] <= 2e-3 < errs["fixed"]
+    assert errs["fixed"] > 3 * errs["adaptive"]
+    # the real-time stepper takes the same refined steps as the offline simulation
+    plant = Plant(cfg)
+    off = plant.simulate(inp)["p_cyl"]
+    U = plant.input_matrix(inp)
+    stp = plant.stepper(U[0])
+    got = [stp.value("p_cyl")]
+    for k in range(1, t.size):
+        stp.step(U[k], float(t[k] - t[k - 1]))
+        got.append(stp.value("p_cyl"))
+    assert np.max(np.abs(np.array(got) - off)) <= 1e-6 * np.ptp(off)
 
 
 def test_effects_apply_unchanged_and_move_the_trace_the_expected_way():

@@ -71,6 +71,9 @@ def label_phases(t, current, p_cyl, x_piston, params) -> np.ndarray:
 
 class AmtActuator(PlantModel):
     specialise = True  # bundled plant: the integrator compiled with its functions bound (core/specialise.py)
+    # the fixed 1 ms step smears the plunger's stick-slip (the 581 Hz bristle mode in presliding): the local-
+    # error test refines the steps while it lasts (bench/amt_speed.py: p_cyl NRMSE 0.84 % -> 0.14 %)
+    solver_defaults = {"local_error_tol": 1000.0}
     id = "amt_actuator"
     title = "AMT clutch actuator: pressure control valve + clutch release cylinder"
     seed = "seed 004 (Modelica AMT model, §2.1.1 and §2.2)"
