@@ -58,7 +58,9 @@ def moving_rms(r: np.ndarray, n: int) -> np.ndarray:
     return np.sqrt(np.convolve(pad, k, mode="valid"))
 
 
-def residual_shape(t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, phase: str) -> tuple[str, float]:
+def residual_shape(
+    t: np.ndarray, r: np.ndarray, p_sim: np.ndarray, p_meas: np.ndarray, phase: str
+) -> tuple[str, float]:
     dp = np.gradient(p_sim, t)
     A = np.column_stack([-dp, np.ones_like(dp)])
     coef, *_ = np.linalg.lstsq(A, r, rcond=None)

@@ -56,16 +56,14 @@ def apply_chain(
     if len(effects) != len(effect_values):
         raise ConfigError(f"{len(effects)} effects but {len(effect_values)} value sets")
     u_eff = np.array(u, dtype=np.float64, copy=True)
-    for eff, vals in zip(effects, effect_values):
-        if eff.where == "input":
-            if u_eff.ndim == 1:
-                u_eff = np.asarray(eff.apply(u_eff, t, vals), dtype=np.float64)
-            else:  # effects act on the first input channel
-                u_eff[:, 0] = eff.apply(u_eff[:, 0], t, vals)
+    for eff, vals in zip(effects, effect_values):  # the one effect interface: identity where it does not act
+        if u_eff.ndim == 1:
+            u_eff = eff.transform_input(vals, t, u_eff)
+        else:  # effects act on the first input channel
+            u_eff[:, 0] = eff.transform_input(vals, t, u_eff[:, 0])
     y = model.simulate(base_values, t, u_eff)
     for eff, vals in zip(effects, effect_values):
-        if eff.where == "output":
-            y = np.asarray(eff.apply(y, t, vals), dtype=np.float64)
+        y = eff.transform_output(vals, t, y)
     return y
 
 

@@ -23,12 +23,13 @@ Rig-specific candidates: build an `Effect(...)` and `register_effect(effect)` (o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from scipy.signal import lfilter, lfilter_zi
 
+from ..core.effects.base import SignalEffect
 from ..errors import ConfigError
 from .model import Param
 
@@ -69,51 +70,10 @@ class SignalScale:
                    u_max=float(np.max(u)), time_unit=time_unit, y_abs_max=max(y_abs, 1e-12))
 
 
-@dataclass(frozen=True)
-class Effect:
-    """One candidate effect. `params` is a fixed tuple or a function of the `SignalScale` (call `bind`).
-
-    `apply(x, t, values)` transforms the input (or output) signal `x` sampled at `t`; it must be pure.
-    `physics` says what the effect is physically; `explain` (optional) turns fitted values into a sentence;
-    `make_apply` (optional) builds `apply` from the data scale when the transform needs it (e.g. the
-    input's zero).
-    """
-
-    id: str
-    title: str
-    where: str
-    apply: ApplyFn
-    params: Sequence[Param] | ParamsFn = ()
-    physics: str = ""
-    explain: Callable[[Mapping[str, float], "SignalScale"], str] | None = None
-    make_apply: Callable[["SignalScale"], ApplyFn] | None = None
-
-    def __post_init__(self) -> None:
-        if not self.id.isidentifier():
-            raise ConfigError(f"effect id {self.id!r} is not an identifier")
-        if self.where not in ("input", "output"):
-            raise ConfigError(f"effect {self.id}: where must be 'input' or 'output', got {self.where!r}")
-
-    def bind(self, scale: SignalScale) -> "Effect":
-        """A copy with concrete parameters (bounds from the data scale)."""
-        ps = tuple(self.params(scale)) if callable(self.params) else tuple(self.params)
-        if not 1 <= len(ps) <= 3:
-            raise ConfigError(f"effect {self.id}: needs 1-3 parameters, has {len(ps)}")
-        apply = self.make_apply(scale) if self.make_apply is not None else self.apply
-        return replace(self, params=ps, apply=apply, make_apply=None)
-
-    @property
-    def bound_params(self) -> tuple[Param, ...]:
-        if callable(self.params):
-            raise ConfigError(f"effect {self.id}: call bind(scale) before use")
-        return tuple(self.params)
-
-    def describe(self, values: Mapping[str, float], scale: SignalScale) -> str:
-        """One phrase: what was left out, with the fitted values and units."""
-        if self.explain is not None:
-            return self.explain(values, scale)
-        vals = ", ".join(f"{p.name} = {values[p.name]:.3g} {p.unit}".rstrip() for p in self.bound_params)
-        return f"{self.title} ({vals})"
+#: a candidate effect: the package's one effect interface (`core.effects.base.SignalEffect`, an `Effect` whose
+#: transform is one function on the input or the output and whose bounds may follow the data):
+#: `Effect(id, title, where, apply, params, physics, explain, make_apply)`; `bind(scale)` before use
+Effect = SignalEffect
 
 
 # ---------------------------------------------------------------------------------------------- signal kernels

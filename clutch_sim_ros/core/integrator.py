@@ -536,51 +536,45 @@ def _advance(
     """Integrate over one sample interval [t0, t0 + dt]: fixed sub-steps (_advance_fixed), or, with the local-
     error test on and one sub-step configured, as many halvings as the last sample needed. A sample whose steps
     were rejected by the test makes the next one start at the level that passed; a sample whose largest error
-    estimate is below 1/32 of the tolerance (a step twice as long would pass: the estimate is O(h^2)) lets the
-    next one start a level coarser. So a fast transient costs refined steps only while it lasts."""
+    estimate is below 1/sqrt(ERR_COARSEN) of the tolerance (a step twice as long would pass with a margin: the
+    estimate is O(h^2)) lets the next one start a level coarser. So a fast transient costs refined steps only
+    while it lasts."""
     cnt = vec[R_CNT]
     etol = cnt[C_ETOL]
-    if etol <= 0.0 or nsub != 1:
-        return _advance_fixed(
-            rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
-        )
+    adaptive = etol > 0.0 and nsub == 1
+    n, mh = nsub, max_halvings
     nxt = cnt[C_NEXT]
-    cnt[C_EMAX] = 0.0
-    cnt[C_DMAX] = 0.0
-    cnt[C_ESAMPLE] = 0.0
-    if nxt <= 1.0:
-        st = _advance_fixed(
-            rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, 1, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
-        )
-    else:
-        n = int(nxt)
-        depth = math.log2(nxt)
-        st = _advance_stack(
-            rhs,
-            scales,
-            check,
-            P,
-            D,
-            aug,
-            y,
-            t0,
-            dt,
-            u0,
-            u1,
-            n,
-            1.0 / n,
-            depth,
-            max(max_halvings, ERR_MAX_DEPTH),
-            mat,
-            vec,
-            act,
-            na,
-            piv,
-            ws,
-            tol,
-            maxit,
-        )
-    if st == OK:
+    if adaptive:
+        cnt[C_EMAX] = 0.0
+        cnt[C_DMAX] = 0.0
+        cnt[C_ESAMPLE] = 0.0
+        n = max(int(nxt), 1)  # sub-steps of 1/n at halving depth log2(n)
+        mh = max(max_halvings, ERR_MAX_DEPTH) if n > 1 else max_halvings
+    st = _advance_fixed(
+        rhs,
+        scales,
+        check,
+        P,
+        D,
+        aug,
+        y,
+        t0,
+        dt,
+        u0,
+        u1,
+        n,
+        mh,
+        mat,
+        vec,
+        act,
+        na,
+        piv,
+        ws,
+        tol,
+        maxit,
+        math.log2(n) if adaptive else 0.0,
+    )
+    if adaptive and st == OK:
         if cnt[C_ESAMPLE] > 0.5:
             cnt[C_NEXT] = 2.0 ** min(cnt[C_DMAX], ERR_MAX_DEPTH)
         elif nxt > 1.0 and ERR_COARSEN * cnt[C_EMAX] < etol * etol:
@@ -590,12 +584,13 @@ def _advance(
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _advance_fixed(
-    rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit
+    rhs, scales, check, P, D, aug, y, t0, dt, u0, u1, nsub, max_halvings, mat, vec, act, na, piv, ws, tol, maxit, d0
 ):
     """Integrate over one sample interval [t0, t0 + dt] with linearly interpolated inputs.
 
-    nsub equal sub-steps; a failing sub-step is retried as two halves, recursively up to max_halvings (an
-    explicit stack, no recursion). Returns a status code; y is updated in place.
+    nsub equal sub-steps (at halving depth d0: the local-error control's level); a failing sub-step is retried
+    as two halves, recursively up to max_halvings (an explicit stack, no recursion). Returns a status code; y is
+    updated in place.
     """
     nx = y.shape[0]
     cnt = vec[R_CNT]
@@ -653,7 +648,7 @@ def _advance_fixed(
         u1,
         nsub,
         1.0 / nsub,
-        0.0,
+        d0,
         max_halvings,
         mat,
         vec,

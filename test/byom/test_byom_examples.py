@@ -106,6 +106,26 @@ def test_festo_deadband_indistinguishable_from_zero_is_not_named(festo_report):
         assert un["ci95"][0] > 0, e  # every named strength is distinguishable from zero
 
 
+def test_byom_effects_are_the_one_effect_interface():
+    """The bring-your-own catalogue's effects are core Effects (SignalEffect): the adapter drives them through
+    transform_input / transform_output, identity where an effect does not act."""
+    import numpy as np
+
+    from clutch_sim_ros.byom import catalogue
+    from clutch_sim_ros.byom.effects import SignalScale
+    from clutch_sim_ros.core.effects.base import Effect as CoreEffect
+
+    t = np.arange(200) * 0.01
+    u = np.sin(t * 3)
+    scale = SignalScale.from_signals(t, u, "s", u)
+    for e in catalogue(scale):
+        assert isinstance(e, CoreEffect), e
+        on = {p.name: p.min + 0.5 * (p.max - p.min) for p in e.bound_params}
+        other = e.transform_output(on, t, u) if e.where == "input" else e.transform_input(on, t, u)
+        assert other is u  # the side it does not act on passes through untouched
+        assert (e.input_unit == "*") == (e.where == "input") and (e.output_unit == "*") == (e.where == "output")
+
+
 def test_no_second_fitting_path_in_byom():
     """byom has no optimiser of its own: no module of it imports scipy.optimize."""
     import ast

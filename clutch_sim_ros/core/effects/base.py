@@ -10,6 +10,9 @@ An effect augments a plant's one physics core; it never copies it. It may act in
 3. `transform_output(values, t, y)`: change what a sensor reports (sensor lag) — every measured output whose
    unit is `output_unit` ("*": any unit).
 
+Effects are classes (one per catalogue entry, registered by id) or, for one signal transform with bounds that
+follow the data, `SignalEffect` instances (the bring-your-own catalogue, byom/effects.py): the same interface.
+
 Which plants an effect applies to follows from what it needs: the hooks it writes (`hooks`), the signals it
 transforms (`input_unit` / `output_unit`), and optionally an explicit list `plants`. The real-time stepper
 streams the transforms sample by sample (`input_stream` / `output_stream`, with the same discretisation as the
@@ -29,17 +32,18 @@ Implementer contract:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, ClassVar, Mapping
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping, Sequence
 
 import numpy as np
 
+from ...errors import ConfigError
 from ..bounded import Bounded
 from ._discrete import IDENTITY, Stream
 
 if TYPE_CHECKING:
     from ..protocol import Hooks, PlantModel, Signal
 
-__all__ = ["EffectParam", "Effect"]
+__all__ = ["EffectParam", "Effect", "SignalEffect"]
 
 
 #: an effect's parameter is the package's one bounded-parameter type (its value is the effect's default)
@@ -114,3 +118,89 @@ class Effect:
 
     def describe(self, values: Mapping[str, float]) -> str:
         return ", ".join(f"{p.name} = {values.get(p.name, p.default):.4g} {p.unit}" for p in self.params)
+
+
+class SignalEffect(Effect):
+    """An effect that is ONE signal transform given as a function, not a subclass: `apply(x, t, values)` on the
+    command input (`where="input"`, any unit) or on the measured output (`where="output"`).
+
+    Its parameters may follow the data: `params` is a sequence of `Bounded` or a function of a data scale
+    (sample period, duration, input range...) that `bind(scale)` turns into concrete bounds, so one catalogue
+    fits a 1 kHz clutch log and a 50 Hz bench staircase. The bring-your-own catalogue is made of these
+    (byom/effects.py; `byom.Effect` is this class). They have no sample-by-sample stream (identity): the
+    real-time nodes run the plants' own effects, not a byom model.
+    """
+
+    def __init__(
+        self,
+        id: str,
+        title: str,
+        where: str,
+        apply: Callable[[np.ndarray, np.ndarray, Mapping[str, float]], np.ndarray],
+        params: Sequence[Bounded] | Callable[[Any], Sequence[Bounded]] = (),
+        physics: str = "",
+        explain: Callable[[Mapping[str, float], Any], str] | None = None,
+        make_apply: Callable[[Any], Callable[[np.ndarray, np.ndarray, Mapping[str, float]], np.ndarray]] | None = None,
+    ) -> None:
+        if not isinstance(id, str) or not id.isidentifier():
+            raise ConfigError(f"effect id {id!r} is not an identifier")
+        if where not in ("input", "output"):
+            raise ConfigError(f"effect {id}: where must be 'input' or 'output', got {where!r}")
+        # instance values of the class-level declarations of Effect
+        vars(self).update(
+            id=id,
+            title=title,
+            input_unit="*" if where == "input" else None,
+            output_unit="*" if where == "output" else None,
+        )
+        self.where = where
+        self.apply = apply
+        self.physics = physics
+        self.explain = explain
+        self.make_apply = make_apply
+        self._params = params
+
+    def __repr__(self) -> str:
+        return f"SignalEffect({self.id!r}, where={self.where!r})"
+
+    # the one effect interface ------------------------------------------------------------------
+    def transform_input(self, values: Mapping[str, float], t: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return np.asarray(self.apply(u, t, values), dtype=np.float64) if self.where == "input" else u
+
+    def transform_output(self, values: Mapping[str, float], t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.asarray(self.apply(y, t, values), dtype=np.float64) if self.where == "output" else y
+
+    # parameters bound to the data ----------------------------------------------------------------
+    def bind(self, scale: Any) -> "SignalEffect":
+        """A copy with concrete parameters (bounds from the data scale) and the transform built for it."""
+        ps = tuple(self._params(scale)) if callable(self._params) else tuple(self._params)
+        if not 1 <= len(ps) <= 3:
+            raise ConfigError(f"effect {self.id}: needs 1-3 parameters, has {len(ps)}")
+        apply = self.make_apply(scale) if self.make_apply is not None else self.apply
+        return SignalEffect(self.id, self.title, self.where, apply, ps, self.physics, self.explain)
+
+    @property
+    def bound_params(self) -> tuple[Bounded, ...]:
+        if callable(self._params):
+            raise ConfigError(f"effect {self.id}: call bind(scale) before use")
+        return tuple(self._params)
+
+    @property
+    def params(self) -> tuple[Bounded, ...]:  # type: ignore[override]
+        return self.bound_params
+
+    def defaults(self) -> dict[str, float]:  # type: ignore[override]
+        return {p.name: p.value for p in self.bound_params}
+
+    def param(self, name: str) -> Bounded:  # type: ignore[override]
+        for p in self.bound_params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def describe(self, values: Mapping[str, float], scale: Any = None) -> str:
+        """One phrase: what was left out, with the fitted values and units."""
+        if self.explain is not None:
+            return self.explain(values, scale)
+        vals = ", ".join(f"{p.name} = {values[p.name]:.3g} {p.unit}".rstrip() for p in self.bound_params)
+        return f"{self.title} ({vals})"
