@@ -55,6 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="wall clock: run the plant under SCHED_FIFO priority N and the TCU at N-1 (1-98; needs "
                         "CAP_SYS_NICE)")
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
+    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                   help="N more subscribers of the plant's outputs to wait for before the first step (e.g. 1 for a "
+                        "`recorder` started beside it: best-effort samples sent before a reader matches are lost)")
     p.set_defaults(func=run)
 
 
@@ -230,6 +233,15 @@ def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bo
             + note)
 
 
+def _extra_subscribers(args: argparse.Namespace) -> int:
+    from ..errors import ConfigError
+
+    n = int(getattr(args, "wait_subscribers", 0) or 0)
+    if not 0 <= n <= 50:
+        raise ConfigError(f"--wait-subscribers must be 0..50, got {n}")
+    return n
+
+
 @contextlib.contextmanager
 def _monitor(sim_clock: bool = False):
     """This command's own node on its own context and executor: (node, executor), torn down on exit. rclpy's
@@ -310,7 +322,8 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
 
     sim = bool(args.sim_time)
     target = args.target_bar * 1e5
-    plant_params: dict[str, object] = {"use_sim_time": sim, "wait_for_subscribers": 1 if log_path else 2}
+    plant_params: dict[str, object] = {"use_sim_time": sim,
+                                       "wait_for_subscribers": (1 if log_path else 2) + _extra_subscribers(args)}
     if args.config:
         plant_params["config_path"] = os.path.abspath(args.config)
     # the TCU one step below the plant: on a shared core the plant's tick must preempt the TCU's callback
@@ -462,7 +475,8 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
     sim = bool(args.sim_time)
     ns = topics.namespace_of(model)
     measured = [s for s in model.outputs if s.measured]
-    plant_params: dict[str, object] = {"use_sim_time": sim, "plant": model.id, "wait_for_subscribers": 1}
+    plant_params: dict[str, object] = {"use_sim_time": sim, "plant": model.id,
+                                       "wait_for_subscribers": 1 + _extra_subscribers(args)}
     if args.config:
         plant_params["config_path"] = os.path.abspath(args.config)
     if sim:

@@ -71,8 +71,9 @@ def test_the_recorder_records_another_plants_node_set_by_plant_id(ros_domain, tm
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(2.0)
+        # the plant waits for the recorder's readers too: best-effort samples before they match would be lost
         res = _hil(ros_domain, tmp_path, "--plant", "shift_hydraulics", "--sim-time", "--scenario", "profile",
-                   "upshift_123", "--duration", "1.0")
+                   "upshift_123", "--duration", "1.0", "--wait-subscribers", "1")
         assert res.returncode == 0, res.stdout + res.stderr
         time.sleep(1.0)
     finally:
