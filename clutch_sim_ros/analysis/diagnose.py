@@ -328,9 +328,6 @@ def _prefer_nested(ranking: list[Candidate], policy: EvidencePolicy = DEFAULT_PO
     return ranking
 
 
-_corr_length = corr_length
-
-
 def _fmt_value(v: float, unit: str) -> str:
     if unit == "s":
         return f"{v * 1e3:.3g} ms"
@@ -551,7 +548,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     )
     all_idx = list(range(len(clogs)))
     joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
-    corr = _corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
+    corr = corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]
     by_name = {lg.name: (lg, s) for lg, s in zip(clogs, fin)}
@@ -655,7 +652,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         bar.tick("base calibrated")
         n_fit = sum(logs[k].n for k in fit_idx)
         r_base = FitProblem(sim, unc, nominal, fit_idx).fun(base_fit.z)
-        corr = _corr_length(r_base)
+        corr = corr_length(r_base)
         n_eff = max(10.0, n_fit / corr)
 
         def bic(cost: float, k: int) -> float:
