@@ -35,7 +35,7 @@ from typing import Any, Callable, Sequence, TypeGuard, cast
 
 import numpy as np
 
-from ..core.effects import effect_ids, get_effect
+from ..core.effects import effect_ids, effects_for, get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
 from .batchsim import BatchSimulator, Model, set_jobs
@@ -512,7 +512,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             break  # the model with the named effects fits within the noise: nothing left to name
         model_cfg = model_config(model_cfg, d.final_model)
         named = set(model_cfg.effects)
-        rest = [c for c in (opt.candidates or effect_ids()) if c not in named]
+        rest = [c for c in (opt.candidates or effects_for(config.plant)) if c not in named]
         if not rest:
             break
         narrower = replace(
@@ -613,10 +613,14 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         raise FitError("diagnose needs at least one log")
     set_jobs(opt.jobs)
     known = effect_ids()
-    cands = list(known if opt.candidates is None else opt.candidates)
+    # default: the catalogue entries that can act on this plant (its hooks and signals)
+    cands = list(effects_for(config.plant) if opt.candidates is None else opt.candidates)
     for c in cands:
         if c not in known:
             raise FitError(f"unknown candidate effect '{c}' (known: {', '.join(known)})")
+        why = get_effect(c).not_applicable(config.plant)
+        if why:
+            raise FitError(f"candidate effect '{c}' does not apply to plant {config.plant.id}: {why}")
     cands = [c for c in cands if c not in config.effects]
     # the diagnosis works on the logs in a canonical order (by content), so neither its answer nor its
     # floating-point path depends on the order they were given in; results are mapped back at the end

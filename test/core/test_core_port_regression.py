@@ -33,7 +33,7 @@ def test_nominal_outputs_match_the_pre_port_kernel(profile):
         assert np.max(np.abs(res[name] - REF[f"{profile}/none/{name}"])) <= tol, name
 
 
-@pytest.mark.parametrize("effect", effect_ids())
+@pytest.mark.parametrize("effect", [e for e in effect_ids() if not get_effect(e).not_applicable(load_config().plant)])
 def test_every_effect_matches_the_pre_port_kernel(effect):
     cfg = load_config()
     for profile in ("step", "staircase", "shift"):

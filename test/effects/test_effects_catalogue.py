@@ -48,7 +48,7 @@ def _crossing(t, p, level):
 
 
 def test_catalogue_has_required_ids_and_contract():
-    for eid in REQUIRED:
+    for eid in REQUIRED + ("solenoid_dynamics",):  # the last for the shift plant (test/plants/test_shift_lesson.py)
         assert eid in EFFECTS, eid
     for eid in EFFECTS:
         eff = get_effect(eid)

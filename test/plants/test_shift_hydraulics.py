@@ -143,14 +143,17 @@ def test_switched_pwm_matches_averaged_plateaus(plant):
 # perturbations off the rest state by state kind (so flows, velocities and stop contacts are all exercised)
 _SPREAD = np.array([{"phi": 2e-5, "x_sol": 1e-4, "v_sol": 0.1, "p_cmd": 1e5, "x_pcv": 3e-4, "v_pcv": 0.05,
                      "p_feed": 1e5, "p_clutch": 1e5, "x_clutch": 3e-4, "v_clutch": 0.01, "x_acc": 1e-3,
-                     "v_acc": 0.01, "p_line": 5e4, "x_rv": 2e-4, "v_rv": 0.01, "p_B": 5e4}[s.name.rsplit("_", 1)[0]
+                     "v_acc": 0.01, "p_cmd_lag": 1e5, "p_line": 5e4, "x_rv": 2e-4, "v_rv": 0.01, "p_B": 5e4}[s.name.rsplit("_", 1)[0]
                     if s.name.rsplit("_", 1)[-1] in K.CLUTCHES else s.name] for s in __import__(
     "clutch_sim_ros.plants.shift_hydraulics", fromlist=["ShiftHydraulics"]).ShiftHydraulics.states])
 
 
-@pytest.mark.parametrize("switched", [0.0, 1.0])
-def test_analytic_jacobian_matches_finite_differences(plant, switched):
+@pytest.mark.parametrize("switched, share", [(0.0, None), (1.0, None), (0.0, 0.6)])
+def test_analytic_jacobian_matches_finite_differences(plant, switched, share):
+    """Both PWM modes, and the lag model with the solenoid model mixed in (effect solenoid_dynamics)."""
     cfg = plant.config.with_params(pwm_switched=switched)
+    if share is not None:
+        cfg = cfg.with_params(solenoid_model=0.0).with_effects({"solenoid_dynamics": {"sol_share": share}})
     pl = Plant(cfg)
     k = pl.kernel
     t, u = pl.model.profiles["upshift_123"]()

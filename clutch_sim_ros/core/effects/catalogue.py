@@ -23,4 +23,5 @@ CATALOGUE: dict[str, tuple[str, str]] = {
     "current_deadband": (_P + "current_deadband", "CurrentDeadband"),
     "sensor_lag": (_P + "sensor_lag", "SensorLag"),
     "seal_friction": (_P + "seal_friction", "SealFriction"),
+    "solenoid_dynamics": (_P + "solenoid_dynamics", "SolenoidDynamics"),
 }

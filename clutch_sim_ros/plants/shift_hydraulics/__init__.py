@@ -10,7 +10,7 @@ from typing import Callable, ClassVar, Mapping
 
 import numpy as np
 
-from ...core.protocol import ParamSpec, PlantKernel, PlantModel, Signal, StateSpec
+from ...core.protocol import HookSpec, ParamSpec, PlantKernel, PlantModel, Signal, StateSpec
 from . import kernel as K
 from . import schedule as _schedule
 from .params import PARAMS, PSI
@@ -30,6 +30,7 @@ _BLOCK = (
     ("v_clutch", "m/s", "clutch piston velocity"),
     ("x_acc", "m", "accumulator piston"),
     ("v_acc", "m/s", "accumulator piston velocity"),
+    ("p_cmd_lag", "Pa", "command pressure of the fixed-lag model (solenoid_model = 0 only)"),
 )
 _SHARED = (
     ("p_line", "Pa", "line pressure (regulator main chamber)"),
@@ -89,6 +90,13 @@ class ShiftHydraulics(PlantModel):
         ),
     )
     outputs: ClassVar[tuple[Signal, ...]] = _outputs()
+    hooks: ClassVar[tuple[HookSpec, ...]] = (
+        HookSpec(
+            "sol_share",
+            "1",
+            "share of the solenoid + command-chamber physics when solenoid_model = 0 (effect solenoid_dynamics)",
+        ),
+    )
     envelope = {"p": (-1e8, 1e8)}
     namespace = "shift"
     config_file = "shift_hydraulics.yaml"
@@ -100,6 +108,10 @@ class ShiftHydraulics(PlantModel):
     def validate(self, values):
         if values["A_cmd"] <= values["A_fb"] * 0.5:
             return f"A_cmd must exceed A_fb / 2 (control-valve gain), got {values['A_cmd']} <= {values['A_fb']} / 2"
+        if values["solenoid_model"] not in (0.0, 1.0):
+            return f"solenoid_model must be 0 (fixed lag) or 1 (solenoid model), got {values['solenoid_model']}"
+        if values["solenoid_model"] == 0.0 and values["pwm_switched"] > 0.5:
+            return "pwm_switched = 1 needs the solenoid model (solenoid_model = 1)"
         return ""
 
     def plot(self, result, path: str, measured=None, title: str = "") -> None:

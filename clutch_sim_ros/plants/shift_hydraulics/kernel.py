@@ -1,11 +1,11 @@
 """Seed 002's shift hydraulic system (Watechagit & Srinivasan, SAE 2001): compiled physics and the seven
 plant-protocol functions (signatures: core/integrator.py SIGS).
 
-State vector (NX = 52): four clutch blocks of 12 states (LR, 2ND, UD, OD), then the four shared
+State vector (NX = 56): four clutch blocks of 13 states (LR, 2ND, UD, OD), then the four shared
 line-pressure states last, so the Jacobian is block diagonal with a bordered last block and the LU's zero
 multipliers skip whole blocks:
 
-    block k (offset 12 k):  0 phi    solenoid flux [Wb]            (switched PWM only)
+    block k (offset 13 k):  0 phi    solenoid flux [Wb]            (switched PWM only)
                             1 x_s    plunger displacement [m]      (switched PWM only)
                             2 v_s    plunger velocity [m/s]        (switched PWM only)
                             3 p_cmd  command-chamber pressure [Pa]
@@ -15,12 +15,14 @@ multipliers skip whole blocks:
                             7 p_c    clutch + accumulator node pressure [Pa]
                             8 x_c    clutch piston [m]          9 v_c  its velocity [m/s]
                            10 x_a    accumulator piston [m]    11 v_a  its velocity [m/s]
-    shared (offset 48):     0 p_line line pressure [Pa]   1 x_rv regulator spool [m]   2 v_rv   3 p_B [Pa]
+                           12 p_lag  command pressure of the fixed-lag model [Pa] (solenoid_model = 0 only)
+    shared (offset 52):     0 p_line line pressure [Pa]   1 x_rv regulator spool [m]   2 v_rv   3 p_B [Pa]
 
 Inputs u = [duty_LR, duty_2ND, duty_UD, duty_OD, n_pump]. With `pwm_switched` = 0 (default) the solenoid's
 flux and plunger are replaced by their PWM-cycle average (the plunger rests on one stop or the other, the
 stops' share of the cycle is the duty corrected by the coil's pull-in and drop-out delays, see
-docs/plants/shift_hydraulics.md): the 12 solenoid states are then inactive and 40 states are integrated.
+docs/plants/shift_hydraulics.md): the 12 solenoid states are then inactive and 40 states are integrated
+(44 with solenoid_model = 0, whose fixed-lag command pressures add one state per clutch).
 """
 
 from __future__ import annotations
@@ -106,6 +108,8 @@ SHARED_NAMES = (
     "A_sw_line",
     "A_sw_B",
     "dp_sw",
+    "solenoid_model",
+    "tau_cmd_lag",
 )
 CLUTCH_NAMES = ("A_c", "x_c_max", "B_c", "B_a", "Cd_inc", "Cd_inf", "Cd_exf", "B_pcv")
 NSH = len(SHARED_NAMES)
@@ -183,17 +187,23 @@ NPARAM = NSH + NCL * NPC
     A_SW_L,
     A_SW_B,
     DP_SW,
+    SOL_MODEL,
+    TAU_CMD,
 ) = range(NSH)
 # per-clutch offsets inside a clutch block (absolute index: NSH + NPC * k + offset)
 C_AC, C_XCM, C_BC, C_BA, C_CDINC, C_CDINF, C_CDEXF, C_BPCV = range(NPC)
 
 # ---- states ----
-NB = 12
+NB = 13
 NX = NCL * NB + 4
-S_PHI, S_XS, S_VS, S_PCMD, S_XV, S_VV, S_PF, S_PC, S_XC, S_VC, S_XA, S_VA = range(NB)
+S_PHI, S_XS, S_VS, S_PCMD, S_XV, S_VV, S_PF, S_PC, S_XC, S_VC, S_XA, S_VA, S_PLAG = range(NB)
 SH = NCL * NB
 S_PL, S_XRV, S_VRV, S_PB = SH, SH + 1, SH + 2, SH + 3
 OD = 3
+
+# ---- hooks (order = ShiftHydraulics.hooks) ----
+AUG_SOL_SHARE = 0
+NAUG = 1
 
 # ---- inputs and outputs ----
 U_NPUMP = 4
@@ -386,10 +396,16 @@ def coil_voltage(P, t, d):
 # right-hand side and Jacobian
 # ------------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _clutch(P, D, k, t, y, u, f, J, jac):
+def _clutch(P, D, k, t, y, u, f, J, jac, s_sol):
     """One clutch: solenoid, command chamber, control valve, feeding chamber, clutch + accumulator.
     Returns its draw on the line (eq. 41: solenoid inlet + control-valve inlet) and the draw's derivatives
-    by p_cmd, x_v, p_f, p_line and the plunger x_s."""
+    by p_cmd, x_v, p_f, p_line and the plunger x_s.
+
+    `s_sol` is the share of the solenoid model in the command pressure the control valve sees: 1 is the model
+    (eqs. 1-9); 0 is seed 002's first attempt, the command pressure p_lag following (1 - duty) p_line through
+    the fixed lag tau_cmd_lag (state S_PLAG, integrated only when solenoid_model = 0); in between (the catalogue
+    effect solenoid_dynamics) the valve sees s p_cmd + (1 - s) p_lag, and the command chamber's coupling to the
+    spool and the line is scaled by s, so the lag model is the effect at strength 0 exactly."""
     o = NB * k
     c = NSH + NPC * k
     pl = y[S_PL]
@@ -444,9 +460,22 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
         qep = de * e1p + (1.0 - de) * e0p
         for s in range(3):
             f[o + s] = 0.0
-    # ---- command chamber ----
+    # ---- command chamber (the solenoid's orifices, the spool's displacement), and the fixed-lag model ----
     bc = D[D_BCMD]
-    f[o + S_PCMD] = bc * (qi - qe - P[A_CMD] * vv)
+    f[o + S_PCMD] = bc * (qi - qe - s_sol * P[A_CMD] * vv)
+    lag = 1.0 - s_sol
+    open_share = 1.0 - min(max(duty, 0.0), 1.0)
+    if P[SOL_MODEL] > 0.5:
+        f[o + S_PLAG] = 0.0
+        plag = 0.0
+    else:
+        plag = y[o + S_PLAG]
+        f[o + S_PLAG] = (open_share * pl - plag) / P[TAU_CMD]
+        if jac:
+            J[o + S_PLAG, o + S_PLAG] = -1.0 / P[TAU_CMD]
+            J[o + S_PLAG, S_PL] = open_share / P[TAU_CMD]
+            J[o + S_VV, o + S_PLAG] = lag * P[A_CMD] * D[D_IMPCV]
+    p_seen = s_sol * pcmd + lag * plag
     # ---- pressure control valve: spool (command area vs feedback area, spring), metering edges ----
     w = P[W_PCV]
     qin, qinp, qinh = port(P[c + C_CDINF], w, xv, pl - pf, P, D)  # line -> feeding chamber (eq. 21)
@@ -454,7 +483,7 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
     fs, fsx, fsv = stops(xv, vv, -P[XV_MAX], P[XV_MAX], P[K_STOP], P[D_STOP], P[EPS_STOP])
     bp = P[c + C_BPCV]
     f[o + S_XV] = vv
-    f[o + S_VV] = (pcmd * P[A_CMD] - pf * P[A_FB] - P[K_PCV] * xv - P[F_PCV0] - bp * vv + fs) * D[D_IMPCV]
+    f[o + S_VV] = (p_seen * P[A_CMD] - pf * P[A_FB] - P[K_PCV] * xv - P[F_PCV0] - bp * vv + fs) * D[D_IMPCV]
     # ---- feeding chamber -> supply orifice -> clutch / accumulator node ----
     qc, qcp, _, _ = orifice(P[c + C_CDINC], D[D_AIN], D[D_DHIN], pf - pc, D)
     bf = D[D_BFEED]
@@ -474,10 +503,10 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
     if jac:
         J[o + S_PCMD, o + S_PCMD] = bc * (-qip - qep)
         J[o + S_PCMD, S_PL] = bc * qip
-        J[o + S_PCMD, o + S_VV] = -bc * P[A_CMD]
+        J[o + S_PCMD, o + S_VV] = -bc * s_sol * P[A_CMD]
         J[o + S_XV, o + S_VV] = 1.0
         im = D[D_IMPCV]
-        J[o + S_VV, o + S_PCMD] = P[A_CMD] * im
+        J[o + S_VV, o + S_PCMD] = s_sol * P[A_CMD] * im
         J[o + S_VV, o + S_PF] = -P[A_FB] * im
         J[o + S_VV, o + S_XV] = (fsx - P[K_PCV]) * im
         J[o + S_VV, o + S_VV] = (fsv - bp) * im
@@ -499,7 +528,8 @@ def _clutch(P, D, k, t, y, u, f, J, jac):
         J[o + S_VA, o + S_PC] = aa * D[D_IMA]
         J[o + S_VA, o + S_XA] = (fax - P[K_A]) * D[D_IMA]
         J[o + S_VA, o + S_VA] = (fav - P[c + C_BA]) * D[D_IMA]
-    return qi + qin, -qip, qinh, -qinp, qip + qinp, -qih
+    # the solenoid's inlet draws on the line only as far as its flows are modelled
+    return s_sol * qi + qin, -s_sol * qip, qinh, -qinp, s_sol * qip + qinp, -s_sol * qih
 
 
 @njit(cache=True, error_model="numpy")
@@ -511,7 +541,14 @@ def _open_area(P, w, h):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _rhs(P, D, t, y, u, f, J, jac):
+def sol_share(P, aug):
+    """The solenoid model's share in the command pressure (1 unless solenoid_model = 0; hook sol_share)."""
+    return 1.0 if P[SOL_MODEL] > 0.5 else min(max(aug[AUG_SOL_SHARE], 0.0), 1.5)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _rhs(P, D, aug, t, y, u, f, J, jac):
+    s_sol = sol_share(P, aug)
     if jac:
         for a in range(NX):
             for b in range(NX):
@@ -524,7 +561,7 @@ def _rhs(P, D, t, y, u, f, J, jac):
     draw = 0.0  # the clutches' draws on the line (eq. 41)
     dpl = 0.0
     for k in range(NCL):
-        q, dq_pcmd, dq_xv, dq_pf, dq_pl, dq_xs = _clutch(P, D, k, t, y, u, f, J, jac)
+        q, dq_pcmd, dq_xv, dq_pf, dq_pl, dq_xs = _clutch(P, D, k, t, y, u, f, J, jac, s_sol)
         draw += q
         if jac:
             o = NB * k
@@ -592,7 +629,7 @@ def _rhs(P, D, t, y, u, f, J, jac):
 # the plant-protocol functions
 # ------------------------------------------------------------------------------------------------
 # 1 / absolute tolerance by position in a clutch block, then the shared states
-_ISC_BLOCK = (1e8, 1e7, 1e4, 2e-3, 1e7, 1e4, 2e-3, 2e-3, 1e7, 1e5, 1e6, 1e4)
+_ISC_BLOCK = (1e8, 1e7, 1e4, 2e-3, 1e7, 1e4, 2e-3, 2e-3, 1e7, 1e5, 1e6, 1e4, 2e-3)
 _ISC_SHARED = (2e-3, 1e7, 1e4, 2e-3)
 
 
@@ -603,16 +640,19 @@ def derive(P, aug, D):
 
 @njit(SIGS["rhs"], cache=True, error_model="numpy", _nrt=False)
 def rhs(P, D, aug, t, y, u, f, J, want_jac, ws):
-    _rhs(P, D, t, y, u, f, J, want_jac)
+    _rhs(P, D, aug, t, y, u, f, J, want_jac)
 
 
 @njit(SIGS["outputs"], cache=True, error_model="numpy", _nrt=False)
 def outputs(P, D, aug, t, y, u, out, k, ws):
     sw = P[PWM_SW] > 0.5
+    s_sol = sol_share(P, aug)
+    lagged = P[SOL_MODEL] < 0.5
     for c in range(NCL):
         o = NB * c
         out[O_PC + c, k] = y[o + S_PC]
-        out[O_PCMD + c, k] = y[o + S_PCMD]
+        # the command pressure the control valve sees
+        out[O_PCMD + c, k] = s_sol * y[o + S_PCMD] + ((1.0 - s_sol) * y[o + S_PLAG] if lagged else 0.0)
         out[O_XC + c, k] = y[o + S_XC]
         out[O_XA + c, k] = y[o + S_XA]
         if sw:
@@ -635,8 +675,9 @@ def scales(P, D, aug, y, isc, ws):
 def active(P, aug, act):
     n = 0
     first = 0 if P[PWM_SW] > 0.5 else S_PCMD
+    last = NB if P[SOL_MODEL] < 0.5 else S_PLAG  # the lag model's state only without the solenoid model
     for c in range(NCL):
-        for s in range(first, NB):
+        for s in range(first, last):
             act[n] = NB * c + s
             n += 1
     for s in range(4):

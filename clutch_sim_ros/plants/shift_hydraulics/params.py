@@ -109,6 +109,23 @@ SHARED = (
         allow_zero=True,
     ),
     _p("dp_sw", 2e4, "Pa", "smoothing width of the switch valve", CHOSEN),
+    _p(
+        "solenoid_model",
+        1.0,
+        "1",
+        "1: solenoid valve + command-chamber flows (eqs. 1-9); 0: the command pressure follows (1 - duty) p_line "
+        "through tau_cmd_lag (seed 002's first attempt; the effect solenoid_dynamics restores the model)",
+        f"{S002} (validation without / with solenoid dynamics)",
+        allow_zero=True,
+        vmax=1.0,
+    ),
+    _p(
+        "tau_cmd_lag",
+        0.01,
+        "s",
+        "command-pressure lag when solenoid_model = 0: half a PWM period (a cycle mean of the switched pressure)",
+        CHOSEN,
+    ),
 )
 
 # per clutch: piston area and stroke chosen (brakes LR/2ND larger); damping and discharge coefficients from
