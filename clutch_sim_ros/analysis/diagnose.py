@@ -374,6 +374,71 @@ class _Bar:
             self.bar.close()
 
 
+WIDEN_RANGES = 1.0  # the out-of-range check widens every uncertain range by this many widths on each side
+
+
+def _widened(p: FitParam) -> FitParam:
+    """The range one width (WIDEN_RANGES) wider on each side; a positive parameter stays above half its minimum."""
+    w = WIDEN_RANGES * (p.max - p.min)
+    lo = p.min - w
+    if p.min > 0.0:
+        lo = max(lo, 0.5 * p.min)
+    return replace(p, min=lo, max=p.max + w)
+
+
+def _out_of_range_check(
+    sim: BatchSimulator,
+    unc: list[FitParam],
+    nominal: Model,
+    fit_idx: list[int],
+    base_fit: FitResult,
+    noise_n: list[float],
+    noise_fit: float,
+    policy: EvidencePolicy,
+    nfev: int,
+) -> dict[str, Any]:
+    """The base calibrated again on the fit logs with every uncertain range widened (`_widened`). It `explains`
+    the residual when that leaves it within the `unexplained` threshold of the noise AND some parameter ends
+    beyond its stated range: the rig's base lies outside the ranges (flagged with the values), no effect is
+    missing. (A stage of its own: only reached when nothing was named and the residual stands out.)"""
+    wide = [_widened(p) for p in unc]
+    z0 = np.array([w.to_unit(p.from_unit(z)) for p, w, z in zip(unc, wide, base_fit.z)])
+    res = calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev)
+    e2 = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(res.nrmse, fit_idx)]))
+    sigmas = math.sqrt(e2) / noise_fit if noise_fit > 0 else math.inf
+    before = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
+    before_sigmas = math.sqrt(before) / noise_fit if noise_fit > 0 else math.inf
+    values = {p.name: w.from_unit(z) for p, w, z in zip(unc, wide, res.z)}
+    beyond = [p for p in unc if not p.min <= values[p.name] <= p.max]
+    flags = [
+        {
+            "parameter": p.key,
+            "value": values[p.name],
+            "bound": "max" if values[p.name] > p.max else "min",
+            "range": [p.min, p.max],
+            "unit": p.unit,
+            "stage": "widened base calibration",
+            "evidence": (
+                f"beyond its stated range: calibrated with the ranges widened it moves to {values[p.name]:.4g} "
+                f"{p.unit} and the residual falls from {before_sigmas:.1f} to {sigmas:.1f} noise sigmas; the rig's "
+                "base lies outside the ranges, no missing effect is needed"
+            ),
+            "pushes_beyond_range": True,
+        }
+        for p in beyond
+    ]
+    return {
+        "explains": bool(beyond) and sigmas <= policy.unexplained_sigma,
+        "rule": f"base refitted with every range widened by {WIDEN_RANGES:g} width(s) on each side leaves <= "
+        f"{policy.unexplained_sigma:g} noise sigmas in the fit logs, with some parameter beyond its range",
+        "sigmas_before": before_sigmas,
+        "sigmas_widened": sigmas,
+        "values": values,
+        "beyond": [p.name for p in beyond],
+        "flags": flags,
+    }
+
+
 def _flag(f: dict[str, Any], unc: dict[str, dict], stage: str, effect: str | None = None) -> dict[str, Any]:
     """A bound flag with its evidence: the interval, and whether the cost still falls beyond the bound."""
     u = unc.get(f["parameter"], {})
@@ -1024,6 +1089,16 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
         )
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
+        out_of_range: dict[str, Any] = {}
+        if verdict == "unexplained":
+            # before answering "unexplained": could the base reach the logs with its parameters beyond their
+            # stated ranges? Then the answer is the base's parameters (flagged), not missing physics
+            out_of_range = _out_of_range_check(
+                sim, unc, nominal, fit_idx, base_fit, noise_n, noise_fit, opt.policy, opt.base_nfev
+            )
+            decision["out_of_range"] = {k: v for k, v in out_of_range.items() if k != "flags"}
+            if out_of_range["explains"]:
+                verdict = "none"
         residual = describe_residual(
             logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
         )
@@ -1048,6 +1123,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         bar.close()
     fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
     flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
+    flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
     if chosen is not None:
         flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
     # back to the order the logs were given in
@@ -1137,6 +1213,14 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
             f"{100 * d.decision['noise_nrmse']:.2f} %)"
         )
+        oor = d.decision.get("out_of_range", {})
+        if oor.get("explains"):
+            return s + (
+                f". The residual stood out ({oor['sigmas_before']:.1f} noise sigmas in the fit logs) but the base "
+                f"reaches the logs with {', '.join(oor['beyond'])} beyond the stated range"
+                f"{'s' if len(oor['beyond']) > 1 else ''} ({oor['sigmas_widened']:.1f} sigmas left): check those "
+                "parameters on the rig; no missing effect is needed."
+            )
         if d.flags:
             s += (
                 ". Note: "

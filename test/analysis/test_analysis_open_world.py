@@ -47,3 +47,21 @@ def test_physics_in_no_catalogue_is_answered_unexplained_with_a_description(tmp_
     assert {c["effect"] for c in d.closest} <= {"sensor_lag", "dead_time", "line_dynamics"}
     assert "Unexplained" in d.explanation and "Hz" in d.explanation
     assert set(d.final_model.effects) == set()                         # the base model is the answer
+
+
+def test_base_parameters_beyond_their_ranges_are_flagged_not_named_as_an_effect(tmp_path):
+    """An effect-free rig whose base lies outside the calibration ranges (C_d and F_0 half a range beyond):
+    the bounded calibration cannot reach it and the residual stands out, but the base refitted with the ranges
+    widened leaves only noise, so the answer is `none` with the out-of-range parameters flagged, not a
+    catalogue effect and not `unexplained`."""
+    cfg = load_config()
+    rig = perturbed(cfg, {**OFF_CENTRE, "C_d": 1.5, "F_0": -0.5})
+    logs = load_logs(make_logs(rig, str(tmp_path), noise_Pa=1500.0, seed=14), cfg.params.p_s_nominal)
+    d = diagnose(cfg, logs, DiagnoseOptions(candidates=["dead_time", "leakage", "current_deadband"], jobs=2,
+                                            progress=False, polish_top=3))
+    assert d.verdict == "none" and d.effects == [], (d.verdict, d.effect, d.decision.get("out_of_range"))
+    oor = d.decision["out_of_range"]
+    assert oor["explains"] and oor["sigmas_before"] > 2.0 >= oor["sigmas_widened"]
+    widened = {f["parameter"]: f for f in d.flags if f.get("stage") == "widened base calibration"}
+    assert "C_d" in widened and widened["C_d"]["bound"] == "max" and widened["C_d"]["value"] > cfg.uncertain["C_d"].max
+    assert "beyond the stated range" in d.explanation
