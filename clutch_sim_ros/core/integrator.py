@@ -221,7 +221,7 @@ class Buffers:
             H_WS: max(nws, 1),
             H_OUT: nout,
         }
-        self.iw = np.zeros(H_END + 2 * max(nx, 1), dtype=np.int64)
+        self.iw = np.zeros(H_END + max(nx, 1) + piv_size(nx), dtype=np.int64)
         offset = 1  # w[0] holds the Newton tolerance
         for h, n in sizes.items():
             self.iw[h] = offset
@@ -301,25 +301,55 @@ def _derived(derive, P, aug, key, D, ws):
 # ------------------------------------------------------------------------------------------------
 # linear algebra on the active sub-block
 # ------------------------------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def piv_size(nx):
+    """Length of the int64 work array of _lu_factor/_lu_solve for up to nx unknowns: the pivot rows, and the
+    sparsity of the factors (row/column starts and indices)."""
+    n = max(nx, 1)
+    return n * n + 2 * n + 2
+
+
+# below this many unknowns the dense loops are faster than recording and following the factors' sparsity
+SPARSE_LU_MIN = 12
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _lu_factor(A, n, piv):
-    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv); the diagonal is stored
-    inverted. False if singular. Zero multipliers skip their row update (block-sparse Jacobians)."""
+def _pivot(A, k, n, piv):
+    """Partial pivoting at column k: the row with the largest |A[r, k]|, r >= k, swapped into row k (whole rows)
+    and recorded in piv[k]. False if the column is zero (singular) or not finite."""
+    m = k
+    amax = abs(A[k, k])
+    for r in range(k + 1, n):
+        if abs(A[r, k]) > amax:
+            amax = abs(A[r, k])
+            m = r
+    if amax == 0.0 or not math.isfinite(amax):
+        return False
+    piv[k] = m
+    if m != k:
+        for c in range(n):
+            tmp = A[k, c]
+            A[k, c] = A[m, c]
+            A[m, c] = tmp
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _permute(b, n, piv):
+    """b in the factor's row order (the swaps of _pivot, in turn)."""
     for k in range(n):
-        m = k
-        amax = abs(A[k, k])
-        for r in range(k + 1, n):
-            if abs(A[r, k]) > amax:
-                amax = abs(A[r, k])
-                m = r
-        if amax == 0.0 or not math.isfinite(amax):
-            return False
-        piv[k] = m
+        m = piv[k]
         if m != k:
-            for c in range(n):
-                tmp = A[k, c]
-                A[k, c] = A[m, c]
-                A[m, c] = tmp
+            tmp = b[k]
+            b[k] = b[m]
+            b[m] = tmp
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _lu_factor_dense(A, n, piv):
+    for k in range(n):
+        if not _pivot(A, k, n, piv):
+            return False
         inv = 1.0 / A[k, k]
         A[k, k] = inv
         for r in range(k + 1, n):
@@ -332,14 +362,8 @@ def _lu_factor(A, n, piv):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _lu_solve(A, b, n, piv):
-    # P A = L U with the swaps applied to whole rows: permute b first, then substitute
-    for k in range(n):
-        m = piv[k]
-        if m != k:
-            tmp = b[k]
-            b[k] = b[m]
-            b[m] = tmp
+def _lu_solve_dense(A, b, n, piv):
+    _permute(b, n, piv)
     for k in range(n):
         bk = b[k]
         if bk != 0.0:
@@ -348,6 +372,73 @@ def _lu_solve(A, b, n, piv):
     for k in range(n - 1, -1, -1):
         acc = b[k]
         for c in range(k + 1, n):
+            acc -= A[k, c] * b[c]
+        b[k] = acc * A[k, k]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _lu_factor(A, n, piv):
+    """In-place LU with partial pivoting of A[:n, :n] (row swaps recorded in piv[:n]); the diagonal is stored
+    inverted. False if singular.
+
+    Large plant Jacobians are block-sparse (clutches coupled through a few shared states), so the factors' nonzero
+    pattern is recorded in piv as it appears and the updates and the solves skip the zeros: U's row k is final
+    once it is the pivot row, L's columns after the last swap. Skipping a term x - 0 * y leaves every result bit
+    for bit what the dense loops give. piv layout (piv_size): [0:n] pivots, [n:2n+1] U row starts, [2n+1:3n+2]
+    L column starts, then the column (U) and row (L) indices.
+    """
+    if n < SPARSE_LU_MIN:
+        return _lu_factor_dense(A, n, piv)
+    u0, l0 = n, 2 * n + 1
+    pos = 3 * n + 2
+    for k in range(n):
+        if not _pivot(A, k, n, piv):
+            return False
+        inv = 1.0 / A[k, k]
+        A[k, k] = inv
+        start = pos
+        for c in range(k + 1, n):
+            if A[k, c] != 0.0:
+                piv[pos] = c
+                pos += 1
+        piv[u0 + k] = start
+        for r in range(k + 1, n):
+            fct = A[r, k] * inv
+            A[r, k] = fct
+            if fct != 0.0:
+                for q in range(start, pos):
+                    c = piv[q]
+                    A[r, c] -= fct * A[k, c]
+    piv[u0 + n] = pos
+    for k in range(n):
+        piv[l0 + k] = pos
+        for r in range(k + 1, n):
+            if A[r, k] != 0.0:
+                piv[pos] = r
+                pos += 1
+    piv[l0 + n] = pos
+    return True
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _lu_solve(A, b, n, piv):
+    # P A = L U with the swaps applied to whole rows: permute b first, then substitute over the recorded
+    # nonzeros of L and U (see _lu_factor)
+    if n < SPARSE_LU_MIN:
+        _lu_solve_dense(A, b, n, piv)
+        return
+    u0, l0 = n, 2 * n + 1
+    _permute(b, n, piv)
+    for k in range(n):
+        bk = b[k]
+        if bk != 0.0:
+            for q in range(piv[l0 + k], piv[l0 + k + 1]):
+                r = piv[q]
+                b[r] -= A[r, k] * bk
+    for k in range(n - 1, -1, -1):
+        acc = b[k]
+        for q in range(piv[u0 + k], piv[u0 + k + 1]):
+            c = piv[q]
             acc -= A[k, c] * b[c]
         b[k] = acc * A[k, k]
 
@@ -451,7 +542,8 @@ def _sdirk_stages(rhs, scales, P, D, aug, t, y, h, u1, u2, mat, vec, act, na, pi
     cnt = vec[R_CNT]
     # one Jacobian + LU per step, at y_n with the first-stage inputs; f(y_n) comes with it. With reuse the LU
     # of an earlier step of the same size is kept while simplified Newton converges with it (Hairer-Wanner)
-    reused = cnt[C_REUSE] > 0.5 and cnt[C_LU_OK] > 0.5 and cnt[C_LU_HG] == hg
+    # (the same size up to rounding: sample intervals of t = k / f_s differ in their last bits)
+    reused = cnt[C_REUSE] > 0.5 and cnt[C_LU_OK] > 0.5 and abs(cnt[C_LU_HG] - hg) <= 1e-9 * hg
     if reused:
         rhs(P, D, aug, t1, y, u1, vec[R_F], mat[0], False, ws)
         cnt[0] += 1.0
@@ -830,7 +922,7 @@ def _scratch(nx, nin, npar, naug):
     vec = np.zeros((NVEC, w))
     key = np.zeros(npar + naug + 1)
     act = np.zeros(max(nx, 1), dtype=np.int64)
-    piv = np.zeros(max(nx, 1), dtype=np.int64)
+    piv = np.zeros(piv_size(nx), dtype=np.int64)
     return mat, vec, key, act, piv
 
 
@@ -1054,7 +1146,7 @@ def _stepper_views(iw, w):
     ws = w[iw[H_WS] : iw[H_WS] + iw[H_NWS]]
     out = w[iw[H_OUT] : iw[H_OUT] + iw[H_NOUT]].reshape((iw[H_NOUT], 1))
     act = iw[iw[H_ACT] : iw[H_ACT] + iw[H_NX]]
-    piv = iw[iw[H_PIV] : iw[H_PIV] + iw[H_NX]]
+    piv = iw[iw[H_PIV] :]  # to the end: the pivots and the factors' sparsity (piv_size)
     return P, aug, y, u0, u1, mat, vec, key, D, ws, out, act, piv
 
 
