@@ -89,14 +89,44 @@ def test_solenoid_share_spans_the_lag_model_and_the_solenoid_model():
     assert np.all(np.abs(lag["p_cmd_2ND"][hold]) < 1e3)
 
 
-def test_pwm_switched_needs_the_solenoid_model():
+def test_the_switched_first_attempt_runs_its_discharge_coefficients_to_the_bounds_and_fails_held_out(lesson):
+    """Seed 002 Table 2 as it came about: the first attempt (command pressure switched with each pulse) tuned
+    on the two 90 psi logs fits them better with a discharge coefficient at its bound, and does worse than
+    untuned on the held-out 150 psi log."""
+    rep, summary = lesson
+    first = rep["lesson"]["switched_first_attempt"]
+    held = rep["lesson"]["held_out_log"]
+    assert any(f.startswith("Cd_") for f in first["flags"]), first["flags"]
+    fit_logs = [n for n in first["nrmse"] if n != held]
+    for n in fit_logs:
+        assert first["nrmse"][n] < 0.7 * first["nrmse_nominal"][n], (n, first)
+    assert first["nrmse"][held] > first["nrmse_nominal"][held], first
+    assert first["nrmse"][held] > 1.5 * max(first["nrmse"][n] for n in fit_logs), first
+    assert "switched first attempt" in summary
+
+
+def test_the_seeds_first_attempt_switches_the_command_pressure_with_each_pulse():
+    """solenoid_model = 0 with pwm_switched = 1: the command pressure is line pressure while the pulse is off
+    (normally open valve) and zero while it is on, through tau_cmd_lag (seed 002: "fills ... instantaneously")."""
+    import dataclasses
+
     from clutch_sim_ros.core.params import config_from_dict
     from clutch_sim_ros.errors import ConfigError
 
     d = load_config(plant="shift_hydraulics").to_dict()
-    d["parameters"].update(solenoid_model=0.0, pwm_switched=1.0)
-    with pytest.raises(ConfigError, match="pwm_switched = 1 needs the solenoid model"):
-        config_from_dict(d, "m.yaml")
+    d["parameters"].update(solenoid_model=0.0, pwm_switched=1.0, tau_cmd_lag=5e-4)
+    cfg = config_from_dict(d, "m.yaml")
+    cfg = dataclasses.replace(cfg, solver=dataclasses.replace(cfg.solver, substeps=10))
+    t = np.arange(0, 601) / 1000.0
+    duty = {f"duty_{c}": np.ones_like(t) for c in ("LR", "2ND", "UD", "OD")}
+    duty["duty_2ND"] = np.where(t < 0.1, 1.0, 0.4)
+    res = Plant(cfg).simulate(Inputs.of(t, **duty))
+    late = t > 0.4
+    pl = float(np.mean(res.p_line[late]))
+    cmd = res.p_cmd_2ND[late]
+    assert np.max(cmd) > 0.9 * pl and np.min(cmd) < 0.1 * pl  # switched, not averaged
+    # the share of samples near line pressure is the pulse-off share, 1 - duty
+    assert np.mean(cmd > 0.5 * pl) == pytest.approx(0.6, abs=0.05)
     d["parameters"].update(solenoid_model=0.5, pwm_switched=0.0)
     with pytest.raises(ConfigError, match="solenoid_model must be 0"):
         config_from_dict(d, "m.yaml")

@@ -110,8 +110,6 @@ class ShiftHydraulics(PlantModel):
             return f"A_cmd must exceed A_fb / 2 (control-valve gain), got {values['A_cmd']} <= {values['A_fb']} / 2"
         if values["solenoid_model"] not in (0.0, 1.0):
             return f"solenoid_model must be 0 (fixed lag) or 1 (solenoid model), got {values['solenoid_model']}"
-        if values["solenoid_model"] == 0.0 and values["pwm_switched"] > 0.5:
-            return "pwm_switched = 1 needs the solenoid model (solenoid_model = 1)"
         return ""
 
     def plot(self, result, path: str, measured=None, title: str = "") -> None:

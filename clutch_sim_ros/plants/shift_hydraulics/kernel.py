@@ -464,7 +464,10 @@ def _clutch(P, D, k, t, y, u, f, J, jac, s_sol):
     bc = D[D_BCMD]
     f[o + S_PCMD] = bc * (qi - qe - s_sol * P[A_CMD] * vv)
     lag = 1.0 - s_sol
-    open_share = 1.0 - min(max(duty, 0.0), 1.0)
+    if P[PWM_SW] > 0.5:  # seed 002's first attempt as it was: line pressure while the pulse is off, else zero
+        open_share = 0.0 if coil_voltage(P, t, duty) > 0.0 else 1.0
+    else:
+        open_share = 1.0 - min(max(duty, 0.0), 1.0)
     if P[SOL_MODEL] > 0.5:
         f[o + S_PLAG] = 0.0
         plag = 0.0

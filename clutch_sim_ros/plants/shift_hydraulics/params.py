@@ -114,7 +114,8 @@ SHARED = (
         1.0,
         "1",
         "1: solenoid valve + command-chamber flows (eqs. 1-9); 0: the command pressure follows (1 - duty) p_line "
-        "through tau_cmd_lag (seed 002's first attempt; the effect solenoid_dynamics restores the model)",
+        "through tau_cmd_lag, or with pwm_switched = 1 p_line / 0 with each pulse (seed 002's first attempt; the "
+        "effect solenoid_dynamics restores the model)",
         f"{S002} (validation without / with solenoid dynamics)",
         allow_zero=True,
         vmax=1.0,
