@@ -386,6 +386,76 @@ def _widened(p: FitParam) -> FitParam:
     return replace(p, min=lo, max=p.max + w)
 
 
+def _widened_fit(
+    sim: BatchSimulator, unc: list[FitParam], nominal: Model, fit_idx: list[int], base_fit: FitResult, nfev: int
+) -> tuple[list[FitParam], FitResult]:
+    """The base calibrated on the fit logs with every uncertain range widened (`_widened`), from the bounded fit."""
+    wide = [_widened(p) for p in unc]
+    z0 = np.array([w.to_unit(p.from_unit(z)) for p, w, z in zip(unc, wide, base_fit.z)])
+    return wide, calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev)
+
+
+def _beyond_flags(unc: list[FitParam], values: dict[str, float], evidence: str) -> list[dict[str, Any]]:
+    """Flags of the parameters a widened calibration moved beyond their stated ranges."""
+    return [
+        {
+            "parameter": p.key,
+            "value": values[p.name],
+            "bound": "max" if values[p.name] > p.max else "min",
+            "range": [p.min, p.max],
+            "unit": p.unit,
+            "stage": "widened base calibration",
+            "evidence": f"beyond its stated range: calibrated with the ranges widened it moves to "
+            f"{values[p.name]:.4g} {p.unit}; " + evidence,
+            "pushes_beyond_range": True,
+        }
+        for p in unc
+        if not p.min <= values[p.name] <= p.max
+    ]
+
+
+def _rival_check(
+    sim: BatchSimulator,
+    unc: list[FitParam],
+    nominal: Model,
+    fit_idx: list[int],
+    base_fit: FitResult,
+    heldout: Callable[[FitResult, str], dict[int, float]],
+    noise_val: float,
+    e_effect2: float,
+    effect: str,
+    policy: EvidencePolicy,
+    nfev: int,
+) -> dict[str, Any]:
+    """Before naming `effect` on a base pinned at its bounds: the base with every range widened, validated on the
+    same folds as the effect. It `rivals` the effect when some parameter ends beyond its range and its held-out
+    excess is within `policy.rival_ratio` of the effect's: the rig's base may lie outside the ranges, and the
+    effect is not the evidenced explanation (the verdict is `none`, those parameters flagged)."""
+    wide, res = _widened_fit(sim, unc, nominal, fit_idx, base_fit, nfev)
+    held = heldout(res, "widened base")
+    e_w2 = max(float(np.mean(np.square(list(held.values())))) - noise_val**2, 0.0)
+    values = {p.name: w.from_unit(z) for p, w, z in zip(unc, wide, res.z)}
+    ratio = math.sqrt(e_w2 / e_effect2) if e_effect2 > 0 else math.inf
+    evidence = (
+        f"the base so calibrated reaches the held-out logs with {ratio:.2f}x the excess error of the model with "
+        f"{effect} (rival within {policy.rival_ratio:g}x): check those parameters on the rig before adding {effect}"
+    )
+    flags = _beyond_flags(unc, values, evidence)
+    return {
+        "rivals": bool(flags) and policy.base_rivals(math.sqrt(e_w2), math.sqrt(e_effect2)),
+        "rule": f"the base refitted with every range widened by {WIDEN_RANGES:g} width(s) reaches the held-out logs "
+        f"within {policy.rival_ratio:g}x of the effect's excess error, with some parameter beyond its range",
+        "effect": effect,
+        "excess_ratio": ratio,
+        "rival_ratio": policy.rival_ratio,
+        "excess_widened_heldout": math.sqrt(e_w2),
+        "excess_effect_heldout": math.sqrt(e_effect2),
+        "values": values,
+        "beyond": [p.name for p in unc if not p.min <= values[p.name] <= p.max],
+        "flags": flags,
+    }
+
+
 def _out_of_range_check(
     sim: BatchSimulator,
     unc: list[FitParam],
@@ -401,32 +471,19 @@ def _out_of_range_check(
     the residual when that leaves it within the `unexplained` threshold of the noise AND some parameter ends
     beyond its stated range: the rig's base lies outside the ranges (flagged with the values), no effect is
     missing. (A stage of its own: only reached when nothing was named and the residual stands out.)"""
-    wide = [_widened(p) for p in unc]
-    z0 = np.array([w.to_unit(p.from_unit(z)) for p, w, z in zip(unc, wide, base_fit.z)])
-    res = calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev)
+    wide, res = _widened_fit(sim, unc, nominal, fit_idx, base_fit, nfev)
     e2 = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(res.nrmse, fit_idx)]))
     sigmas = math.sqrt(e2) / noise_fit if noise_fit > 0 else math.inf
     before = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
     before_sigmas = math.sqrt(before) / noise_fit if noise_fit > 0 else math.inf
     values = {p.name: w.from_unit(z) for p, w, z in zip(unc, wide, res.z)}
+    flags = _beyond_flags(
+        unc,
+        values,
+        f"the residual falls from {before_sigmas:.1f} to {sigmas:.1f} noise sigmas; the rig's base lies outside "
+        "the ranges, no missing effect is needed",
+    )
     beyond = [p for p in unc if not p.min <= values[p.name] <= p.max]
-    flags = [
-        {
-            "parameter": p.key,
-            "value": values[p.name],
-            "bound": "max" if values[p.name] > p.max else "min",
-            "range": [p.min, p.max],
-            "unit": p.unit,
-            "stage": "widened base calibration",
-            "evidence": (
-                f"beyond its stated range: calibrated with the ranges widened it moves to {values[p.name]:.4g} "
-                f"{p.unit} and the residual falls from {before_sigmas:.1f} to {sigmas:.1f} noise sigmas; the rig's "
-                "base lies outside the ranges, no missing effect is needed"
-            ),
-            "pushes_beyond_range": True,
-        }
-        for p in beyond
-    ]
     return {
         "explains": bool(beyond) and sigmas <= policy.unexplained_sigma,
         "rule": f"base refitted with every range widened by {WIDEN_RANGES:g} width(s) on each side leaves <= "
@@ -1047,6 +1104,26 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 distinct,
             ):
                 chosen = best
+        rival: dict[str, Any] = {}
+        if chosen is not None and bound_flags(base_fit):
+            # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
+            # their stated ranges? Then those parameters are the evidenced answer, not the effect
+            rival = _rival_check(
+                sim,
+                unc,
+                nominal,
+                fit_idx,
+                base_fit,
+                heldout,
+                noise_val,
+                e_c2,
+                chosen.effect,
+                opt.policy,
+                opt.base_nfev,
+            )
+            decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
+            if rival["rivals"]:
+                chosen = None
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:
             c = chosen.effect
@@ -1089,6 +1166,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
         )
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
+        if rival.get("rivals"):
+            verdict = "none"
         out_of_range: dict[str, Any] = {}
         if verdict == "unexplained":
             # before answering "unexplained": could the base reach the logs with its parameters beyond their
@@ -1124,6 +1203,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
     fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
     flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
     flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
+    flags += rival.get("flags", []) if rival.get("rivals") else []
     if chosen is not None:
         flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
     # back to the order the logs were given in
@@ -1213,6 +1293,15 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
             f"{100 * d.decision['noise_nrmse']:.2f} %)"
         )
+        riv = d.decision.get("base_rival", {})
+        if riv.get("rivals"):
+            return (
+                f"No effect is named: {riv['effect']} would reduce the mismatch, but the base reaches the held-out "
+                f"logs nearly as well ({riv['excess_ratio']:.2f}x its excess error, within {riv['rival_ratio']:g}"
+                f"x) with {', '.join(riv['beyond'])} beyond the stated "
+                f"range{'s' if len(riv['beyond']) > 1 else ''}: check those parameters on the rig first (calibrated "
+                f"base NRMSE {100 * d.nrmse_calibrated:.2f} %, noise floor {100 * d.decision['noise_nrmse']:.2f} %)."
+            )
         oor = d.decision.get("out_of_range", {})
         if oor.get("explains"):
             return s + (

@@ -65,3 +65,20 @@ def test_base_parameters_beyond_their_ranges_are_flagged_not_named_as_an_effect(
     widened = {f["parameter"]: f for f in d.flags if f.get("stage") == "widened base calibration"}
     assert "C_d" in widened and widened["C_d"]["bound"] == "max" and widened["C_d"]["value"] > cfg.uncertain["C_d"].max
     assert "beyond the stated range" in d.explanation
+
+
+def test_a_base_beyond_its_ranges_rivals_an_effect_named_on_it(tmp_path):
+    """Discovery seed 72's effect-free case_006 (base C_d, V_dead, k_pack drawn outside the calibration ranges):
+    the bounded base is pinned at its bounds and entrained_air would be named (it was, before the rival check);
+    the base refitted with the ranges widened reaches the held-out logs about as well, so the answer is `none`
+    with the parameters beyond their ranges flagged."""
+    from clutch_sim_ros.analysis.discovery import _programme_order, run_case
+    from clutch_sim_ros.truth import generate_case
+
+    generate_case("none", 72001, str(tmp_path), wide_base=True)
+    logs = _programme_order(str(tmp_path), sorted(f for f in os.listdir(tmp_path) if f.endswith(".csv")))
+    _, fig = run_case(str(tmp_path), logs, load_config(), jobs=2)
+    riv = fig["decision"]["base_rival"]
+    assert fig["verdict"] == "none" and fig["predicted_effects"] == [], fig["verdict"]
+    assert riv["rivals"] and riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
+    assert riv["effect"] == "entrained_air"
