@@ -427,10 +427,10 @@ def _rival_check(
     policy: EvidencePolicy,
     nfev: int,
 ) -> dict[str, Any]:
-    """Before naming `effect` on a base pinned at its bounds: the base with every range widened, validated on the
+    """On naming `effect` on a base pinned at its bounds: the base with every range widened, validated on the
     same folds as the effect. It `rivals` the effect when some parameter ends beyond its range and its held-out
-    excess is within `policy.rival_ratio` of the effect's: the rig's base may lie outside the ranges, and the
-    effect is not the evidenced explanation (the verdict is `none`, those parameters flagged)."""
+    excess is within `policy.rival_ratio` of the effect's: the rig's base may lie outside the ranges instead
+    (a caveat in the report and those parameters flagged; the effect stays named)."""
     wide, res = _widened_fit(sim, unc, nominal, fit_idx, base_fit, nfev)
     held = heldout(res, "widened base")
     e_w2 = max(float(np.mean(np.square(list(held.values())))) - noise_val**2, 0.0)
@@ -1107,7 +1107,7 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         rival: dict[str, Any] = {}
         if chosen is not None and bound_flags(base_fit):
             # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
-            # their stated ranges? Then those parameters are the evidenced answer, not the effect
+            # their stated ranges? Then the report says so (a caveat: a veto cost true deadband pairs, seed 73)
             rival = _rival_check(
                 sim,
                 unc,
@@ -1122,8 +1122,6 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 opt.base_nfev,
             )
             decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
-            if rival["rivals"]:
-                chosen = None
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:
             c = chosen.effect
@@ -1166,8 +1164,6 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
             math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
         )
         verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
-        if rival.get("rivals"):
-            verdict = "none"
         out_of_range: dict[str, Any] = {}
         if verdict == "unexplained":
             # before answering "unexplained": could the base reach the logs with its parameters beyond their
@@ -1293,15 +1289,6 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             f"with NRMSE {100 * d.nrmse_calibrated:.2f} % (nominal {100 * d.nrmse_before:.2f} %, noise floor "
             f"{100 * d.decision['noise_nrmse']:.2f} %)"
         )
-        riv = d.decision.get("base_rival", {})
-        if riv.get("rivals"):
-            return (
-                f"No effect is named: {riv['effect']} would reduce the mismatch, but the base reaches the held-out "
-                f"logs nearly as well ({riv['excess_ratio']:.2f}x its excess error, within {riv['rival_ratio']:g}"
-                f"x) with {', '.join(riv['beyond'])} beyond the stated "
-                f"range{'s' if len(riv['beyond']) > 1 else ''}: check those parameters on the rig first (calibrated "
-                f"base NRMSE {100 * d.nrmse_calibrated:.2f} %, noise floor {100 * d.decision['noise_nrmse']:.2f} %)."
-            )
         oor = d.decision.get("out_of_range", {})
         if oor.get("explains"):
             return s + (
@@ -1362,5 +1349,13 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         s += (
             f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "
             f"and fits as well; pressure logs alone cannot tell the two apart, and the simpler one is named."
+        )
+    riv = d.decision.get("base_rival", {})
+    if riv.get("rivals"):
+        s += (
+            f" Caveat: the base alone, with {', '.join(riv['beyond'])} beyond the stated "
+            f"range{'s' if len(riv['beyond']) > 1 else ''}, reaches the held-out logs nearly as well "
+            f"({riv['excess_ratio']:.2f}x this model's excess error, within {riv['rival_ratio']:g}x): check those "
+            f"parameters on the rig before trusting {riv['effect']}."
         )
     return s

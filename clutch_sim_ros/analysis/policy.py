@@ -32,7 +32,7 @@ class EvidencePolicy:
     strong_dbic: float = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
     min_gain_strong: float = 0.10  # ... that the held-out logs confirm with a smaller gain
     unexplained_sigma: float = 2.0  # nothing named while the base error stands this far out: `unexplained`
-    rival_ratio: float = 1.4  # a base beyond its ranges within this factor of the effect's held-out excess rivals it
+    rival_ratio: float = 1.4  # a base beyond its ranges within this factor of the effect's held-out excess: caveat
 
     def worth_searching(self, excess_fit: float, noise_fit: float) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named."""
@@ -74,9 +74,10 @@ class EvidencePolicy:
 
     def base_rivals(self, excess_widened_heldout: float, excess_effect_heldout: float) -> bool:
         """A base whose parameters left their stated ranges (and nothing else) reaches the held-out logs nearly
-        as well as the model with the effect: the effect is not the evidenced explanation. (Seed 72's effect-free
-        false alarms on out-of-range bases: held-out excess ratios widened / named 1.04-1.22; true deadband, air
-        and leakage cases of seed 55: 1.60-3.58.)"""
+        as well as the model with the effect: a caveat on the named effect, not a veto (as a veto it turned three
+        true deadband pairs of fresh seed 73 into `none`: a deadband is an F_0 offset within these logs).
+        Seed 72's effect-free false alarms: held-out excess ratios widened / named 0.51-1.39; true deadband, air
+        and leak cases of seed 55: 1.54-2.34."""
         return excess_widened_heldout <= self.rival_ratio * excess_effect_heldout
 
     def prefers_richer(self, dbic_richer_vs_simpler: float) -> bool:

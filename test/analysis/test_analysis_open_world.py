@@ -67,11 +67,12 @@ def test_base_parameters_beyond_their_ranges_are_flagged_not_named_as_an_effect(
     assert "beyond the stated range" in d.explanation
 
 
-def test_a_base_beyond_its_ranges_rivals_an_effect_named_on_it(tmp_path):
+def test_a_base_beyond_its_ranges_is_reported_as_a_rival_of_the_named_effect(tmp_path):
     """Discovery seed 72's effect-free case_006 (base C_d, V_dead, k_pack drawn outside the calibration ranges):
-    the bounded base is pinned at its bounds and entrained_air would be named (it was, before the rival check);
-    the base refitted with the ranges widened reaches the held-out logs about as well, so the answer is `none`
-    with the parameters beyond their ranges flagged."""
+    the bounded base is pinned at its bounds and entrained_air is named; the base refitted with the ranges
+    widened reaches the held-out logs about as well, so the report says so — the rival's ratio, the parameters
+    beyond their ranges flagged, a caveat in the explanation. (It does not veto the effect: on fresh seed 73 a
+    veto turned three true deadband pairs into `none`, docs/diagnosis.md.)"""
     from clutch_sim_ros.analysis.discovery import _programme_order, run_case
     from clutch_sim_ros.truth import generate_case
 
@@ -79,6 +80,6 @@ def test_a_base_beyond_its_ranges_rivals_an_effect_named_on_it(tmp_path):
     logs = _programme_order(str(tmp_path), sorted(f for f in os.listdir(tmp_path) if f.endswith(".csv")))
     _, fig = run_case(str(tmp_path), logs, load_config(), jobs=2)
     riv = fig["decision"]["base_rival"]
-    assert fig["verdict"] == "none" and fig["predicted_effects"] == [], fig["verdict"]
+    assert riv["effect"] == "entrained_air" and fig["predicted_effects"][:1] == ["entrained_air"]
     assert riv["rivals"] and riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
-    assert riv["effect"] == "entrained_air"
+    assert "Caveat: the base alone" in fig["explanation"] and "check those parameters" in fig["explanation"]
