@@ -56,8 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "CAP_SYS_NICE)")
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
     p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
-                   help="N more subscribers of the plant's outputs to wait for before the first step (e.g. 1 for a "
-                        "`recorder` started beside it: best-effort samples sent before a reader matches are lost)")
+                   help="N more subscribers of the plant's outputs (and, with a log or profile driving it, of the "
+                        "commands) to wait for before the first step (e.g. 1 for a `recorder` started beside it: "
+                        "samples sent before a reader matches are lost)")
     p.set_defaults(func=run)
 
 
@@ -483,6 +484,8 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
         plant_params.update(lockstep=True, duration_s=float(args.duration))
     replay = {"use_sim_time": sim, "plant": model.id, "drive_plant": True, "loop": True,
               "rate": 1.0 if sim else float(args.rate)}
+    if _extra_subscribers(args):  # a recorder: it must have matched the commands too before the first one
+        replay["wait_for_drive_subscribers"] = 1 + _extra_subscribers(args)
     if args.config:
         replay["config_path"] = os.path.abspath(args.config)
     if args.scenario[0] == "profile":

@@ -60,6 +60,10 @@ class BenchReplayNode(Node):
             self, "wait_for_bench_subscribers", 0, f"sim time and wall clock: hold the first sample (up to 30 s) "
             f"until this many subscribers of {topics.BENCH_PRESSURE} match (a monitor that pairs plant and bench)",
             lo=0, hi=100, read_only=True)
+        self.wait_for_drive_subscribers = declare(
+            self, "wait_for_drive_subscribers", 0, "sim time and wall clock: hold the first sample (up to 30 s) "
+            "until every plant-input topic it drives has this many subscribers (the plant and a recorder)",
+            lo=0, hi=100, read_only=True)
         self.frame_id = declare(self, "frame_id", "bench", "header.frame_id of the pressure messages",
                                 read_only=True)
         self.plant_id = declare(self, "plant", "", "plant whose signals the log carries (empty: the config's, "
@@ -139,7 +143,8 @@ class BenchReplayNode(Node):
         self._t0_sim: float | None = None
         self._t0_ns = 0            # the clock's ns at log time 0 of this pass: bench stamps carry the log's time
         self._last_clock: float | None = None
-        self._ready = self.wait_for_bench_subscribers == 0  # sim time: /clock is answered once the readers match
+        # sim time: /clock is answered once the readers match
+        self._ready = self.wait_for_bench_subscribers == 0 and self.wait_for_drive_subscribers == 0
         self._clock_step = float(self.t[1] - self.t[0]) / self.rate if self.n > 1 else 1e-3
         if self.sim_time:
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, SENSOR_QOS)
@@ -243,16 +248,23 @@ class BenchReplayNode(Node):
                 ex.shutdown()
 
     def _wait_for_bench_readers(self, ex) -> None:
-        """Hold the first sample until the bench-pressure readers match, then let them match us back: the writer
-        sees a reader before that reader has matched the writer, and best-effort samples sent in between are
-        dropped (fresh-clone CI under load: a monitor missed the first 300 bench samples)."""
-        if self.wait_for_bench_subscribers == 0 or self.pub_p is None:
+        """Hold the first sample until the bench-pressure readers (and the driven plant-input topics' readers)
+        match, then let them match us back: the writer sees a reader before that reader has matched the writer,
+        and samples sent in between are dropped (fresh-clone CI under load: a monitor missed the first 300
+        bench samples; a recorder the first 325 duty commands of a sim-time shift run)."""
+        drives = [pub for _, pub in getattr(self, "_drive", [])] or ([self.pub_drive] if self.pub_drive else [])
+        waits = [(pub, self.wait_for_drive_subscribers, "wait_for_drive_subscribers") for pub in drives]
+        if self.pub_p is not None:
+            waits.append((self.pub_p, self.wait_for_bench_subscribers, "wait_for_bench_subscribers"))
+        waits = [w for w in waits if w[1] > 0]
+        if not waits:
             self._ready = True
             return
         deadline = time.monotonic() + 30.0
-        while running(self) and self.pub_p.get_subscription_count() < self.wait_for_bench_subscribers:
+        while running(self) and any(pub.get_subscription_count() < n for pub, n, _ in waits):
             if time.monotonic() > deadline:
-                self.get_logger().warning("wait_for_bench_subscribers: timed out after 30 s, playing anyway")
+                late = sorted({name for pub, n, name in waits if pub.get_subscription_count() < n})
+                self.get_logger().warning(f"{', '.join(late)}: timed out after 30 s, playing anyway")
                 break
             ex.spin_once(timeout_sec=0.05)
         settle = time.monotonic() + BENCH_READER_SETTLE_S

@@ -89,3 +89,7 @@ def test_the_recorder_records_another_plants_node_set_by_plant_id(ros_domain, tm
     for topic in ("/shift/clutch_lr/pressure", "/shift/clutch_2nd/pressure", "/shift/line_pressure",
                   "/shift/clutch_ud/duty"):
         assert counts.get(topic, 0) >= 900, counts
+    # the driver holds its first command until the recorder matched its topics too (--wait-subscribers): the
+    # commands are as complete as the plant's outputs (before: 675 duty commands against 990 pressures)
+    for c in ("lr", "2nd", "ud", "od"):
+        assert counts.get(f"/shift/clutch_{c}/duty", 0) >= 0.97 * counts["/shift/clutch_2nd/pressure"], counts
