@@ -50,7 +50,9 @@ def test_closed_loop_shift_reaches_target_and_runs_are_identical(ros_domain, tmp
         assert len(run) > 0.8 * n_steps, f"only {len(run)} of {n_steps + 1} samples seen"
         t = np.array(sorted(run)) * 1e-9
         p = np.array([run[k] for k in sorted(run)])
-        assert t[-1] >= SIM_DURATION_S - 1e-9
+        # the plant exits 0 only once duration_s of plant time is done; the probe is best-effort and may miss
+        # any sample, the last ones included, so only ask that it saw the run's end
+        assert t[-1] >= SIM_DURATION_S - 0.05, f"probe saw samples only up to {t[-1]:.3f} s"
         late = p[t >= SETTLED_BY_S]
         assert late.size > 100
         assert np.all(np.abs(late - TARGET_PA) <= TOLERANCE * TARGET_PA), \
