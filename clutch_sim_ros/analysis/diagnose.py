@@ -443,6 +443,8 @@ def _rival_check(
     flags = _beyond_flags(unc, values, evidence)
     return {
         "rivals": bool(flags) and policy.base_rivals(math.sqrt(e_w2), math.sqrt(e_effect2)),
+        "vetoes": bool(flags) and policy.base_beats(math.sqrt(e_w2), math.sqrt(e_effect2)),
+        "rival_veto_ratio": policy.rival_veto_ratio,
         "rule": f"the base refitted with every range widened by {WIDEN_RANGES:g} width(s) reaches the held-out logs "
         f"within {policy.rival_ratio:g}x of the effect's excess error, with some parameter beyond its range",
         "effect": effect,
@@ -454,6 +456,15 @@ def _rival_check(
         "beyond": [p.name for p in unc if not p.min <= values[p.name] <= p.max],
         "flags": flags,
     }
+
+
+def _veto_reason(rival: dict[str, Any]) -> str:
+    beyond = rival["beyond"]
+    return (
+        f"the base alone, with {', '.join(beyond)} beyond the stated range{'s' if len(beyond) > 1 else ''}, reaches "
+        f"the held-out logs better ({rival['excess_ratio']:.2f}x the excess error of the model with "
+        f"{rival['effect']}, below {rival['rival_veto_ratio']:g}x)"
+    )
 
 
 def _out_of_range_check(
@@ -685,7 +696,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
         e["params"] = {**e["params"], **joint_vals}
         e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
         effects.append(e)
-    flags = [f for f in first.flags if f["stage"] == "base calibration"]
+    flags = [f for f in first.flags if f["stage"] in ("base calibration", "widened base calibration")]
     flags += [
         _flag(f, unc_joint, "final fit", next((c for c in named if f["parameter"].startswith(c + ".")), ""))
         for f in bound_flags(joint)
@@ -1122,6 +1133,9 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 opt.base_nfev,
             )
             decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
+            if rival["vetoes"]:
+                # the out-of-range base reaches the held-out logs better than the effect: not named
+                chosen = None
         # ---- 5. final model on all logs ------------------------------------------------------
         if chosen is not None:
             c = chosen.effect
@@ -1193,6 +1207,12 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 opt.policy,
             )
         )
+        if rival.get("vetoes"):
+            for c_near in closest:
+                if c_near["effect"] == rival["effect"]:
+                    c_near["rejected_because"] = [_veto_reason(rival)] + [
+                        w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
+                    ]
         bar.tick("final model")
     finally:
         bar.close()
@@ -1290,6 +1310,9 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             f"{100 * d.decision['noise_nrmse']:.2f} %)"
         )
         oor = d.decision.get("out_of_range", {})
+        riv = d.decision.get("base_rival", {})
+        if riv.get("vetoes"):
+            s += f". {riv['effect']} came closest but is not named: {_veto_reason(riv)}"
         if oor.get("explains"):
             return s + (
                 f". The residual stood out ({oor['sigmas_before']:.1f} noise sigmas in the fit logs) but the base "

@@ -50,6 +50,7 @@ class CaseResult:
     predicted_effects: list[str] | None = None  # every effect the diagnosis named, in order
     verdict: str = ""
     base_flags: list[str] | None = None  # base parameters the calibration left at a range limit
+    widened_flags: list[str] | None = None  # base parameters a widened calibration moved beyond their ranges
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -99,6 +100,7 @@ def run_case(
         "verdict": d.verdict,
         "predicted_effects": [e["effect"] for e in d.effects],
         "base_flags": [f["parameter"] for f in d.flags if f["stage"] == "base calibration"],
+        "widened_flags": [f["parameter"] for f in d.flags if f["stage"] == "widened base calibration"],
     }
 
 

@@ -33,6 +33,7 @@ class EvidencePolicy:
     min_gain_strong: float = 0.10  # ... that the held-out logs confirm with a smaller gain
     unexplained_sigma: float = 2.0  # nothing named while the base error stands this far out: `unexplained`
     rival_ratio: float = 1.4  # a base beyond its ranges within this factor of the effect's held-out excess: caveat
+    rival_veto_ratio: float = 1.0  # ... and below this factor (it reaches the held-out logs better): not named
 
     def worth_searching(self, excess_fit: float, noise_fit: float) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named."""
@@ -79,6 +80,13 @@ class EvidencePolicy:
         Seed 72's effect-free false alarms: held-out excess ratios widened / named 0.51-1.39; true deadband, air
         and leak cases of seed 55: 1.54-2.34."""
         return excess_widened_heldout <= self.rival_ratio * excess_effect_heldout
+
+    def base_beats(self, excess_widened_heldout: float, excess_effect_heldout: float) -> bool:
+        """The base with its parameters beyond their stated ranges (and no effect) reaches the held-out logs
+        *better* than the model with the effect: the data do not ask for the effect, the effect is not named.
+        At 1.0 (strictly better), not tuned: seeds 55/72/73 had true effects at ratios 1.11-14.9, and the two
+        effect-free false alarms of seed 74 that a 1.0 would clear sat at 0.08 and 0.56."""
+        return excess_widened_heldout < self.rival_veto_ratio * excess_effect_heldout
 
     def prefers_richer(self, dbic_richer_vs_simpler: float) -> bool:
         """Occam among nested candidates: the richer one leads only on very strong in-sample evidence."""

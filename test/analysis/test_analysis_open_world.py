@@ -67,19 +67,37 @@ def test_base_parameters_beyond_their_ranges_are_flagged_not_named_as_an_effect(
     assert "beyond the stated range" in d.explanation
 
 
-def test_a_base_beyond_its_ranges_is_reported_as_a_rival_of_the_named_effect(tmp_path):
-    """Discovery seed 72's effect-free case_006 (base C_d, V_dead, k_pack drawn outside the calibration ranges):
-    the bounded base is pinned at its bounds and entrained_air is named; the base refitted with the ranges
-    widened reaches the held-out logs about as well, so the report says so — the rival's ratio, the parameters
-    beyond their ranges flagged, a caveat in the explanation. (It does not veto the effect: on fresh seed 73 a
-    veto turned three true deadband pairs into `none`, docs/diagnosis.md.)"""
+def _discovery_case(effect: str, case_seed: int, out_dir: str, wide_base: bool) -> dict:
     from clutch_sim_ros.analysis.discovery import _programme_order, run_case
     from clutch_sim_ros.truth import generate_case
 
-    generate_case("none", 72001, str(tmp_path), wide_base=True)
-    logs = _programme_order(str(tmp_path), sorted(f for f in os.listdir(tmp_path) if f.endswith(".csv")))
-    _, fig = run_case(str(tmp_path), logs, load_config(), jobs=2)
+    generate_case(effect, case_seed, out_dir, wide_base=wide_base)
+    logs = _programme_order(out_dir, sorted(f for f in os.listdir(out_dir) if f.endswith(".csv")))
+    return run_case(out_dir, logs, load_config(), jobs=2)[1]
+
+
+def test_a_base_beyond_its_ranges_that_beats_the_effect_held_out_vetoes_it(tmp_path):
+    """Discovery seed 72's effect-free case_006 (base C_d, V_dead, k_pack drawn outside the calibration ranges):
+    the bounded base is pinned at its bounds and entrained_air passes every evidence gate, but the base refitted
+    with the ranges widened reaches the held-out logs better than the model with the effect (excess ratio < 1):
+    the effect is not named, the parameters beyond their ranges are flagged, and the report says why."""
+    fig = _discovery_case("none", 72001, str(tmp_path), wide_base=True)
     riv = fig["decision"]["base_rival"]
-    assert riv["effect"] == "entrained_air" and fig["predicted_effects"][:1] == ["entrained_air"]
-    assert riv["rivals"] and riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
+    assert riv["effect"] == "entrained_air" and riv["vetoes"] and riv["excess_ratio"] < riv["rival_veto_ratio"]
+    assert fig["predicted_effects"] == [] and fig["verdict"] in ("none", "unexplained")
+    assert fig["widened_flags"] and set(fig["widened_flags"]) <= set(riv["beyond"]) | {"C_d", "V_dead", "k_pack"}
+    assert "entrained_air came closest but is not named" in fig["explanation"] or fig["verdict"] == "unexplained"
+    assert "reaches the held-out logs better" in json.dumps(fig)
+
+
+def test_a_base_beyond_its_ranges_that_nearly_matches_the_effect_is_a_caveat(tmp_path):
+    """Discovery seed 73's case_020 (a concealed deadband + coil pair on an in-range base): the deadband is named;
+    the widened base comes within the rival ratio of it held out (a deadband is an F_0 offset on these logs) but
+    does not beat it, so the effect stays named with a caveat and the widened parameters flagged."""
+    fig = _discovery_case("current_deadband+coil_dynamics", 73005, str(tmp_path), wide_base=False)
+    riv = fig["decision"]["base_rival"]
+    assert fig["predicted_effects"][:1] == ["current_deadband"] and riv["effect"] == "current_deadband"
+    assert riv["rivals"] and not riv["vetoes"]
+    assert riv["rival_veto_ratio"] <= riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
+    assert set(fig["widened_flags"]) == set(riv["beyond"])
     assert "Caveat: the base alone" in fig["explanation"] and "check those parameters" in fig["explanation"]
