@@ -2,8 +2,6 @@
 import json
 import os
 
-import pytest
-
 from clutch_sim_ros.analysis.dataset import load_logs
 from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
 from clutch_sim_ros.core.params import load_config
