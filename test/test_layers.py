@@ -76,3 +76,21 @@ def test_layer_imports_only_what_it_may(layer):
             if target != layer and target not in ALLOWED[layer] | UTIL:
                 bad.append(f"{os.path.relpath(path, PKG)}:{line} imports clutch_sim_ros.{target}")
     assert not bad, "layer contract broken:\n" + "\n".join(bad)
+
+
+def _calls(path: str) -> set[str]:
+    tree = ast.parse(open(path, encoding="utf-8").read(), path)
+    return {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+
+
+def test_one_engine_one_fitting_path_one_search_loop():
+    """Every diagnosis front end (the plants', the bring-your-own one) fits through analysis.calibrate (the
+    only module that imports an optimiser) and searches through analysis.selection.forward_selection."""
+    optimiser_users = []
+    for path, rel in _modules():
+        src = open(path, encoding="utf-8").read()
+        if "scipy.optimize" in src and ("least_squares" in src or "minimize" in src or "curve_fit" in src):
+            optimiser_users.append("/".join(rel[1:]))
+    assert optimiser_users == ["analysis/calibrate"], optimiser_users
+    for front_end in ("analysis/diagnose.py", "byom/diagnose.py"):
+        assert "forward_selection" in _calls(os.path.join(PKG, front_end)), f"{front_end} has a search loop of its own"

@@ -53,6 +53,7 @@ from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
 from .metrics import corr_length, noise_floor, nrmse
 from .policy import EvidencePolicy
+from .selection import forward_selection
 
 __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
 
@@ -629,39 +630,45 @@ def heldout_nrmse(
 
 
 def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOptions | None = None) -> Diagnosis:
-    """Forward selection of missing effects: the single-effect search (_search_one), then, while it names
-    one and the residual still stands out of the noise in-sample, the search again with the named effects in
-    the model (their values held, re-validated leave-one-out at each step), up to `max_effects`; finally every
-    named effect's parameters and the uncertain ones refitted jointly over all logs."""
+    """Forward selection of missing effects (`analysis.selection`, the loop every engine front end shares): the
+    single-effect search (_search_one), then, while it names one and the residual still stands out of the
+    noise in-sample, the search again with the named effects in the model (their values held, re-validated
+    leave-one-out at each step), up to `max_effects`; finally every named effect's parameters and the
+    uncertain ones refitted jointly over all logs."""
     opt = options or DiagnoseOptions()
-    first = _search_one(config, logs, opt)
-    stages = [first]
-    model_cfg = config
-    while stages[-1].verdict == "explained" and len(stages) < opt.max_effects:
-        d = stages[-1]
-        e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
-        noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
-        if not opt.policy.worth_searching(math.sqrt(e_fit2), noise):
-            break  # the model with the named effects fits within the noise: nothing left to name
-        model_cfg = model_config(model_cfg, d.final_model)
-        named = set(model_cfg.effects)
-        rest = [c for c in (opt.candidates or effects_for(config.plant)) if c not in named]
+
+    def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
+        if not named:
+            return _search_one(config, logs, opt)
+        model_cfg = config
+        for d in named:
+            model_cfg = model_config(model_cfg, d.final_model)
+        rest = [c for c in (opt.candidates or effects_for(config.plant)) if c not in model_cfg.effects]
         if not rest:
-            break
+            return None
         narrower = replace(
             opt,
             candidates=rest,
             polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
             refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
         )
-        nxt = _search_one(model_cfg, logs, narrower)
-        if nxt.verdict != "explained":
-            first.decision.setdefault(
-                "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
-            )
-            break
-        stages.append(nxt)
-    return first if len(stages) == 1 else _combine(config, logs, stages, opt)
+        return _search_one(model_cfg, logs, narrower)
+
+    def misses_beyond_noise(d: Diagnosis) -> bool:
+        e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
+        noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
+        return opt.policy.worth_searching(math.sqrt(e_fit2), noise)
+
+    sel = forward_selection(search, lambda d: d.verdict == "explained", misses_beyond_noise, opt.max_effects)
+    if not sel.named:  # stage 1 named nothing: it is the answer (none / unexplained)
+        return cast(Diagnosis, sel.stopped_by)
+    first = sel.named[0]
+    nxt = sel.stopped_by
+    if nxt is not None:
+        first.decision.setdefault(
+            "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
+        )
+    return first if len(sel.named) == 1 else _combine(config, logs, sel.named, opt)
 
 
 def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosis], opt: DiagnoseOptions) -> Diagnosis:

@@ -8,7 +8,8 @@ Protocol (documented in docs/byom.md):
    RelativeGainPolicy`): it lowers the validation RMSE by more than `min_gain` (5 %) of the current one,
    lowers the BIC on the fit samples, and the current model's validation RMSE still stands above
    `noise_factor` x the noise floor estimated from the data;
-4. the best eligible candidate is adopted, and (up to `max_effects`) the search repeats on top of it
+4. the best eligible candidate is adopted, and (up to `max_effects`) the search repeats on top of it (the
+   forward-selection loop of `analysis.selection`, the same one the plants' engine runs)
    (candidates within 1 % of the best validation RMSE count as a tie: fewer parameters, then lower BIC,
    wins); nothing eligible at the first stage -> the verdict is `none`, or `unexplained` when the base
    still misses the validation samples by more than the policy's bar (the closest candidates are listed
@@ -32,6 +33,7 @@ from ..analysis.calibrate import uncertainty
 from ..analysis.locate import residual_runs, residual_shape
 from ..analysis.metrics import corr_length
 from ..analysis.policy import RelativeGainPolicy
+from ..analysis.selection import forward_selection
 from ..errors import ConfigError
 from .effects import Effect, catalogue
 from .fit import NRMSE_SOURCE, Dataset, FitResult, fit, noise_floor
@@ -136,6 +138,15 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
+@dataclass
+class _Stage:
+    """One stage of the forward selection: the effect it adopted (None: nothing passed) and the model fitted."""
+
+    effect: Effect | None
+    result: FitResult
+    gain: float
+
+
 def _entry(stage: int, eff: Effect, res: FitResult, current: FitResult, eligible: bool) -> dict[str, Any]:
     return {"stage": stage, "effect": eff.id, "title": eff.title, "params": dict(res.effect_values[-1]),
             "units": {p.name: p.unit for p in eff.bound_params}, "base_params": dict(res.base_values),
@@ -170,16 +181,18 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
     if bar is not None:
         bar.update(1)
     sigma = noise_floor(data.y)
-    chain: list[Effect] = []
-    gains: list[float] = []  # validation-RMSE gain of each adopted effect at its stage
-    current = base
     ranking: list[dict[str, Any]] = []
-    for stage in range(1, max_effects + 1):
+
+    def search(named: Sequence[_Stage]) -> _Stage | None:
+        """One stage: every remaining candidate fitted jointly with the named ones, the policy's best adopted."""
+        chain = [st.effect for st in named if st.effect is not None]
+        current = named[-1].result if named else base
+        stage = len(named) + 1
         chosen_ids = {e.id for e in chain}
         pool = [c for c in cands if c.id not in chosen_ids and not (_SUPERSETS.get(c.id, set()) & chosen_ids)
                 and not any(c.id in _SUPERSETS.get(x, set()) for x in chosen_ids)]
         if not pool:
-            break
+            return None
         results = []
         for c in pool:
             res = fit(model, chain + [c], data, base_start=current.base_values, effect_start=current.effect_values)
@@ -191,7 +204,7 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
             ok = rule.names(current.rmse_validation, res.rmse_validation, current.bic, res.bic, sigma)
             entries.append((res.rmse_validation, c, res, ok))
         entries.sort(key=lambda e: float(f"{e[0]:.6g}"))  # stable: catalogue order breaks exact ties
-        ranking += [_entry(stage, c, res, current, ok) for _, c, res, ok in entries]
+        ranking.extend(_entry(stage, c, res, current, ok) for _, c, res, ok in entries)
         winners = [(c, res) for _, c, res, ok in entries if ok]  # best validation first, catalogue order on ties
         # an effect whose strength is not distinguishable from its off value is not named: the next one is
         while winners and not _distinct(winners[0][0], winners[0][1], data):
@@ -201,7 +214,7 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
                     r["eligible"] = False
                     r["rejected_because"] = "its strength is not distinguishable from off (95 % interval reaches it)"
         if not winners:
-            break
+            return _Stage(None, current, 0.0)
         c, res = winners[0]
         # near-tie (validation within 1 %): prefer the simpler candidate, then the lower BIC
         ties = [(cc, rr) for cc, rr in winners if rr.rmse_validation <= 1.01 * res.rmse_validation]
@@ -210,9 +223,14 @@ def diagnose(model: BaseModel, data: Dataset, *, effects: Sequence[str] | None =
         for r in ranking:
             if r["stage"] == stage and r["effect"] == c.id:
                 r["adopted"] = True
-        gains.append(1.0 - res.rmse_validation / current.rmse_validation)
-        chain.append(c)
-        current = res
+        return _Stage(c, res, 1.0 - res.rmse_validation / current.rmse_validation)
+
+    # the policy's gates act inside each stage (its `names` needs the current model above the noise), so
+    # every stage is searched and its candidates are ranked in the report
+    sel = forward_selection(search, lambda st: st.effect is not None, lambda st: True, max_effects)
+    chain = [st.effect for st in sel.named if st.effect is not None]
+    gains = [st.gain for st in sel.named]  # validation-RMSE gain of each adopted effect at its stage
+    current = sel.named[-1].result if sel.named else base
     if bar is not None:
         bar.close()
     verdict = "explained" if chain else "unexplained" if rule.stands_out(base.rmse_validation, sigma) else "none"
