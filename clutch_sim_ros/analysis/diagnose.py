@@ -387,13 +387,32 @@ def _widened(p: FitParam) -> FitParam:
     return replace(p, min=lo, max=p.max + w)
 
 
+PUSH_BEYOND = 0.5  # the widened fit's second start: every pinned parameter this many widths beyond its bound
+
+
 def _widened_fit(
     sim: BatchSimulator, unc: list[FitParam], nominal: Model, fit_idx: list[int], base_fit: FitResult, nfev: int
 ) -> tuple[list[FitParam], FitResult]:
-    """The base calibrated on the fit logs with every uncertain range widened (`_widened`), from the bounded fit."""
+    """The base calibrated on the fit logs with every uncertain range widened (`_widened`): from the bounded
+    fit, and from it with every parameter it left at a bound moved PUSH_BEYOND widths beyond that bound; the
+    lower cost wins. A local search from the bound stays in the bound's basin (seed 73 case_019: C_d 0.641
+    from its bound 0.644 where the rig had 0.588), and the rival must be fitted as well as the effect it is
+    weighed against (the candidates get grids and profile starts)."""
     wide = [_widened(p) for p in unc]
-    z0 = np.array([w.to_unit(p.from_unit(z)) for p, w, z in zip(unc, wide, base_fit.z)])
-    return wide, calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev)
+    at = {f["parameter"]: f["bound"] for f in bound_flags(base_fit)}
+    starts, pushed = [], []
+    for p, w, z in zip(unc, wide, base_fit.z):
+        v = p.from_unit(z)
+        starts.append(w.to_unit(v))
+        if p.key in at:
+            v = p.min - PUSH_BEYOND * (p.max - p.min) if at[p.key] == "min" else p.max + PUSH_BEYOND * (p.max - p.min)
+        pushed.append(w.to_unit(min(max(v, w.min), w.max)))
+    best = calibrate(sim, wide, nominal, fit_idx, z0=np.array(starts), max_nfev=nfev)
+    if at:
+        alt = calibrate(sim, wide, nominal, fit_idx, z0=np.array(pushed), max_nfev=nfev)
+        if alt.cost < best.cost:
+            best = alt
+    return wide, best
 
 
 def _beyond_flags(unc: list[FitParam], values: dict[str, float], evidence: str) -> list[dict[str, Any]]:
