@@ -99,3 +99,35 @@ def test_a_base_beyond_its_ranges_that_nearly_matches_the_effect_is_a_caveat(tmp
     assert riv["rival_veto_ratio"] <= riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
     assert set(fig["widened_flags"]) == set(riv["beyond"])
     assert "Caveat: the base alone" in fig["explanation"] and "check those parameters" in fig["explanation"]
+
+
+def test_the_widened_base_is_fitted_beyond_the_basin_of_its_bounds(tmp_path):
+    """An effect-free rig with C_d half a range below its minimum and k_pack beyond its maximum: the bounded
+    calibration pins C_d at its bound; calibrated with the ranges widened from there, a local search stays in
+    the bound's basin. The widened fit's second start (every pinned parameter half a range beyond its bound)
+    reaches the rig's C_d and halves the cost, so the rival check weighs a base fitted as well as the effect."""
+    import numpy as np
+
+    from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
+    from clutch_sim_ros.analysis.calibrate import bound_flags, calibrate, uncertain_fit_params
+    from clutch_sim_ros.analysis.diagnose import _widened, _widened_fit
+
+    cfg = load_config()
+    rig = perturbed(cfg, {"k_a": 0.6, "F_0": 0.4, "C_d": -0.5, "c_v": 0.5, "V_dead": -0.3, "k_pack": 1.25})
+    logs = load_logs(make_logs(rig, str(tmp_path), noise_Pa=1500.0, seed=3), cfg.params.p_s_nominal)
+    sim = BatchSimulator(cfg, logs)
+    unc = uncertain_fit_params(cfg, None)
+    nominal = Model({n: getattr(cfg.params, n) for n in cfg.uncertain}, {})
+    idx = list(range(len(logs)))
+    base = calibrate(sim, unc, nominal, idx, max_nfev=30)
+    assert {f["parameter"]: f["bound"] for f in bound_flags(base)}.get("C_d") == "min"
+    wide = [_widened(p) for p in unc]
+    from_bound = np.array([w.to_unit(p.from_unit(z)) for p, w, z in zip(unc, wide, base.z)])
+    one = calibrate(sim, wide, nominal, idx, z0=from_bound, max_nfev=30)
+    _, two = _widened_fit(sim, unc, nominal, idx, base, 30)
+    k = [p.name for p in unc].index("C_d")
+    c_d = {"one": wide[k].from_unit(one.z[k]), "two": wide[k].from_unit(two.z[k])}
+    true_c_d = rig.params.C_d
+    assert two.cost < 0.7 * one.cost
+    assert abs(c_d["two"] - true_c_d) < 0.5 * abs(c_d["one"] - true_c_d)
+    assert c_d["two"] < cfg.uncertain["C_d"].min
