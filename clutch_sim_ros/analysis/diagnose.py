@@ -655,10 +655,13 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     leave-one-out at each step), up to `max_effects`; finally every named effect's parameters and the
     uncertain ones refitted jointly over all logs."""
     opt = options or DiagnoseOptions()
+    # stage 1's rival veto is judged on the model the selection reaches (a pair's two effects), not on its
+    # one effect: stage 1 names, and the veto is applied at the end (`_final_veto`)
+    deferred = replace(opt, policy=replace(opt.policy, rival_veto_ratio=0.0))
 
     def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
         if not named:
-            return _search_one(config, logs, opt)
+            return _search_one(config, logs, deferred)
         model_cfg = config
         for d in named:
             model_cfg = model_config(model_cfg, d.final_model)
@@ -682,12 +685,40 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     if not sel.named:  # stage 1 named nothing: it is the answer (none / unexplained)
         return cast(Diagnosis, sel.stopped_by)
     first = sel.named[0]
+    judged = _final_veto(first, sel.named[-1], len(sel.named), opt.policy)
+    if judged.get("vetoes"):
+        # the base beyond its ranges beats the final model too: stage 1 again with its veto (deterministic: the
+        # same fits, the policy's veto applied), so the answer is the base's, with the reason
+        vetoed = _search_one(config, logs, opt)
+        vetoed.decision.get("base_rival", {}).update(judged)
+        return vetoed
     nxt = sel.stopped_by
     if nxt is not None:
         first.decision.setdefault(
             "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
         )
     return first if len(sel.named) == 1 else _combine(config, logs, sel.named, opt)
+
+
+def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: EvidencePolicy) -> dict[str, Any]:
+    """Stage 1's rival (the base with its ranges widened, some parameter beyond them) against stage 1's effect
+    AND the final model of the selection (its held-out excess from the last stage's gain): it `vetoes` when it
+    reaches the held-out logs better than both. The comparison is recorded in stage 1's `base_rival`."""
+    riv = first.decision.get("base_rival")
+    if not riv or not riv.get("beyond"):
+        return {}
+    stage = last.decision
+    e_final = math.sqrt(max(stage["base_excess_nrmse"] ** 2 * (1.0 - stage.get("gain", 0.0)), 0.0))
+    w = riv["excess_widened_heldout"]
+    judged = {
+        "rival_veto_ratio": policy.rival_veto_ratio,
+        "excess_final_heldout": e_final,
+        "final_ratio": w / e_final if e_final > 0 else math.inf,
+        "veto_judged_on": f"stage 1's effect and the final model ({n_named} effect{'s' if n_named > 1 else ''})",
+        "vetoes": policy.base_beats(w, riv["excess_effect_heldout"]) and policy.base_beats(w, e_final),
+    }
+    riv.update(judged)
+    return judged
 
 
 def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosis], opt: DiagnoseOptions) -> Diagnosis:
