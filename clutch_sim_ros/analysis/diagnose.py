@@ -1175,7 +1175,8 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
         rival: dict[str, Any] = {}
         if chosen is not None and bound_flags(base_fit):
             # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
-            # their stated ranges? Then the report says so (a caveat: a veto cost true deadband pairs, seed 73)
+            # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (judged again on
+            # the final model by `diagnose`, which runs this stage with the veto off first)
             rival = _rival_check(
                 sim,
                 unc,
