@@ -27,6 +27,7 @@
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 from dataclasses import dataclass, field, replace
@@ -373,6 +374,7 @@ class _Bar:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
 WIDEN_RANGES = 1.0  # the out-of-range check widens every uncertain range by this many widths on each side
@@ -435,23 +437,20 @@ def _beyond_flags(unc: list[FitParam], values: dict[str, float], evidence: str) 
 
 
 def _rival_check(
-    sim: BatchSimulator,
+    widened: tuple[list[FitParam], FitResult],
     unc: list[FitParam],
-    nominal: Model,
-    fit_idx: list[int],
-    base_fit: FitResult,
     heldout: Callable[[FitResult, str], dict[int, float]],
     noise_val: float,
     e_effect2: float,
     effect: str,
     policy: EvidencePolicy,
-    nfev: int,
 ) -> dict[str, Any]:
-    """On naming `effect` on a base pinned at its bounds: the base with every range widened, validated on the
-    same folds as the effect. It `rivals` the effect when some parameter ends beyond its range and its held-out
-    excess is within `policy.rival_ratio` of the effect's: the rig's base may lie outside the ranges instead
-    (a caveat in the report and those parameters flagged; the effect stays named)."""
-    wide, res = _widened_fit(sim, unc, nominal, fit_idx, base_fit, nfev)
+    """On naming `effect` on a base pinned at its bounds: the base with every range widened (`_widened_fit`),
+    validated on the same folds as the effect. It `rivals` the effect when some parameter ends beyond its range
+    and its held-out excess is within `policy.rival_ratio` of the effect's: the rig's base may lie outside the
+    ranges instead (a caveat in the report and those parameters flagged; the effect stays named); it `vetoes`
+    it when that excess is below `policy.rival_veto_ratio` of the effect's."""
+    wide, res = widened
     held = heldout(res, "widened base")
     e_w2 = max(float(np.mean(np.square(list(held.values())))) - noise_val**2, 0.0)
     values = {p.name: w.from_unit(z) for p, w, z in zip(unc, wide, res.z)}
@@ -488,21 +487,19 @@ def _veto_reason(rival: dict[str, Any]) -> str:
 
 
 def _out_of_range_check(
-    sim: BatchSimulator,
+    widened: tuple[list[FitParam], FitResult],
     unc: list[FitParam],
-    nominal: Model,
     fit_idx: list[int],
     base_fit: FitResult,
     noise_n: list[float],
     noise_fit: float,
     policy: EvidencePolicy,
-    nfev: int,
 ) -> dict[str, Any]:
     """The base calibrated again on the fit logs with every uncertain range widened (`_widened`). It `explains`
     the residual when that leaves it within the `unexplained` threshold of the noise AND some parameter ends
     beyond its stated range: the rig's base lies outside the ranges (flagged with the values), no effect is
     missing. (A stage of its own: only reached when nothing was named and the residual stands out.)"""
-    wide, res = _widened_fit(sim, unc, nominal, fit_idx, base_fit, nfev)
+    wide, res = widened
     e2 = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(res.nrmse, fit_idx)]))
     sigmas = math.sqrt(e2) / noise_fit if noise_fit > 0 else math.inf
     before = float(np.mean([max(e**2 - noise_n[k] ** 2, 0.0) for e, k in zip(base_fit.nrmse, fit_idx)]))
@@ -656,12 +653,13 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     uncertain ones refitted jointly over all logs."""
     opt = options or DiagnoseOptions()
     # stage 1's rival veto is judged on the model the selection reaches (a pair's two effects), not on its
-    # one effect: stage 1 names, and the veto is applied at the end (`_final_veto`)
-    deferred = replace(opt, policy=replace(opt.policy, rival_veto_ratio=0.0))
+    # one effect alone: stage 1 names, hands back its answer without the effect, and `_final_veto` decides
+    without_first: list[Callable[[], Diagnosis] | None] = [None]
 
     def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
         if not named:
-            return _search_one(config, logs, deferred)
+            first, without_first[0] = _search_one(config, logs, opt, defer_veto=True)
+            return first
         model_cfg = config
         for d in named:
             model_cfg = model_config(model_cfg, d.final_model)
@@ -674,7 +672,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
             refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
         )
-        return _search_one(model_cfg, logs, narrower)
+        return _search_one(model_cfg, logs, narrower)[0]
 
     def misses_beyond_noise(d: Diagnosis) -> bool:
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
@@ -686,11 +684,12 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         return cast(Diagnosis, sel.stopped_by)
     first = sel.named[0]
     judged = _final_veto(first, sel.named[-1], len(sel.named), opt.policy)
-    if judged.get("vetoes"):
-        # the base beyond its ranges beats the final model too: stage 1 again with its veto (deterministic: the
-        # same fits, the policy's veto applied), so the answer is the base's, with the reason
-        vetoed = _search_one(config, logs, opt)
-        vetoed.decision.get("base_rival", {}).update(judged)
+    answer_without = without_first[0]
+    if judged.get("vetoes") and answer_without is not None:
+        # the base beyond its ranges beats the final model too: stage 1's answer without the effect (the base's,
+        # with the reason)
+        vetoed = answer_without()
+        vetoed.decision["base_rival"].update(judged)
         return vetoed
     nxt = sel.stopped_by
     if nxt is not None:
@@ -796,8 +795,12 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     return d
 
 
-def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions) -> Diagnosis:
-    """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above)."""
+def _search_one(
+    config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions, defer_veto: bool = False
+) -> tuple[Diagnosis, Callable[[], Diagnosis] | None]:
+    """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above).
+    Returns the stage's Diagnosis and, when `defer_veto` kept an effect the rival check vetoes, how to answer
+    without it (from the same fits); else None."""
     logs = list(logs)
     if not logs:
         raise FitError("diagnose needs at least one log")
@@ -1172,171 +1175,173 @@ def _search_one(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptio
                 distinct,
             ):
                 chosen = best
+        widened: tuple[list[FitParam], FitResult] | None = None
         rival: dict[str, Any] = {}
         if chosen is not None and bound_flags(base_fit):
             # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
-            # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (judged again on
-            # the final model by `diagnose`, which runs this stage with the veto off first)
-            rival = _rival_check(
-                sim,
-                unc,
-                nominal,
-                fit_idx,
-                base_fit,
-                heldout,
-                noise_val,
-                e_c2,
-                chosen.effect,
-                opt.policy,
-                opt.base_nfev,
-            )
+            # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
+            # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on
+            # the final model of the selection)
+            widened = _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev)
+            rival = _rival_check(widened, unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
             decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
-            if rival["vetoes"]:
-                # the out-of-range base reaches the held-out logs better than the effect: not named
-                chosen = None
-        # ---- 5. final model on all logs ------------------------------------------------------
-        if chosen is not None:
-            c = chosen.effect
-            res = fitted[c]
-            final = (
-                res
-                if not val_idx
-                else calibrate(
+        vetoed = bool(rival.get("vetoes"))
+        if vetoed and not defer_veto:
+            chosen = None
+
+        def answer(chosen: Candidate | None, decision: dict[str, Any]) -> Diagnosis:
+            """The stage's Diagnosis with `chosen` named (or nothing): the final model, verdict, flags, report."""
+            # ---- 5. final model on all logs --------------------------------------------------
+            if chosen is not None:
+                c = chosen.effect
+                res = fitted[c]
+                final = (
+                    res
+                    if not val_idx
+                    else calibrate(
+                        sim,
+                        res.params,
+                        res.model,
+                        list(range(n)),
+                        z0=res.z,
+                        max_nfev=opt.final_nfev,
+                        on_iter=lambda: bar.note("final fit"),
+                    )
+                )
+                final_model = final.model
+                final_params = _effect_values(final, c)
+                flags_fit = final
+                final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
+                effects = [
+                    {
+                        "effect": c,
+                        "params": final_params,
+                        "gain_heldout": decision["gain"],
+                        "delta_bic": chosen.dbic,
+                        "nrmse_heldout": chosen.nrmse_validation,
+                        "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")},
+                    }
+                ]
+            else:
+                final_model = base_all.model
+                final_params = {}
+                flags_fit = base_all
+                final_unc, effects = {}, []
+            base_unc = uncertainty(sim, base_all, list(range(n)), corr)
+            fin_raw = sim.run([final_model])[0]
+            stands_out = bool(windows) and opt.policy.stands_out(
+                math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
+            )
+            verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
+            out_of_range: dict[str, Any] = {}
+            if verdict == "unexplained":
+                # before answering "unexplained": could the base reach the logs with its parameters beyond their
+                # stated ranges? Then the answer is the base's parameters (flagged), not missing physics (the
+                # widened fit is the rival check's when it ran: the same fit)
+                out_of_range = _out_of_range_check(
+                    widened or _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev),
+                    unc,
+                    fit_idx,
+                    base_fit,
+                    noise_n,
+                    noise_fit,
+                    opt.policy,
+                )
+                decision["out_of_range"] = {k: v for k, v in out_of_range.items() if k != "flags"}
+                if out_of_range["explains"]:
+                    verdict = "none"
+            residual = describe_residual(
+                logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
+            )
+            closest = (
+                []
+                if chosen is not None
+                else _closest(
                     sim,
-                    res.params,
-                    res.model,
-                    list(range(n)),
-                    z0=res.z,
-                    max_nfev=opt.final_nfev,
-                    on_iter=lambda: bar.note("final fit"),
+                    ranking,
+                    fitted,
+                    fps_of,
+                    e_base2,
+                    noise_val,
+                    fit_idx,
+                    corr,
+                    math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
+                    opt.policy,
                 )
             )
-            final_model = final.model
-            final_params = _effect_values(final, c)
-            flags_fit = final
-            final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
-            effects = [
-                {
-                    "effect": c,
-                    "params": final_params,
-                    "gain_heldout": decision["gain"],
-                    "delta_bic": chosen.dbic,
-                    "nrmse_heldout": chosen.nrmse_validation,
-                    "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")},
-                }
-            ]
-        else:
-            final_model = base_all.model
-            final_params = {}
-            flags_fit = base_all
-            final_unc, effects = {}, []
-        base_unc = uncertainty(sim, base_all, list(range(n)), corr)
-        fin_raw = sim.run([final_model])[0]
-        stands_out = bool(windows) and opt.policy.stands_out(
-            math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
-        )
-        verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
-        out_of_range: dict[str, Any] = {}
-        if verdict == "unexplained":
-            # before answering "unexplained": could the base reach the logs with its parameters beyond their
-            # stated ranges? Then the answer is the base's parameters (flagged), not missing physics
-            out_of_range = _out_of_range_check(
-                sim, unc, nominal, fit_idx, base_fit, noise_n, noise_fit, opt.policy, opt.base_nfev
-            )
-            decision["out_of_range"] = {k: v for k, v in out_of_range.items() if k != "flags"}
-            if out_of_range["explains"]:
-                verdict = "none"
-        residual = describe_residual(
-            logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
-        )
-        closest = (
-            []
-            if chosen is not None
-            else _closest(
-                sim,
+            if vetoed:
+                for c_near in closest:
+                    if c_near["effect"] == rival["effect"]:
+                        c_near["rejected_because"] = [_veto_reason(rival)] + [
+                            w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
+                        ]
+            bar.tick("final model")
+            fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
+            flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
+            flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
+            flags += rival.get("flags", []) if rival.get("rivals") else []
+            if chosen is not None:
+                flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
+            # back to the order the logs were given in
+            back = [canon.index(j) for j in range(n)]  # given position j -> canonical index
+            per_log = []
+            for k in back:
+                lg = logs[k]
+                role = "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
+                per_log.append(
+                    {
+                        "log": lg.name,
+                        "path": lg.path,
+                        "role": role,
+                        "nrmse_before": nrmse(lg.p_meas, nom_sims[k]),
+                        "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
+                        "nrmse_after": nrmse(lg.p_meas, fin_sims[k]),
+                        "noise_floor_Pa": sigma[k],
+                        "noise_nrmse": noise_n[k],
+                        "supply_Pa": lg.supply,
+                        "nrmse_heldout_calibrated": base_held.get(k),
+                        "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k),
+                    }
+                )
+            before = float(np.mean([p["nrmse_before"] for p in per_log]))
+            calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
+            after = float(np.mean([p["nrmse_after"] for p in per_log]))
+            validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
+            diag = Diagnosis(
+                chosen.effect if chosen is not None else verdict,
+                "",
                 ranking,
-                fitted,
-                fps_of,
-                e_base2,
-                noise_val,
-                fit_idx,
-                corr,
-                math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
-                opt.policy,
+                base_cand,
+                before,
+                calib,
+                after,
+                per_log,
+                windows,
+                dict(base_all.values),
+                final_model,
+                flags,
+                sorted(logs[k].name for k in fit_idx),
+                validation_logs,
+                {lg.name: s for lg, s in zip(logs, sigma)},
+                decision,
+                sim.n_sims,
+                verdict,
+                effects,
+                final_unc or base_unc,
+                [nom_sims[k] for k in back],
+                [cal_sims[k] for k in back],
+                [fin_sims[k] for k in back],
+                residual=residual,
+                closest=closest,
             )
-        )
-        if rival.get("vetoes"):
-            for c_near in closest:
-                if c_near["effect"] == rival["effect"]:
-                    c_near["rejected_because"] = [_veto_reason(rival)] + [
-                        w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
-                    ]
-        bar.tick("final model")
+            diag.explanation = explain(diag, final_params, logs)
+            return diag
+
+        # the answer without the effect, for `diagnose` to give when it upholds a deferred veto (the same fits)
+        without = partial(answer, None, copy.deepcopy(decision)) if vetoed and chosen is not None else None
+        return answer(chosen, decision), without
     finally:
         bar.close()
-    fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
-    flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
-    flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
-    flags += rival.get("flags", []) if rival.get("rivals") else []
-    if chosen is not None:
-        flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
-    # back to the order the logs were given in
-    back = [canon.index(j) for j in range(n)]  # given position j -> canonical index
-    per_log = []
-    for k in back:
-        lg = logs[k]
-        role = "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
-        per_log.append(
-            {
-                "log": lg.name,
-                "path": lg.path,
-                "role": role,
-                "nrmse_before": nrmse(lg.p_meas, nom_sims[k]),
-                "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
-                "nrmse_after": nrmse(lg.p_meas, fin_sims[k]),
-                "noise_floor_Pa": sigma[k],
-                "noise_nrmse": noise_n[k],
-                "supply_Pa": lg.supply,
-                "nrmse_heldout_calibrated": base_held.get(k),
-                "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k),
-            }
-        )
-    nom_sims, cal_sims, fin_sims = ([sims[k] for k in back] for sims in (nom_sims, cal_sims, fin_sims))
-    before = float(np.mean([p["nrmse_before"] for p in per_log]))
-    calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
-    after = float(np.mean([p["nrmse_after"] for p in per_log]))
-    calibrated = dict(base_all.values)
-    eff_name = chosen.effect if chosen is not None else verdict
-    validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
-    diag = Diagnosis(
-        eff_name,
-        "",
-        ranking,
-        base_cand,
-        before,
-        calib,
-        after,
-        per_log,
-        windows,
-        calibrated,
-        final_model,
-        flags,
-        sorted(logs[k].name for k in fit_idx),
-        validation_logs,
-        {lg.name: s for lg, s in zip(logs, sigma)},
-        decision,
-        sim.n_sims,
-        verdict,
-        effects,
-        final_unc or base_unc,
-        nom_sims,
-        cal_sims,
-        fin_sims,
-        residual=residual,
-        closest=closest,
-    )
-    diag.explanation = explain(diag, final_params, logs)
-    return diag
 
 
 def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData]) -> str:
