@@ -35,6 +35,7 @@ from functools import partial
 from typing import Any, Callable, Sequence, TypeGuard, cast
 
 import numpy as np
+from scipy.stats import qmc
 
 from ..core.effects import effect_ids, effects_for, get_effect
 from ..core.params import ModelConfig
@@ -390,16 +391,31 @@ def _widened(p: FitParam) -> FitParam:
 
 
 PUSH_BEYOND = 0.5  # the widened fit's second start: every pinned parameter this many widths beyond its bound
+GLOBAL_SCREEN = 256  # the out-of-range check's widened fit: quasi-random points screened over the widened box ...
+GLOBAL_POLISH = 6  # ... and the best this many polished (besides the local starts)
 
 
 def _widened_fit(
-    sim: BatchSimulator, unc: list[FitParam], nominal: Model, fit_idx: list[int], base_fit: FitResult, nfev: int
+    sim: BatchSimulator,
+    unc: list[FitParam],
+    nominal: Model,
+    fit_idx: list[int],
+    base_fit: FitResult,
+    nfev: int,
+    global_search: bool = False,
+    also_from: FitResult | None = None,
 ) -> tuple[list[FitParam], FitResult]:
     """The base calibrated on the fit logs with every uncertain range widened (`_widened`): from the bounded
     fit, and from it with every parameter it left at a bound moved PUSH_BEYOND widths beyond that bound; the
     lower cost wins. A local search from the bound stays in the bound's basin (seed 73 case_019: C_d 0.641
     from its bound 0.644 where the rig had 0.588), and the rival must be fitted as well as the effect it is
-    weighed against (the candidates get grids and profile starts)."""
+    weighed against (the candidates get grids and profile starts).
+
+    `global_search` adds starts from all over the widened box (GLOBAL_SCREEN scrambled Sobol points with a
+    fixed seed, the best GLOBAL_POLISH polished) and `also_from` a fit already made (its z, widened units):
+    the widened box has several valleys and the local starts can end in the wrong one (seed 77 case_028,
+    effect-free, its base outside five ranges: 7.1 noise sigmas left from the local starts, 1.5 from the
+    screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
     wide = [_widened(p) for p in unc]
     at = {f["parameter"]: f["bound"] for f in bound_flags(base_fit)}
     starts, pushed = [], []
@@ -409,12 +425,29 @@ def _widened_fit(
         if p.key in at:
             v = p.min - PUSH_BEYOND * (p.max - p.min) if at[p.key] == "min" else p.max + PUSH_BEYOND * (p.max - p.min)
         pushed.append(w.to_unit(min(max(v, w.min), w.max)))
-    best = calibrate(sim, wide, nominal, fit_idx, z0=np.array(starts), max_nfev=nfev)
-    if at:
-        alt = calibrate(sim, wide, nominal, fit_idx, z0=np.array(pushed), max_nfev=nfev)
-        if alt.cost < best.cost:
-            best = alt
-    return wide, best
+    z0s = [np.array(starts)] + ([np.array(pushed)] if at else [])
+    if global_search:
+        z0s += _screened_starts(sim, wide, nominal, fit_idx, GLOBAL_SCREEN, GLOBAL_POLISH)
+    fits = [calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev) for z0 in z0s]
+    if also_from is not None:
+        fits.append(also_from)
+    return wide, min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
+
+
+def _screened_starts(
+    sim: BatchSimulator, params: list[FitParam], fixed: Model, idx: list[int], n_points: int, keep: int
+) -> list[np.ndarray]:
+    """The `keep` lowest-cost of `n_points` scrambled Sobol points (fixed seed) over the parameters' box."""
+    points = qmc.Sobol(len(params), scramble=True, seed=0).random(n_points)
+    models = [
+        Model({**fixed.params, **{p.name: p.from_unit(z) for p, z in zip(params, row)}}, fixed.effects)
+        for row in points
+    ]
+    costs = [
+        float(sum(nrmse(sim.logs[k].p_meas, s) ** 2 for k, s in zip(idx, sims))) if _complete(sims) else math.inf
+        for sims in sim.run(models, idx)
+    ]
+    return [points[i] for i in np.argsort(costs, kind="stable")[:keep]]
 
 
 def _beyond_flags(unc: list[FitParam], values: dict[str, float], evidence: str) -> list[dict[str, Any]]:
@@ -1236,10 +1269,19 @@ def _search_one(
             out_of_range: dict[str, Any] = {}
             if verdict == "unexplained":
                 # before answering "unexplained": could the base reach the logs with its parameters beyond their
-                # stated ranges? Then the answer is the base's parameters (flagged), not missing physics (the
-                # widened fit is the rival check's when it ran: the same fit)
+                # stated ranges? Then the answer is the base's parameters (flagged), not missing physics. A
+                # global search: a false "unexplained" would come from a valley the local starts missed
                 out_of_range = _out_of_range_check(
-                    widened or _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev),
+                    _widened_fit(
+                        sim,
+                        unc,
+                        nominal,
+                        fit_idx,
+                        base_fit,
+                        opt.base_nfev,
+                        global_search=True,
+                        also_from=widened[1] if widened else None,
+                    ),
                     unc,
                     fit_idx,
                     base_fit,
