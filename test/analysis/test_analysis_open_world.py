@@ -131,3 +131,38 @@ def test_the_widened_base_is_fitted_beyond_the_basin_of_its_bounds(tmp_path):
     assert two.cost < 0.7 * one.cost
     assert abs(c_d["two"] - true_c_d) < 0.5 * abs(c_d["one"] - true_c_d)
     assert c_d["two"] < cfg.uncertain["C_d"].min
+
+
+def test_the_out_of_range_check_searches_the_whole_widened_box(tmp_path):
+    """Discovery seed 77's effect-free case_028 (its base outside five of six ranges): the widened fit from the
+    local starts (the bounded fit, pushed beyond its bounds) ends in a valley 7 noise sigmas out and the check
+    would answer "unexplained"; the global search (quasi-random starts over the widened box) reaches the logs
+    within the noise threshold, so the out-of-range base explains the residual ("none", parameters flagged)."""
+    from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
+    from clutch_sim_ros.analysis.calibrate import calibrate, uncertain_fit_params
+    from clutch_sim_ros.analysis.diagnose import DEFAULT_POLICY, _out_of_range_check, _widened_fit
+    from clutch_sim_ros.analysis.discovery import _programme_order
+    from clutch_sim_ros.analysis.metrics import noise_floor
+    from clutch_sim_ros.truth import generate_case
+
+    out = str(tmp_path)
+    generate_case("none", 77003, out, wide_base=True)
+    fit_logs = _programme_order(out, sorted(f for f in os.listdir(out) if f.endswith(".csv")))[:-1]
+    cfg = load_config()
+    logs = load_logs(fit_logs, cfg.params.p_s_nominal)
+    sim = BatchSimulator(cfg, logs)
+    unc = uncertain_fit_params(cfg, None)
+    nominal = Model({n: getattr(cfg.params, n) for n in cfg.uncertain}, {})
+    idx = list(range(len(logs)))
+    noise_n = [noise_floor(lg.p_meas) / lg.span for lg in logs]
+    noise_fit = float(sum(n**2 for n in noise_n) / len(noise_n)) ** 0.5
+    base = calibrate(sim, unc, nominal, idx, max_nfev=30)
+
+    def check(global_search: bool) -> dict:
+        wide = _widened_fit(sim, unc, nominal, idx, base, 30, global_search=global_search)
+        return _out_of_range_check(wide, unc, idx, base, noise_n, noise_fit, DEFAULT_POLICY)
+
+    local, whole = check(False), check(True)
+    assert not local["explains"] and local["sigmas_widened"] > 2 * DEFAULT_POLICY.unexplained_sigma
+    assert whole["explains"] and whole["sigmas_widened"] <= DEFAULT_POLICY.unexplained_sigma
+    assert len(whole["beyond"]) >= 2 and whole["flags"]
