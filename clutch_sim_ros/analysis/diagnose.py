@@ -594,6 +594,7 @@ def _closest(
     corr: float,
     fit_sigma: float = math.inf,
     policy: EvidencePolicy = DEFAULT_POLICY,
+    lr_off: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
     """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
     strength distinguishable from its off value, a residual that stands out in the fit logs)."""
@@ -617,8 +618,11 @@ def _closest(
                 f"the base misses the fit logs by only {fit_sigma:.1f} noise sigmas (an effect is named above "
                 f"{policy.name_sigma:g})"
             )
-        if strength["ci95_reaches_min"]:
-            why.append("its strength is not distinguishable from zero (95 % interval reaches the off value)")
+        if not policy.strength_distinct(strength["ci95_reaches_min"], (lr_off or {}).get(c.effect, 0.0)):
+            why.append(
+                "its strength is not distinguishable from zero (95 % interval reaches the off value, and the "
+                "profile likelihood does not exclude it)"
+            )
         out.append(
             {
                 "effect": c.effect,
@@ -887,6 +891,10 @@ def _search_one(
 
         def bic(cost: float, k: int) -> float:
             return n_eff * math.log(max(cost, 1e-300) / len(fit_idx)) + k * math.log(n_eff)
+
+        def lr_off_of(c: str) -> float:
+            """Profile-likelihood ratio of candidate c's strength at its off value (= the fair base, refitted)."""
+            return n_eff * math.log(max(base_fit.cost, 1e-300) / max(fitted[c].cost, 1e-300))
 
         bar.tick("base on all logs")
         # ---- 3a. screening -------------------------------------------------------------------
@@ -1195,8 +1203,15 @@ def _search_one(
             # an effect whose strength is not distinguishable from its off value is not named
             best_unc = uncertainty(sim, fitted[best.effect], fit_idx, corr)
             strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
-            distinct = not strength_unc["ci95_reaches_min"]
-            decision.update({"strength_ci95": strength_unc["ci95"], "strength_distinct_from_off": distinct})
+            lr_off = lr_off_of(best.effect)
+            distinct = opt.policy.strength_distinct(strength_unc["ci95_reaches_min"], lr_off)
+            decision.update(
+                {
+                    "strength_ci95": strength_unc["ci95"],
+                    "strength_lr_off": lr_off,
+                    "strength_distinct_from_off": distinct,
+                }
+            )
             if opt.policy.names(
                 math.sqrt(e_base2),
                 noise_val,
@@ -1309,6 +1324,7 @@ def _search_one(
                     corr,
                     math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
                     opt.policy,
+                    {c: lr_off_of(c) for c in fitted},
                 )
             )
             if vetoed:

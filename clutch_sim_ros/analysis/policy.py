@@ -34,6 +34,7 @@ class EvidencePolicy:
     unexplained_sigma: float = 2.0  # nothing named while the base error stands this far out: `unexplained`
     rival_ratio: float = 1.4  # a base beyond its ranges within this factor of the effect's held-out excess: caveat
     rival_veto_ratio: float = 1.0  # ... and below this factor (it reaches the held-out logs better): not named
+    strength_lr: float = 3.841458820694124  # chi-square(1) 95 % quantile: the profile-likelihood test of the off value
 
     def worth_searching(self, excess_fit: float, noise_fit: float) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named."""
@@ -67,6 +68,16 @@ class EvidencePolicy:
             and self.evidenced(gain, dbic, rest_sigma)
             and strength_distinct
         )
+
+    def strength_distinct(self, wald_reaches_off: bool, lr_off: float) -> bool:
+        """The strength is distinguishable from the effect's off value: its 95 % Wald interval (the Jacobian's)
+        does not reach it, or, where that interval is not to be trusted, the profile likelihood excludes it
+        (`lr_off` = N_eff ln(cost at the off value / cost at the fit), the off value being the base model,
+        refitted: above the chi-square(1) 95 % quantile). A Wald interval is a local, quadratic approximation:
+        it fails where the cost is flat in the strength near its off value but not at it (seed 78 case_009's
+        line: inertance fitted near 0, the line's resistance and valve-chamber compliance doing the work; its
+        interval spanned the whole range with dBIC -501 and 87 % of the held-out excess removed)."""
+        return (not wald_reaches_off) or lr_off > self.strength_lr
 
     def stands_out(self, excess_heldout: float, noise_heldout: float, excess_fit: float, noise_fit: float) -> bool:
         return (

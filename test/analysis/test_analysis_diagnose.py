@@ -246,6 +246,21 @@ def test_report_lists_the_named_effects_with_confidence_intervals(dead_time_case
     assert lo < 0.012 < hi and hi - lo < 0.005              # covers the concealed 12 ms, and is informative
     assert delay["se"] > 0
     assert rep["decision"]["strength_distinct_from_off"] is True
+    assert rep["decision"]["strength_lr_off"] > 3.84                # the profile likelihood excludes it as well
+
+
+def test_a_strength_is_distinct_when_its_wald_interval_or_else_its_profile_likelihood_excludes_off():
+    """The Wald interval (the Jacobian's) decides where it is informative; where it reaches the off value, the
+    profile-likelihood ratio at the off value (the refitted base) must exceed the chi-square(1) 95 % quantile.
+    Seed 78 case_009's line (dBIC -501, 87 % of the held-out excess removed) had a Wald interval spanning its
+    whole range: it is distinct by the profile likelihood; an absent effect is distinct by neither."""
+    from clutch_sim_ros.analysis.policy import EvidencePolicy
+
+    pol = EvidencePolicy()
+    assert pol.strength_distinct(wald_reaches_off=False, lr_off=0.0)
+    assert pol.strength_distinct(wald_reaches_off=True, lr_off=500.0)
+    assert not pol.strength_distinct(wald_reaches_off=True, lr_off=3.0)     # within the chi-square(1) 95 % quantile
+    assert not pol.strength_distinct(wald_reaches_off=True, lr_off=-1.0)    # the effect fits worse than the base
 
 
 def test_an_absent_effect_is_not_distinguishable_from_zero(tmp_path):
