@@ -88,9 +88,15 @@ def test_resume_skips_done_sets_and_a_bad_log_gets_its_own_row(fleet, fleet_resu
     assert p.returncode == 0 and f"0 sets diagnosed (0 with errors), {FLEET_UNITS + 1} skipped" in stdout
 
 
+def _sigint_default() -> None:
+    # Ctrl-C as from a terminal: a shell without job control starts background jobs with SIGINT ignored, and a
+    # Python started so keeps ignoring it (CI or this suite launched with `&` would otherwise never see it)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_leaves_a_valid_results_file(fleet, tmp_path):
     out = tmp_path / "results.parquet"
-    p = _cli("diagnose", fleet.log_dir, "--out", str(out), "--workers", "1")
+    p = _cli("diagnose", fleet.log_dir, "--out", str(out), "--workers", "1", preexec_fn=_sigint_default)
     t_end = time.monotonic() + 600
     n = 0
     while n < 1 and time.monotonic() < t_end and p.poll() is None:
