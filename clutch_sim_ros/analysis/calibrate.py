@@ -30,6 +30,8 @@ __all__ = [
     "FitResult",
     "uncertain_fit_params",
     "effect_fit_params",
+    "with_values",
+    "value_in",
     "calibrate",
     "bound_flags",
     "uncertainty",
@@ -72,6 +74,26 @@ def effect_fit_params(effect_id: str, max_params: int = MAX_EFFECT_PARAMS) -> li
         sc = "log" if p.scale == "log" else "sq" if p.min == 0.0 and p.default == 0.0 else "lin"
         out.append(p.replace(scale=sc, effect=effect_id))
     return out
+
+
+def with_values(fixed: Model, params: Sequence[FitParam], z: Sequence[float] | np.ndarray) -> Model:
+    """`fixed` with the parameters set from their unit coordinates z: plant parameters into its values, an
+    effect's into that effect's (the others kept)."""
+    plant = dict(fixed.params)
+    effects = {k: dict(v) for k, v in fixed.effects.items()}
+    for p, zi in zip(params, z):
+        if p.effect is None:
+            plant[p.name] = p.from_unit(zi)
+        else:
+            effects.setdefault(p.effect, {})[p.name] = p.from_unit(zi)
+    return Model(plant, effects)
+
+
+def value_in(fixed: Model, p: FitParam) -> float:
+    """The value `fixed` gives parameter p (its default where the model leaves it unset)."""
+    if p.effect is None:
+        return float(fixed.params.get(p.name, p.default))
+    return float(fixed.effects.get(p.effect, {}).get(p.name, p.default))
 
 
 @dataclass
@@ -155,14 +177,7 @@ class FitProblem:
         self._cache: dict[bytes, np.ndarray] = {}
 
     def model(self, z: np.ndarray) -> Model:
-        plant = dict(self.fixed.params)
-        effects = {k: dict(v) for k, v in self.fixed.effects.items()}
-        for p, zi in zip(self.params, z):
-            if p.effect is None:
-                plant[p.name] = p.from_unit(zi)
-            else:
-                effects.setdefault(p.effect, {})[p.name] = p.from_unit(zi)
-        return Model(plant, effects)
+        return with_values(self.fixed, self.params, z)
 
     def _residual(self, sims: Sequence[np.ndarray | None]) -> np.ndarray:
         parts = []

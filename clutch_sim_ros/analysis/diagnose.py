@@ -50,6 +50,8 @@ from .calibrate import (
     effect_fit_params,
     uncertain_fit_params,
     uncertainty,
+    value_in,
+    with_values,
 )
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
@@ -230,7 +232,7 @@ def _profile_starts(
         )
         dz = -(Vt[keep].T @ ((U[:, keep].T @ r) / sv[keep]))
         zu = np.clip(base_fit.z + dz, 0.0, 1.0)
-        corr_models.append(Model({p.name: p.from_unit(z) for p, z in zip(unc, zu)}, m.effects))
+        corr_models.append(with_values(Model({}, m.effects), unc, zu))
         corr_owner.append((c, zu, m))
     best: dict[str, tuple[float, np.ndarray, Model]] = {}
     for (c, zu, m), sims in zip(corr_owner, sim.run(corr_models, fit_idx) if corr_models else []):
@@ -416,13 +418,13 @@ def _widened_fit(
     the widened box has several valleys and the local starts can end in the wrong one (seed 77 case_028,
     effect-free, its base outside five ranges: 7.1 noise sigmas left from the local starts, 1.5 from the
     screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
-    wide = [_widened(p) for p in unc]
+    wide = [_widened(p) if p.effect is None else p for p in unc]  # (a reopened effect keeps its range)
     at = {f["parameter"]: f["bound"] for f in bound_flags(base_fit)}
     starts, pushed = [], []
     for p, w, z in zip(unc, wide, base_fit.z):
         v = p.from_unit(z)
         starts.append(w.to_unit(v))
-        if p.key in at:
+        if p.key in at and p.effect is None:
             v = p.min - PUSH_BEYOND * (p.max - p.min) if at[p.key] == "min" else p.max + PUSH_BEYOND * (p.max - p.min)
         pushed.append(w.to_unit(min(max(v, w.min), w.max)))
     z0s = [np.array(starts)] + ([np.array(pushed)] if at else [])
@@ -439,10 +441,7 @@ def _screened_starts(
 ) -> list[np.ndarray]:
     """The `keep` lowest-cost of `n_points` scrambled Sobol points (fixed seed) over the parameters' box."""
     points = qmc.Sobol(len(params), scramble=True, seed=0).random(n_points)
-    models = [
-        Model({**fixed.params, **{p.name: p.from_unit(z) for p, z in zip(params, row)}}, fixed.effects)
-        for row in points
-    ]
+    models = [with_values(fixed, params, row) for row in points]
     costs = [
         float(sum(nrmse(sim.logs[k].p_meas, s) ** 2 for k, s in zip(idx, sims))) if _complete(sims) else math.inf
         for sims in sim.run(models, idx)
@@ -709,7 +708,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
             refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
         )
-        return _search_one(model_cfg, logs, narrower)[0]
+        return _search_one(model_cfg, logs, narrower, reopen=[d.effect for d in named])[0]
 
     def misses_beyond_noise(d: Diagnosis) -> bool:
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
@@ -833,11 +832,17 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
 
 
 def _search_one(
-    config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions, defer_veto: bool = False
+    config: ModelConfig,
+    logs: Sequence[LogData],
+    opt: DiagnoseOptions,
+    defer_veto: bool = False,
+    reopen: Sequence[str] = (),
 ) -> tuple[Diagnosis, Callable[[], Diagnosis] | None]:
     """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above).
-    Returns the stage's Diagnosis and, when `defer_veto` kept an effect the rival check vetoes, how to answer
-    without it (from the same fits); else None."""
+    The fitted parameters of the config's effects in `reopen` (those named by earlier stages) are fitted again
+    with the uncertain ones, in the base and with every candidate. Returns the stage's Diagnosis and, when
+    `defer_veto` kept an effect the rival check vetoes, how to answer without it (from the same fits); else
+    None."""
     logs = list(logs)
     if not logs:
         raise FitError("diagnose needs at least one log")
@@ -869,9 +874,14 @@ def _search_one(
     folds = validation_folds(n, val_idx)
 
     sim = BatchSimulator(config, logs)
-    unc = uncertain_fit_params(config, opt.uncertain)
+    # forward selection refits what earlier stages named, as stepwise regression re-estimates every term: a
+    # first effect fitted alone has absorbed what it could of a second (a dead time the lag of a coil: seeds
+    # 79/80's dead time + coil pairs, the coil then left 2.8-3.4 sigma it could not remove on the held dead time)
+    unc = uncertain_fit_params(config, opt.uncertain) + [p for c in reopen for p in effect_fit_params(c)]
+    base_keys = {p.key for p in unc if p.effect is None}
     base_effects = {k: dict(v) for k, v in config.effects.items()}
-    nominal = Model({p.name: getattr(config.params, p.name) for p in unc}, base_effects)
+    nominal = Model({p.name: getattr(config.params, p.name) for p in unc if p.effect is None}, base_effects)
+    z_nominal = np.array([p.to_unit(value_in(nominal, p)) for p in unc])
     sigma = [noise_floor(lg.p_meas) for lg in logs]
     noise_n = [s / lg.span for s, lg in zip(sigma, logs)]
     bar = _Bar(6 + min(opt.polish_top, len(cands)), opt.progress, sim)
@@ -882,7 +892,9 @@ def _search_one(
             bad = [logs[k].name for k, s in enumerate(nom_sims) if s is None]
             raise FitError(f"the given model does not simulate {', '.join(bad)}")
         # ---- 1. base calibration on the fit logs (all logs unless --validate chose held-out ones) --
-        base_fit = calibrate(sim, unc, nominal, fit_idx, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit"))
+        base_fit = calibrate(
+            sim, unc, nominal, fit_idx, z0=z_nominal, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit")
+        )
         bar.tick("base calibrated")
         n_fit = sum(logs[k].n for k in fit_idx)
         r_base = FitProblem(sim, unc, nominal, fit_idx).fun(base_fit.z)
@@ -900,7 +912,7 @@ def _search_one(
         # ---- 3a. screening -------------------------------------------------------------------
         # every grid point twice: with the base-calibrated uncertain values (which may already compensate
         # for the effect, e.g. F_0 at a bound for a deadband) and with the nominal ones
-        unc_sets = [base_fit.z, np.array([p.to_unit(getattr(config.params, p.name)) for p in unc])]
+        unc_sets = [base_fit.z, z_nominal]
         screen_models, owners = [], []
         fps_of: dict[str, list[FitParam]] = {}
         for c in cands:
@@ -912,7 +924,7 @@ def _search_one(
                 eff = dict(base_effects)
                 eff[c] = g
                 for si, zu in enumerate(unc_sets):
-                    screen_models.append(Model({p.name: p.from_unit(z) for p, z in zip(unc, zu)}, eff))
+                    screen_models.append(with_values(Model({}, eff), unc, zu))
                     owners.append((c, si))
         screen = sim.run(screen_models, fit_idx) if screen_models else []
         # best grid point per (candidate, start set): (cost, effect values, uncertain z)
@@ -1225,7 +1237,7 @@ def _search_one(
                 chosen = best
         widened: tuple[list[FitParam], FitResult] | None = None
         rival: dict[str, Any] = {}
-        if chosen is not None and bound_flags(base_fit):
+        if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
             # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
             # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
             # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on

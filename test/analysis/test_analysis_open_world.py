@@ -166,3 +166,18 @@ def test_the_out_of_range_check_searches_the_whole_widened_box(tmp_path):
     assert not local["explains"] and local["sigmas_widened"] > 2 * DEFAULT_POLICY.unexplained_sigma
     assert whole["explains"] and whole["sigmas_widened"] <= DEFAULT_POLICY.unexplained_sigma
     assert len(whole["beyond"]) >= 2 and whole["flags"]
+
+
+def test_forward_selection_refits_the_effects_it_named_with_each_new_candidate(tmp_path):
+    """Fresh discovery seed 80's case_029 (a CAN dead time of 12.5 ms and a PI-driven coil of 6.7 ms on the
+    truth rig): the dead time, fitted alone, also takes the coil's lag; held at that value in the second
+    stage a coil on top of it removed nothing and the dead time was named alone. Refitted with each new
+    candidate (as stepwise regression re-estimates every term), both are named with their values."""
+    r = _discovery_case("dead_time+coil_dynamics", 80001, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained"
+    assert sorted(r["predicted_effects"]) == ["coil_dynamics", "dead_time"]
+    assert 0.010 < r["fitted"]["dead_time"]["delay_s"] < 0.017
+    assert 0.003 < r["fitted"]["coil_dynamics"]["tau_coil_s"] < 0.010
+    stage2 = r["decision"]["stages"][1]
+    assert stage2["best"] == "coil_dynamics" and stage2["gain"] > 0.5
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
