@@ -690,7 +690,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     opt = options or DiagnoseOptions()
     # stage 1's rival veto is judged on the model the selection reaches (a pair's two effects), not on its
     # one effect alone: stage 1 names, hands back its answer without the effect, and `_final_veto` decides
-    without_first: list[Callable[[], Diagnosis] | None] = [None]
+    without_first: list[Callable[[dict[str, str]], Diagnosis] | None] = [None]
 
     def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
         if not named:
@@ -720,19 +720,49 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         return cast(Diagnosis, sel.stopped_by)
     first = sel.named[0]
     judged = _final_veto(first, sel.named[-1], len(sel.named), opt.policy)
-    answer_without = without_first[0]
-    if judged.get("vetoes") and answer_without is not None:
+    answer_without = cast(Callable[[dict[str, str]], Diagnosis], without_first[0])
+    if judged.get("vetoes"):
         # the base beyond its ranges beats the final model too: stage 1's answer without the effect (the base's,
         # with the reason)
-        vetoed = answer_without()
+        vetoed = answer_without({first.effect: _veto_reason(first.decision["base_rival"])})
         vetoed.decision["base_rival"].update(judged)
         return vetoed
+    enough = _explains_enough(first, sel.named[-1], opt.policy)
+    if not enough["explains"]:
+        # the named effects leave most of the residual, far out of the noise: not an explanation
+        named = ", ".join(d.effect for d in sel.named)
+        short = answer_without(
+            {
+                first.effect: f"the model with {named} removes only {100 * enough['total_gain']:.0f} % of the "
+                f"held-out error above the noise and leaves {enough['rest_sigma']:.1f} noise sigmas (an answer "
+                f"removes >= {100 * opt.policy.min_total_gain:.0f} % or leaves <= {opt.policy.unexplained_sigma:g})"
+            }
+        )
+        short.decision["explains_enough"] = {**enough, "named": [d.effect for d in sel.named]}
+        return short
+    first.decision["explains_enough"] = enough
     nxt = sel.stopped_by
     if nxt is not None:
         first.decision.setdefault(
             "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
         )
     return first if len(sel.named) == 1 else _combine(config, logs, sel.named, opt)
+
+
+def _explains_enough(first: Diagnosis, last: Diagnosis, policy: EvidencePolicy) -> dict[str, Any]:
+    """The final model of the selection against stage 1's base: the share of the base's held-out excess it
+    removes and what it leaves, in noise sigmas (from the last stage's base excess and gain)."""
+    e0, noise = first.decision["base_excess_nrmse"], first.decision["noise_nrmse"]
+    e_final = math.sqrt(max(last.decision["base_excess_nrmse"] ** 2 * (1.0 - last.decision.get("gain", 0.0)), 0.0))
+    total = 1.0 - e_final**2 / e0**2 if e0 > 0 else 0.0
+    rest = e_final / noise if noise > 0 else math.inf
+    return {
+        "total_gain": total,
+        "rest_sigma": rest,
+        "explains": policy.explains_enough(total, rest),
+        "rule": f"the named effects together remove >= {100 * policy.min_total_gain:.0f} % of the base's held-out "
+        f"excess or leave <= {policy.unexplained_sigma:g} noise sigmas",
+    }
 
 
 def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: EvidencePolicy) -> dict[str, Any]:
@@ -837,12 +867,13 @@ def _search_one(
     opt: DiagnoseOptions,
     defer_veto: bool = False,
     reopen: Sequence[str] = (),
-) -> tuple[Diagnosis, Callable[[], Diagnosis] | None]:
+) -> tuple[Diagnosis, Callable[[dict[str, str]], Diagnosis] | None]:
     """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above).
     The fitted parameters of the config's effects in `reopen` (those named by earlier stages) are fitted again
-    with the uncertain ones, in the base and with every candidate. Returns the stage's Diagnosis and, when
-    `defer_veto` kept an effect the rival check vetoes, how to answer without it (from the same fits); else
-    None."""
+    with the uncertain ones, in the base and with every candidate. Returns the stage's Diagnosis and, when it
+    names an effect, how to answer without it (from the same fits; given {effect: why it is not named}), for
+    `diagnose` to give when it upholds a veto `defer_veto` deferred or the named effects do not explain
+    enough; else None."""
     logs = list(logs)
     if not logs:
         raise FitError("diagnose needs at least one log")
@@ -1249,8 +1280,11 @@ def _search_one(
         if vetoed and not defer_veto:
             chosen = None
 
-        def answer(chosen: Candidate | None, decision: dict[str, Any]) -> Diagnosis:
-            """The stage's Diagnosis with `chosen` named (or nothing): the final model, verdict, flags, report."""
+        def answer(
+            chosen: Candidate | None, decision: dict[str, Any], rejected: dict[str, str] | None = None
+        ) -> Diagnosis:
+            """The stage's Diagnosis with `chosen` named (or nothing): the final model, verdict, flags, report;
+            `rejected`: {effect: why it is not named} where a later judgement rejected it."""
             # ---- 5. final model on all logs --------------------------------------------------
             if chosen is not None:
                 c = chosen.effect
@@ -1339,12 +1373,14 @@ def _search_one(
                     {c: lr_off_of(c) for c in fitted},
                 )
             )
+            reasons = dict(rejected or {})
             if vetoed:
-                for c_near in closest:
-                    if c_near["effect"] == rival["effect"]:
-                        c_near["rejected_because"] = [_veto_reason(rival)] + [
-                            w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
-                        ]
+                reasons.setdefault(rival["effect"], _veto_reason(rival))
+            for c_near in closest:
+                if c_near["effect"] in reasons:
+                    c_near["rejected_because"] = [reasons[c_near["effect"]]] + [
+                        w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
+                    ]
             bar.tick("final model")
             fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
             flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
@@ -1408,7 +1444,7 @@ def _search_one(
             return diag
 
         # the answer without the effect, for `diagnose` to give when it upholds a deferred veto (the same fits)
-        without = partial(answer, None, copy.deepcopy(decision)) if vetoed and chosen is not None else None
+        without = partial(answer, None, copy.deepcopy(decision)) if chosen is not None else None
         return answer(chosen, decision), without
     finally:
         bar.close()

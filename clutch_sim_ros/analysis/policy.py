@@ -35,6 +35,7 @@ class EvidencePolicy:
     rival_ratio: float = 1.4  # a base beyond its ranges within this factor of the effect's held-out excess: caveat
     rival_veto_ratio: float = 1.0  # ... and below this factor (it reaches the held-out logs better): not named
     strength_lr: float = 3.841458820694124  # chi-square(1) 95 % quantile: the profile-likelihood test of the off value
+    min_total_gain: float = 0.5  # the named effects together remove at least half the base's held-out excess ...
 
     def worth_searching(self, excess_fit: float, noise_fit: float) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named."""
@@ -78,6 +79,16 @@ class EvidencePolicy:
         line: inertance fitted near 0, the line's resistance and valve-chamber compliance doing the work; its
         interval spanned the whole range with dBIC -501 and 87 % of the held-out excess removed)."""
         return (not wald_reaches_off) or lr_off > self.strength_lr
+
+    def explains_enough(self, total_gain: float, rest_sigma: float) -> bool:
+        """The model with every named effect removes most of the base's held-out excess (`total_gain`), or
+        leaves what it does not remove within the `unexplained` threshold of the noise (`rest_sigma`, held out).
+        Each step's gate judges one effect against the model before it; this judges the answer. A residual
+        still standing far out after the named effects removed a quarter of it is physics the catalogue does
+        not hold, with the least bad entry on top (fresh seed 82 case_014, a 31 Hz sensor-line resonance: a
+        dead time removed 27 % with dBIC -224 and left 8.2 sigmas). True effects of seeds 81-82 removed
+        58-100 % (the 58 % leaving 1.4 sigmas)."""
+        return total_gain >= self.min_total_gain or rest_sigma <= self.unexplained_sigma
 
     def stands_out(self, excess_heldout: float, noise_heldout: float, excess_fit: float, noise_fit: float) -> bool:
         return (

@@ -355,3 +355,13 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
     text = doc.read_text()
     assert "old" not in text and "| two effects: both named | 1/2 (50 %) | >= 80 % |" in text
     assert text.startswith("a\n") and text.endswith("b\n")
+
+
+def test_an_answer_removes_most_of_the_residual_or_leaves_it_near_the_noise():
+    from clutch_sim_ros.analysis.policy import EvidencePolicy
+
+    pol = EvidencePolicy()
+    assert pol.explains_enough(0.6, 5.0)  # most of it removed, the rest still out: another effect may be missing
+    assert pol.explains_enough(0.3, 1.5)  # a small share, but what is left is near the noise
+    assert not pol.explains_enough(0.27, 8.2)  # a quarter removed, 8 sigmas left: the least bad entry
+    assert not EvidencePolicy(min_total_gain=0.7).explains_enough(0.6, 5.0)

@@ -181,3 +181,16 @@ def test_forward_selection_refits_the_effects_it_named_with_each_new_candidate(t
     stage2 = r["decision"]["stages"][1]
     assert stage2["best"] == "coil_dynamics" and stage2["gain"] > 0.5
     assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_named_effects_that_leave_most_of_the_residual_far_out_are_no_answer(tmp_path):
+    """Fresh discovery seed 82's case_014 (a 31 Hz sensor-line resonance, in no catalogue): a dead time passed
+    the step's gate (27 % of the held-out excess removed, dBIC -224) and left 8.2 noise sigmas; nothing more
+    was found. The answer is `unexplained`, the dead time closest with why it is not named."""
+    r = _discovery_case("sensor_resonance", 82001, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "unexplained" and r["predicted_effects"] == []
+    enough = r["decision"]["explains_enough"]
+    assert not enough["explains"] and enough["named"] == ["dead_time"]
+    assert enough["total_gain"] < 0.5 and enough["rest_sigma"] > 2.0
+    assert "dead_time (the model with dead_time removes only" in r["explanation"]
+    assert "oscillation" in r["explanation"]
