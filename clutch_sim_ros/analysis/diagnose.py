@@ -1227,6 +1227,8 @@ def _search_one(
             "base_excess_fit_nrmse": math.sqrt(e_fit2),
             "validation": how,
             "rule": opt.policy.rule,
+            "name_sigma": opt.policy.name_sigma,
+            "min_gain": opt.policy.min_gain,
         }
         chosen = None
         if best is not None:
@@ -1450,6 +1452,21 @@ def _search_one(
         bar.close()
 
 
+def _below_naming_gate(decision: dict[str, Any]) -> str:
+    """Why a candidate that removes much of the held-out excess was not named: the base stood too little out
+    of the noise in-sample (the naming gate, by design: it keeps effect-free rigs quiet)."""
+    noise, excess = decision.get("noise_fit_nrmse", 0.0), decision.get("base_excess_fit_nrmse", 0.0)
+    best, gain = decision.get("best", "none"), decision.get("gain", 0.0)
+    gate, min_gain = decision.get("name_sigma", DEFAULT_POLICY.name_sigma), decision.get("min_gain", 1.0)
+    if noise <= 0.0 or best == "none" or not math.isfinite(gain) or gain < min_gain or excess >= gate * noise:
+        return ""
+    return (
+        f". The base stood {excess / noise:.1f} noise sigmas out in the fit logs, below the {gate:g} needed to name "
+        f"anything; {best} came closest (it would remove {100 * gain:.0f} % of the held-out excess): a longer or "
+        "richer log decides"
+    )
+
+
 def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData]) -> str:
     """One or two sentences: what was left out, fitted values with units, where it shows."""
     where = ""
@@ -1482,6 +1499,7 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         riv = d.decision.get("base_rival", {})
         if riv.get("vetoes"):
             s += f". {riv['effect']} came closest but is not named: {_veto_reason(riv)}"
+        s += _below_naming_gate(d.decision)
         if oor.get("explains"):
             return s + (
                 f". The residual stood out ({oor['sigmas_before']:.1f} noise sigmas in the fit logs) but the base "
@@ -1511,7 +1529,7 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         f"{100 * d.nrmse_after:.2f} %, held-out {100 * d.base.nrmse_validation:.2f} % -> "
         f"{100 * held.nrmse_validation:.2f} %."
     )
-    for e in d.effects[1:]:
+    for n_held, e in enumerate(d.effects[1:], start=2):
         more = get_effect(e["effect"])
         units_m = {p.name: p.unit for p in more.params}
         vals_m = ", ".join(
@@ -1519,10 +1537,11 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
             for k, v in e["params"].items()
             if k in {p.name for p in more.params[:2]}
         )
+        earlier, held_now = ("it", "both") if n_held == 2 else ("them", f"all {n_held}")
         s += (
-            f" With it in the model, the search again names the {more.title or e['effect']} ({e['effect']}): "
+            f" With {earlier} in the model, the search again names the {more.title or e['effect']} ({e['effect']}): "
             f"fitted {vals_m}, removing {100 * e['gain_heldout']:.0f} % of the remaining held-out error above the "
-            f"noise; the final model holds both, refitted jointly."
+            f"noise; the final model holds {held_now}, refitted jointly."
         )
     # a richer candidate that reduces to this one and fitted about as well (the nested rule chose this one)
     richer = next(

@@ -365,3 +365,16 @@ def test_an_answer_removes_most_of_the_residual_or_leaves_it_near_the_noise():
     assert pol.explains_enough(0.3, 1.5)  # a small share, but what is left is near the noise
     assert not pol.explains_enough(0.27, 8.2)  # a quarter removed, 8 sigmas left: the least bad entry
     assert not EvidencePolicy(min_total_gain=0.7).explains_enough(0.6, 5.0)
+
+
+def test_a_none_below_the_naming_gate_says_which_candidate_came_closest():
+    from clutch_sim_ros.analysis.diagnose import _below_naming_gate
+
+    # fresh seed 85 case_030, a weak supply droop: the base stood 1.9 sigmas out, supply_sag removed 98 %
+    below = {"noise_fit_nrmse": 0.0042, "base_excess_fit_nrmse": 0.0079, "best": "supply_sag", "gain": 0.98,
+             "name_sigma": 2.0, "min_gain": 0.25}
+    hint = _below_naming_gate(below)
+    assert "1.9 noise sigmas" in hint and "supply_sag came closest" in hint and "98 %" in hint
+    assert _below_naming_gate({**below, "base_excess_fit_nrmse": 0.0090}) == ""  # above the gate: not the reason
+    assert _below_naming_gate({**below, "gain": 0.1}) == ""                     # a poor candidate is no hint
+    assert _below_naming_gate({**below, "best": "none"}) == ""
