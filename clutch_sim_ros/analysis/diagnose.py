@@ -1229,6 +1229,7 @@ def _search_one(
             "rule": opt.policy.rule,
             "name_sigma": opt.policy.name_sigma,
             "min_gain": opt.policy.min_gain,
+            "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit),
         }
         chosen = None
         if best is not None:
@@ -1458,7 +1459,7 @@ def _below_naming_gate(decision: dict[str, Any]) -> str:
     noise, excess = decision.get("noise_fit_nrmse", 0.0), decision.get("base_excess_fit_nrmse", 0.0)
     best, gain = decision.get("best", "none"), decision.get("gain", 0.0)
     gate, min_gain = decision.get("name_sigma", DEFAULT_POLICY.name_sigma), decision.get("min_gain", 1.0)
-    if noise <= 0.0 or best == "none" or not math.isfinite(gain) or gain < min_gain or excess >= gate * noise:
+    if decision.get("stands_out_fit", True) or noise <= 0.0 or best == "none" or not gain >= min_gain:
         return ""
     return (
         f". The base stood {excess / noise:.1f} noise sigmas out in the fit logs, below the {gate:g} needed to name "

@@ -372,9 +372,9 @@ def test_a_none_below_the_naming_gate_says_which_candidate_came_closest():
 
     # fresh seed 85 case_030, a weak supply droop: the base stood 1.9 sigmas out, supply_sag removed 98 %
     below = {"noise_fit_nrmse": 0.0042, "base_excess_fit_nrmse": 0.0079, "best": "supply_sag", "gain": 0.98,
-             "name_sigma": 2.0, "min_gain": 0.25}
+             "name_sigma": 2.0, "min_gain": 0.25, "stands_out_fit": False}
     hint = _below_naming_gate(below)
     assert "1.9 noise sigmas" in hint and "supply_sag came closest" in hint and "98 %" in hint
-    assert _below_naming_gate({**below, "base_excess_fit_nrmse": 0.0090}) == ""  # above the gate: not the reason
+    assert _below_naming_gate({**below, "stands_out_fit": True}) == ""  # above the gate: not the reason
     assert _below_naming_gate({**below, "gain": 0.1}) == ""                     # a poor candidate is no hint
     assert _below_naming_gate({**below, "best": "none"}) == ""
