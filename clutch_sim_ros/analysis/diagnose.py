@@ -594,6 +594,7 @@ def _closest(
     fit_sigma: float = math.inf,
     policy: EvidencePolicy = DEFAULT_POLICY,
     lr_off: dict[str, float] | None = None,
+    later: bool = False,
 ) -> list[dict[str, Any]]:
     """The validated candidates that came closest, each with the rules it failed (held-out gain, BIC,
     strength distinguishable from its off value, a residual that stands out in the fit logs)."""
@@ -612,10 +613,15 @@ def _closest(
             )
         if c.dbic >= policy.min_dbic:
             why.append(f"dBIC {c.dbic:+.1f} (needs < {policy.min_dbic:g})")
-        if not policy.worth_searching(fit_sigma, 1.0):
+        if policy.below_first_gate(fit_sigma, 1.0, later) and gain < policy.next_min_gain:
+            why.append(
+                f"a further effect below {policy.name_sigma:g} noise sigmas must remove >= "
+                f"{100 * policy.next_min_gain:.0f} % of what is left held out (it removes {100 * gain:.0f} %)"
+            )
+        if not policy.worth_searching(fit_sigma, 1.0, later):
             why.append(
                 f"the base misses the fit logs by only {fit_sigma:.1f} noise sigmas (an effect is named above "
-                f"{policy.name_sigma:g})"
+                f"{policy.gate_sigma(later):g})"
             )
         if not policy.strength_distinct(strength["ci95_reaches_min"], (lr_off or {}).get(c.effect, 0.0)):
             why.append(
@@ -713,7 +719,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     def misses_beyond_noise(d: Diagnosis) -> bool:
         e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
         noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
-        return opt.policy.worth_searching(math.sqrt(e_fit2), noise)
+        return opt.policy.worth_searching(math.sqrt(e_fit2), noise, later=True)
 
     sel = forward_selection(search, lambda d: d.verdict == "explained", misses_beyond_noise, opt.max_effects)
     if not sel.named:  # stage 1 named nothing: it is the answer (none / unexplained)
@@ -877,6 +883,7 @@ def _search_one(
     logs = list(logs)
     if not logs:
         raise FitError("diagnose needs at least one log")
+    later = bool(reopen)  # a further effect on top of those named: the policy's later-stage gate
     set_jobs(opt.jobs)
     known = effect_ids()
     # default: the catalogue entries that can act on this plant (its hooks and signals)
@@ -1227,9 +1234,9 @@ def _search_one(
             "base_excess_fit_nrmse": math.sqrt(e_fit2),
             "validation": how,
             "rule": opt.policy.rule,
-            "name_sigma": opt.policy.name_sigma,
+            "name_sigma": opt.policy.gate_sigma(later),
             "min_gain": opt.policy.min_gain,
-            "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit),
+            "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit, later),
         }
         chosen = None
         if best is not None:
@@ -1267,6 +1274,7 @@ def _search_one(
                 best.dbic,
                 math.sqrt(e_c2) / noise_val,
                 distinct,
+                later,
             ):
                 chosen = best
         widened: tuple[list[FitParam], FitResult] | None = None
@@ -1374,6 +1382,7 @@ def _search_one(
                     math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
                     opt.policy,
                     {c: lr_off_of(c) for c in fitted},
+                    later,
                 )
             )
             reasons = dict(rejected or {})

@@ -3,7 +3,7 @@ import json
 import os
 
 from clutch_sim_ros.analysis.dataset import load_logs
-from clutch_sim_ros.analysis.diagnose import DiagnoseOptions, diagnose
+from clutch_sim_ros.analysis.diagnose import DEFAULT_POLICY, DiagnoseOptions, diagnose
 from clutch_sim_ros.core.params import load_config
 
 from .helpers_analysis import make_logs, perturbed, resonant_sensor_line
@@ -140,7 +140,7 @@ def test_the_out_of_range_check_searches_the_whole_widened_box(tmp_path):
     within the noise threshold, so the out-of-range base explains the residual ("none", parameters flagged)."""
     from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
     from clutch_sim_ros.analysis.calibrate import calibrate, uncertain_fit_params
-    from clutch_sim_ros.analysis.diagnose import DEFAULT_POLICY, _out_of_range_check, _widened_fit
+    from clutch_sim_ros.analysis.diagnose import _out_of_range_check, _widened_fit
     from clutch_sim_ros.analysis.discovery import _programme_order
     from clutch_sim_ros.analysis.metrics import noise_floor
     from clutch_sim_ros.truth import generate_case
@@ -194,3 +194,28 @@ def test_named_effects_that_leave_most_of_the_residual_far_out_are_no_answer(tmp
     assert enough["total_gain"] < 0.5 and enough["rest_sigma"] > 2.0
     assert "dead_time (the model with dead_time removes only" in r["explanation"]
     assert "oscillation" in r["explanation"]
+
+
+def test_a_second_effect_is_looked_for_once_the_first_leaves_the_residual_below_the_first_gate(tmp_path):
+    """Fresh discovery seed 84's case_020 (a dead time + entrained air): the first stage named a sensor lag
+    (the dead time's equal on these logs), which left 1.8 noise sigmas in the fit logs, under the 2 needed to
+    name a first effect, so the search stopped there. A further effect is looked for down to 1.5 sigmas, and
+    the air, removing most of what was left held out, is named on top."""
+    r = _discovery_case("dead_time+entrained_air", 84005, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained" and "entrained_air" in r["predicted_effects"]
+    stage2 = r["decision"]["stages"][1]
+    sigma = stage2["base_excess_fit_nrmse"] / stage2["noise_fit_nrmse"]
+    assert stage2["name_sigma"] == DEFAULT_POLICY.next_sigma and DEFAULT_POLICY.next_sigma < sigma < 2.0
+    assert stage2["best"] == "entrained_air" and stage2["gain"] >= DEFAULT_POLICY.next_min_gain
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_below_the_first_gate_a_further_effect_must_remove_most_of_what_is_left():
+    pol = DEFAULT_POLICY
+    # 83_012, a true coil lag named: a dead time on top took 24 % of a 1.67-sigma rest with dBIC -34
+    assert pol.names(1.2, 1.0, 1.67, 1.0, 0.24, -34.0, 1.1, True, later=True) is False
+    assert pol.names(1.2, 1.0, 1.67, 1.0, 0.71, -83.0, 0.6, True, later=True)  # 84_020's air on a sensor lag
+    assert not pol.names(1.2, 1.0, 1.67, 1.0, 0.71, -83.0, 0.6, True)  # a first effect needs 2 sigmas
+    assert not pol.names(1.2, 1.0, 1.4, 1.0, 0.9, -83.0, 0.3, True, later=True)  # under the later gate too
+    assert pol.names(3.0, 1.0, 2.5, 1.0, 0.24, -34.0, 1.1, True, later=True)  # above 2 sigmas: the usual shares
+    assert "1.5 for a further effect" in pol.rule
