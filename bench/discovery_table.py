@@ -23,6 +23,8 @@ BEGIN, END = "<!-- discovery-table -->", "<!-- /discovery-table -->"
 ROWS = [("single", "top1", "single effect: top-1", ">= 95 %"),
         ("pair", "both_named", "two effects: both named", ">= 80 %"),
         ("pair", "at_least_one", "two effects: at least one named", ">= 95 %"),
+        ("single", "wrong_names", "single effect: named an effect the rig does not have", "-"),
+        ("pair", "wrong_names", "two effects: named an effect the rig does not have", "-"),
         ("out-of-catalogue", "no_catalogue_name", "out of catalogue: no catalogue name", ">= 90 %"),
         ("out-of-catalogue", "unexplained", "out of catalogue: answered `unexplained`", "-"),
         ("effect-free", "false_alarms", "effect-free: false alarms", "<= 5 %")]

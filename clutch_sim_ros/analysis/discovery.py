@@ -209,7 +209,8 @@ def _named(r: CaseResult) -> list[str]:
 
 
 def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
-    """The issue-14 figures per case kind: single top-1; pair both / at least one named; out of catalogue
+    """The issue-14 figures per case kind: single top-1; pair both / at least one named (and, for both, how
+    often an effect the rig does not have was named); out of catalogue
     no catalogue name (and how often `unexplained`); effect-free false alarms; held-out error improved
     whenever something was named."""
     out: dict[str, dict[str, Any]] = {}
@@ -224,6 +225,9 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
             "heldout_improved_when_named": (sum(r.heldout_after < r.heldout_before for r in named), len(named)),
             "median_runtime_s": float(np.median([r.runtime_s for r in rs])),
         }
+        if kind in ("single", "pair"):
+            # a name the rig does not have, beside the true ones or instead of them: one more thing to check
+            row["wrong_names"] = sum(bool(set(_named(r)) - set(r.truth_effects or [r.truth])) for r in rs)
         if kind == "single":
             row["top1"] = sum(r.predicted == r.truth for r in rs)
         elif kind == "pair":

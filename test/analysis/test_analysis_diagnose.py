@@ -336,11 +336,13 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
 
     res = [case("single", "leakage", ["leakage"]), case("single", "dead_time", ["sensor_lag"]),
            case("pair", "dead_time+leakage", ["leakage", "dead_time"]), case("pair", "dead_time+leakage", ["leakage"]),
+           case("pair", "dead_time+leakage", ["dead_time", "leakage", "supply_sag"]),
            case("out-of-catalogue", "sensor_resonance", [], verdict="unexplained"),
            case("out-of-catalogue", "sensor_resonance", ["line_dynamics"], after=0.03),
            case("effect-free", "none", []), case("effect-free", "none", [], verdict="unexplained")]
     k = per_kind(res)
-    assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 1 and k["pair"]["at_least_one"] == 2
+    assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 2 and k["pair"]["at_least_one"] == 3
+    assert k["single"]["wrong_names"] == 1 and k["pair"]["wrong_names"] == 1  # sensor_lag; the third, supply_sag
     assert k["out-of-catalogue"]["no_catalogue_name"] == 1 and k["out-of-catalogue"]["unexplained"] == 1
     assert k["effect-free"]["false_alarms"] == 1                      # an `unexplained` there is an alarm too
     assert k["out-of-catalogue"]["heldout_improved_when_named"] == (0, 1)
@@ -353,7 +355,8 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
                           str(doc)], capture_output=True, text=True, env=_env(repo))
     assert out.returncode == 0, out.stderr
     text = doc.read_text()
-    assert "old" not in text and "| two effects: both named | 1/2 (50 %) | >= 80 % |" in text
+    assert "old" not in text and "| two effects: both named | 2/3 (67 %) | >= 80 % |" in text
+    assert "| two effects: named an effect the rig does not have | 1/3 (33 %) | - |" in text
     assert text.startswith("a\n") and text.endswith("b\n")
 
 
