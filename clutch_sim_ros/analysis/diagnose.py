@@ -752,7 +752,40 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         first.decision.setdefault(
             "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
         )
-    return first if len(sel.named) == 1 else _combine(config, logs, sel.named, opt)
+        if nxt.verdict == "unexplained":
+            first.decision["rest_unexplained"] = _rest_unexplained(nxt, enough)
+    if len(sel.named) > 1:
+        return _combine(config, logs, sel.named, opt)
+    first.explanation += _partial_answer(first.decision)
+    return first
+
+
+def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any]) -> dict[str, Any]:
+    """The named effects explain enough to be the answer, yet what they leave still stands out and the search
+    after them found nothing (its verdict `unexplained`): what that rest looks like and what came closest, so
+    the answer is reported as partial (fresh seed 86 case_003, a deadband + line: entrained air named, 91 % of
+    the held-out excess removed, 13 noise sigmas left)."""
+    dec = nxt.decision
+    return {
+        "sigma_heldout": enough["rest_sigma"],
+        "sigma_fit": dec["base_excess_fit_nrmse"] / dec["noise_fit_nrmse"] if dec["noise_fit_nrmse"] > 0 else math.inf,
+        "features": list(nxt.residual.get("features", [])),
+        "closest": [{"effect": c["effect"], "rejected_because": c["rejected_because"]} for c in nxt.closest],
+    }
+
+
+def _partial_answer(decision: dict[str, Any]) -> str:
+    """The sentence an `explained` answer ends with when what it leaves is itself unexplained; else ''."""
+    rest = decision.get("rest_unexplained")
+    if not rest:
+        return ""
+    near = "; ".join(f"{c['effect']} ({', '.join(c['rejected_because'])})" for c in rest["closest"][:2])
+    shows = f" (it shows {', '.join(rest['features'])})" if rest["features"] else ""
+    return (
+        f" The answer is partial: what the model leaves still stands {rest['sigma_heldout']:.1f} noise sigmas out "
+        f"held out{shows}, and no further catalogue effect removes enough of it"
+        f"{f' (closest: {near})' if near else ''}; look for physics the catalogue does not hold."
+    )
 
 
 def _explains_enough(first: Diagnosis, last: Diagnosis, policy: EvidencePolicy) -> dict[str, Any]:
@@ -863,7 +896,7 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     sigma = [first.noise_floor[lg.name] for lg in clogs]
     fin_ok = [s if s is not None else lg.p_meas for lg, s in zip(clogs, fin)]
     d.residual = describe_residual(clogs, fin_ok, model_config(config, joint.model).params, sigma, first.windows)
-    d.explanation = explain(d, effects[0]["params"], given)
+    d.explanation = explain(d, effects[0]["params"], given) + _partial_answer(decision)
     return d
 
 

@@ -381,3 +381,24 @@ def test_a_none_below_the_naming_gate_says_which_candidate_came_closest():
     assert _below_naming_gate({**below, "stands_out_fit": True}) == ""  # above the gate: not the reason
     assert _below_naming_gate({**below, "gain": 0.1}) == ""                     # a poor candidate is no hint
     assert _below_naming_gate({**below, "best": "none"}) == ""
+
+
+def test_an_answer_that_leaves_an_unexplained_rest_says_it_is_partial():
+    from types import SimpleNamespace
+
+    from clutch_sim_ros.analysis.diagnose import _partial_answer, _rest_unexplained
+
+    # fresh seed 86 case_003 (a deadband + line): air named, 91 % removed, 13 sigmas left, the next search
+    # `unexplained`
+    nxt = SimpleNamespace(
+        decision={"base_excess_fit_nrmse": 0.0337, "noise_fit_nrmse": 0.0026},
+        residual={"features": ["hysteresis", "lag"]},
+        closest=[{"effect": "seal_friction", "rejected_because": ["dBIC +3.0 (needs < -2)"], "gain_heldout": 0.03}],
+    )
+    rest = _rest_unexplained(nxt, {"rest_sigma": 13.4, "total_gain": 0.91})
+    assert rest["closest"] == [{"effect": "seal_friction", "rejected_because": ["dBIC +3.0 (needs < -2)"]}]
+    assert 12.5 < rest["sigma_fit"] < 13.5
+    text = _partial_answer({"rest_unexplained": rest})
+    assert "partial" in text and "13.4 noise sigmas" in text and "hysteresis, lag" in text
+    assert "seal_friction (dBIC +3.0" in text
+    assert _partial_answer({}) == ""  # nothing left unexplained: no such sentence
