@@ -93,9 +93,15 @@ def main(interface: str, channel: str, log_dir: str, out_json: str) -> int:
     injector = None
     try:
         t_end = time.monotonic() + START_TIMEOUT_S
-        while not loop_closed():
+        # the probe's own subscriptions match the plant's and the bridge's publishers independently of the loop
+        # closing (DDS discovery: runs had the loop closed with no applied current, or no bridge diagnostics at
+        # 1 Hz, seen by the end of the nominal phase): the phase starts once the probe sees all three
+        while not (loop_closed() and obs["applied"] and obs["bridge"]):
             if time.monotonic() > t_end or any(p.poll() is not None for p in procs.values()):
-                obs["error"] = "the loop did not close over CAN"
+                missing = [w for w, ok in (("the loop closing over CAN", loop_closed()),
+                                           ("the applied current", obs["applied"]),
+                                           ("the bridge's diagnostics", obs["bridge"])) if not ok]
+                obs["error"] = "the probe never saw " + ", ".join(missing)
                 return 0
             ex.spin_once(timeout_sec=0.01)
         spin_for(PHASE_S)
