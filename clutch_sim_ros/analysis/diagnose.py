@@ -770,7 +770,10 @@ def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any]) -> dict[str, Any]:
         "sigma_heldout": enough["rest_sigma"],
         "sigma_fit": dec["base_excess_fit_nrmse"] / dec["noise_fit_nrmse"] if dec["noise_fit_nrmse"] > 0 else math.inf,
         "features": list(nxt.residual.get("features", [])),
-        "closest": [{"effect": c["effect"], "rejected_because": c["rejected_because"]} for c in nxt.closest],
+        "closest": [
+            {"effect": c["effect"], "gain_heldout": c["gain_heldout"], "rejected_because": c["rejected_because"]}
+            for c in nxt.closest
+        ],
     }
 
 
@@ -779,12 +782,13 @@ def _partial_answer(decision: dict[str, Any]) -> str:
     rest = decision.get("rest_unexplained")
     if not rest:
         return ""
-    near = "; ".join(f"{c['effect']} ({', '.join(c['rejected_because'])})" for c in rest["closest"][:2])
+    near = ", ".join(f"{c['effect']} removing {100 * c['gain_heldout']:.0f} %" for c in rest["closest"][:2])
     shows = f" (it shows {', '.join(rest['features'])})" if rest["features"] else ""
     return (
-        f" The answer is partial: what the model leaves still stands {rest['sigma_heldout']:.1f} noise sigmas out "
-        f"held out{shows}, and no further catalogue effect removes enough of it"
-        f"{f' (closest: {near})' if near else ''}; look for physics the catalogue does not hold."
+        f" The answer may be partial: what the model leaves still stands {rest['sigma_heldout']:.1f} noise sigmas "
+        f"out held out{shows}, and no further catalogue effect removes enough of it"
+        f"{f' (closest: {near})' if near else ''}; the rest may be physics the catalogue does not hold "
+        "(REPORT decision.rest_unexplained)."
     )
 
 

@@ -396,9 +396,10 @@ def test_an_answer_that_leaves_an_unexplained_rest_says_it_is_partial():
         closest=[{"effect": "seal_friction", "rejected_because": ["dBIC +3.0 (needs < -2)"], "gain_heldout": 0.03}],
     )
     rest = _rest_unexplained(nxt, {"rest_sigma": 13.4, "total_gain": 0.91})
-    assert rest["closest"] == [{"effect": "seal_friction", "rejected_because": ["dBIC +3.0 (needs < -2)"]}]
+    assert rest["closest"] == [{"effect": "seal_friction", "gain_heldout": 0.03,
+                                "rejected_because": ["dBIC +3.0 (needs < -2)"]}]
     assert 12.5 < rest["sigma_fit"] < 13.5
     text = _partial_answer({"rest_unexplained": rest})
     assert "partial" in text and "13.4 noise sigmas" in text and "hysteresis, lag" in text
-    assert "seal_friction (dBIC +3.0" in text
+    assert "closest: seal_friction removing 3 %" in text
     assert _partial_answer({}) == ""  # nothing left unexplained: no such sentence
