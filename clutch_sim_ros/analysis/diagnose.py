@@ -613,7 +613,7 @@ def _closest(
             )
         if c.dbic >= policy.min_dbic:
             why.append(f"dBIC {c.dbic:+.1f} (needs < {policy.min_dbic:g})")
-        if policy.below_first_gate(fit_sigma, 1.0, later) and gain < policy.next_min_gain:
+        if policy.short_below_first_gate(gain, fit_sigma, 1.0, later):
             why.append(
                 f"a further effect below {policy.name_sigma:g} noise sigmas must remove >= "
                 f"{100 * policy.next_min_gain:.0f} % of what is left held out (it removes {100 * gain:.0f} %)"

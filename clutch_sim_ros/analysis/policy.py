@@ -48,12 +48,12 @@ class EvidencePolicy:
         with a true effect left (84_020, 84_021, 85_007)."""
         return excess_fit > self.gate_sigma(later) * noise_fit
 
-    def below_first_gate(self, excess_fit: float, noise_fit: float, later: bool) -> bool:
-        """A later stage searching between `next_sigma` and `name_sigma`: what is left is near the noise, and a
-        candidate taking a small share of it is more likely the truth rig's form mismatch than physics (83_012:
-        a dead time on top of a true coil lag took 24 % of a 1.7-sigma rest with dBIC -34; the true second
-        effects of 84_020 and 84_021 took 71 % and 96 %). There it must remove `next_min_gain` of it."""
-        return later and not self.worth_searching(excess_fit, noise_fit)
+    def short_below_first_gate(self, gain: float, excess_fit: float, noise_fit: float, later: bool) -> bool:
+        """A later stage searching between `next_sigma` and `name_sigma`, and a candidate removing less than
+        `next_min_gain` of what is left: so near the noise, a small share is more likely the truth rig's form
+        mismatch than physics (83_012: a dead time on top of a true coil lag took 24 % of a 1.7-sigma rest with
+        dBIC -34; the true second effects of 84_020 and 84_021 took 71 % and 96 %)."""
+        return later and not self.worth_searching(excess_fit, noise_fit) and gain < self.next_min_gain
 
     def gate_sigma(self, later: bool = False) -> float:
         return self.next_sigma if later else self.name_sigma
@@ -86,7 +86,7 @@ class EvidencePolicy:
             excess_heldout > self.min_excess * noise_heldout
             and self.worth_searching(excess_fit, noise_fit, later)
             and self.evidenced(gain, dbic, rest_sigma)
-            and (gain >= self.next_min_gain or not self.below_first_gate(excess_fit, noise_fit, later))
+            and not self.short_below_first_gate(gain, excess_fit, noise_fit, later)
             and strength_distinct
         )
 
@@ -139,8 +139,7 @@ class EvidencePolicy:
         return (
             f"base error above noise > {self.name_sigma:g} sigma in the fit logs ({self.next_sigma:g} for a further "
             f"effect, removing >= {100 * self.next_min_gain:.0f} % below {self.name_sigma:g}) and > {self.min_excess} "
-            f"sigma held "
-            f"out, winner removes >= {100 * self.min_gain:.0f} % of it held out with dBIC < {self.min_dbic}, or >= "
+            f"sigma held out, winner removes >= {100 * self.min_gain:.0f} % of it held out with dBIC < {self.min_dbic}, or >= "
             f"{100 * self.min_gain_strong:.0f} % with dBIC < {self.strong_dbic}"
         )
 
