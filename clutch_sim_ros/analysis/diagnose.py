@@ -57,7 +57,7 @@ from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
 from .metrics import corr_length, noise_floor, nrmse
 from .policy import EvidencePolicy
-from .selection import forward_selection
+from .selection import Selection, forward_selection
 
 __all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
 
@@ -694,39 +694,12 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     leave-one-out at each step), up to `max_effects`; finally every named effect's parameters and the
     uncertain ones refitted jointly over all logs."""
     opt = options or DiagnoseOptions()
-    # stage 1's rival veto is judged on the model the selection reaches (a pair's two effects), not on its
-    # one effect alone: stage 1 names, hands back its answer without the effect, and `_final_veto` decides
-    without_first: list[Callable[[dict[str, str]], Diagnosis] | None] = [None]
-
-    def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
-        if not named:
-            first, without_first[0] = _search_one(config, logs, opt, defer_veto=True)
-            return first
-        model_cfg = config
-        for d in named:
-            model_cfg = model_config(model_cfg, d.final_model)
-        rest = [c for c in (opt.candidates or effects_for(config.plant)) if c not in model_cfg.effects]
-        if not rest:
-            return None
-        narrower = replace(
-            opt,
-            candidates=rest,
-            polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
-            refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
-        )
-        return _search_one(model_cfg, logs, narrower, reopen=[d.effect for d in named])[0]
-
-    def misses_beyond_noise(d: Diagnosis) -> bool:
-        e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
-        noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
-        return opt.policy.worth_searching(math.sqrt(e_fit2), noise, later=True)
-
-    sel = forward_selection(search, lambda d: d.verdict == "explained", misses_beyond_noise, opt.max_effects)
+    sel, answer_without, name_other = _select(config, logs, opt)
     if not sel.named:  # stage 1 named nothing: it is the answer (none / unexplained)
         return cast(Diagnosis, sel.stopped_by)
+    sel, answer_without = _other_first(config, logs, opt, sel, answer_without, cast(NameOther, name_other))
     first = sel.named[0]
     judged = _final_veto(first, sel.named[-1], len(sel.named), opt.policy)
-    answer_without = cast(Callable[[dict[str, str]], Diagnosis], without_first[0])
     if judged.get("vetoes"):
         # the base beyond its ranges beats the final model too: stage 1's answer without the effect (the base's,
         # with the reason)
@@ -758,6 +731,113 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         return _combine(config, logs, sel.named, opt)
     first.explanation += _partial_answer(first.decision)
     return first
+
+
+AnswerWithout = Callable[[dict[str, str]], Diagnosis]  # a stage's answer without its effect, given why
+NameOther = Callable[[str], "tuple[Diagnosis, AnswerWithout | None] | None"]  # a stage naming another candidate
+
+
+def _select(
+    config: ModelConfig,
+    logs: Sequence[LogData],
+    opt: DiagnoseOptions,
+    first_stage: tuple[Diagnosis, AnswerWithout | None] | None = None,
+) -> tuple[Selection[Diagnosis], AnswerWithout, NameOther | None]:
+    """One forward selection, from stage 1's search (or the `first_stage` given: its answer, and without its
+    effect), and stage 1's answer without its effect (for a veto or an answer that does not explain enough)
+    and with another candidate named (for `_other_first`)."""
+    # stage 1's rival veto is judged on the model the selection reaches (a pair's two effects), not on its
+    # one effect alone: stage 1 names, hands back its answer without the effect, and `_final_veto` decides
+    without_first: list[AnswerWithout | None] = [None]
+    name_other: list[NameOther | None] = [None]
+
+    def search(named: Sequence[Diagnosis]) -> Diagnosis | None:
+        if not named:
+            if first_stage is not None:
+                first, without_first[0] = first_stage
+            else:
+                first, without_first[0], name_other[0] = _search_one(config, logs, opt, defer_veto=True)
+            return first
+        model_cfg = config
+        for d in named:
+            model_cfg = model_config(model_cfg, d.final_model)
+        rest = [c for c in (opt.candidates or effects_for(config.plant)) if c not in model_cfg.effects]
+        if not rest:
+            return None
+        narrower = replace(
+            opt,
+            candidates=rest,
+            polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
+            refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
+        )
+        return _search_one(model_cfg, logs, narrower, reopen=[d.effect for d in named])[0]
+
+    def misses_beyond_noise(d: Diagnosis) -> bool:
+        e_fit2 = float(np.mean([max(p["nrmse_after"] ** 2 - p["noise_nrmse"] ** 2, 0.0) for p in d.per_log]))
+        noise = float(np.sqrt(np.mean([p["noise_nrmse"] ** 2 for p in d.per_log])))
+        return opt.policy.worth_searching(math.sqrt(e_fit2), noise, later=True)
+
+    sel = forward_selection(search, lambda d: d.verdict == "explained", misses_beyond_noise, opt.max_effects)
+    return sel, cast(AnswerWithout, without_first[0]), name_other[0]
+
+
+def _other_first(
+    config: ModelConfig,
+    logs: Sequence[LogData],
+    opt: DiagnoseOptions,
+    greedy: Selection[Diagnosis],
+    greedy_without: AnswerWithout,
+    name_other: NameOther,
+) -> tuple[Selection[Diagnosis], AnswerWithout]:
+    """When the greedy selection leaves a rest that stands out and that no further entry removes, the
+    selection again from stage 1's close runners-up (`EvidencePolicy.tries_other_first`); the one that leaves
+    clearly least held out is kept. Each path passed every stage's policy on its own; the comparison is
+    recorded in stage 1's decision (`other_first`) of the path kept."""
+    policy = opt.policy
+    first = greedy.named[0]
+    rest = _explains_enough(first, greedy.named[-1], policy)["rest_sigma"]
+    nxt = greedy.stopped_by
+    if not policy.tries_other_first(rest, nxt is not None and nxt.verdict == "unexplained"):
+        return greedy, greedy_without
+    best_val = first.ranking[0].nrmse_validation if first.ranking else math.nan
+    # (not a richer or simpler form of the first effect: the ranking already chose between nested ones by Occam)
+    others = [
+        r.effect
+        for r in first.ranking[1:]
+        if math.isfinite(r.nrmse_validation)
+        and policy.other_first(best_val, r.nrmse_validation)
+        and not _nested_pair(first.effect, r.effect)
+    ][: policy.other_first_top]
+    tried = [{"first": first.effect, "named": [d.effect for d in greedy.named], "rest_sigma_heldout": rest}]
+    kept, kept_without, kept_rest = greedy, greedy_without, rest
+    for effect in others:
+        stage1 = name_other(effect)
+        if stage1 is None:  # the policy does not name it as the first effect
+            tried.append({"first": effect, "named": [], "rest_sigma_heldout": None})
+            continue
+        sel, without, _ = _select(config, logs, opt, first_stage=stage1)
+        r = _explains_enough(sel.named[0], sel.named[-1], policy)["rest_sigma"]
+        tried.append({"first": effect, "named": [d.effect for d in sel.named], "rest_sigma_heldout": r})
+        if policy.prefers_other_first(kept_rest, r):
+            kept, kept_without, kept_rest = sel, without, r
+        if kept_rest <= policy.unexplained_sigma:  # what is left is within the noise: no order can do clearly better
+            break
+    kept_first = kept.named[0]
+    kept_first.decision["other_first"] = {
+        "rule": f"a greedy answer leaving >= {policy.other_first_sigma:g} noise sigmas unexplained held out is "
+        f"searched again from each stage-1 runner-up within {policy.other_first_ratio:g}x of the best's held-out "
+        f"NRMSE (at most {policy.other_first_top}, none a nested form of it, in ranking order until one leaves <= "
+        f"{policy.unexplained_sigma:g} sigmas); another order is kept when it leaves <= "
+        f"{100 * (1 - policy.next_min_gain):.0f} % of the excess power the greedy one leaves",
+        "tried": tried,
+        "kept": kept_first.effect,
+    }
+    return kept, kept_without
+
+
+def _nested_pair(a: str, b: str) -> bool:
+    """One effect is a special case of the other (`Effect.nests`: a sensor lag with no lag share is a dead time)."""
+    return b in get_effect(a).nests or a in get_effect(b).nests
 
 
 def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any]) -> dict[str, Any]:
@@ -910,7 +990,7 @@ def _search_one(
     opt: DiagnoseOptions,
     defer_veto: bool = False,
     reopen: Sequence[str] = (),
-) -> tuple[Diagnosis, Callable[[dict[str, str]], Diagnosis] | None]:
+) -> tuple[Diagnosis, AnswerWithout | None, NameOther]:
     """Calibrate, locate, and name at most one missing effect beyond the config's own (the pipeline above).
     The fitted parameters of the config's effects in `reopen` (those named by earlier stages) are fitted again
     with the uncertain ones, in the base and with every candidate. Returns the stage's Diagnosis and, when it
@@ -1264,237 +1344,260 @@ def _search_one(
             if val_idx
             else "in-sample (one log)"
         )
-        decision: dict[str, Any] = {
-            "noise_nrmse": noise_val,
-            "base_excess_nrmse": math.sqrt(e_base2),
-            "noise_fit_nrmse": noise_fit,
-            "base_excess_fit_nrmse": math.sqrt(e_fit2),
-            "validation": how,
-            "rule": opt.policy.rule,
-            "name_sigma": opt.policy.gate_sigma(later),
-            "min_gain": opt.policy.min_gain,
-            "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit, later),
-        }
-        chosen = None
-        if best is not None:
-            cand_ms = float(np.mean(np.square(list(best.heldout_per_log.values()))))
-            e_c2 = max(cand_ms - noise_val**2, 0.0)
-            gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
-            decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
-            # missing physics shows in the fit logs too: a base that fits them to their noise has nothing
-            # left for an effect to explain there, and its held-out excess is extrapolation of uncertain
-            # values those logs do not pin down (seed 2 case_003, effect-free: fit logs 0.3 sigma above
-            # noise, held out 0.9 sigma; every effect case of seeds 2 and 5 is >= 2.5 sigma in-sample)
-            # A weak effect can be strongly evidenced in the fit logs yet show only a little on the
-            # held-out log (a supply droop shows in the fast fill of a step and a staircase much more than
-            # in a shift's ramp: seed 21 case_006, dBIC -34 with 20 % held-out gain; seed 22 case_009,
-            # dBIC -134 with 18 %). The held-out log must still confirm it: seed 24 case_029, effect-free,
-            # reached dBIC -83 with a held-out gain of 0.
-            # an effect whose strength is not distinguishable from its off value is not named
-            best_unc = uncertainty(sim, fitted[best.effect], fit_idx, corr)
-            strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
-            lr_off = lr_off_of(best.effect)
-            distinct = opt.policy.strength_distinct(strength_unc["ci95_reaches_min"], lr_off)
-            decision.update(
-                {
-                    "strength_ci95": strength_unc["ci95"],
-                    "strength_lr_off": lr_off,
-                    "strength_distinct_from_off": distinct,
-                }
-            )
-            if opt.policy.names(
-                math.sqrt(e_base2),
-                noise_val,
-                math.sqrt(e_fit2),
-                noise_fit,
-                gain,
-                best.dbic,
-                math.sqrt(e_c2) / noise_val,
-                distinct,
-                later,
-            ):
-                chosen = best
-        widened: tuple[list[FitParam], FitResult] | None = None
-        rival: dict[str, Any] = {}
-        if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
-            # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
-            # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
-            # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on
-            # the final model of the selection)
-            widened = _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev)
-            rival = _rival_check(widened, unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
-            decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
-        vetoed = bool(rival.get("vetoes"))
-        if vetoed and not defer_veto:
-            chosen = None
+        widened_once: list[tuple[list[FitParam], FitResult]] = []
 
-        def answer(
-            chosen: Candidate | None, decision: dict[str, Any], rejected: dict[str, str] | None = None
-        ) -> Diagnosis:
-            """The stage's Diagnosis with `chosen` named (or nothing): the final model, verdict, flags, report;
-            `rejected`: {effect: why it is not named} where a later judgement rejected it."""
-            # ---- 5. final model on all logs --------------------------------------------------
-            if chosen is not None:
-                c = chosen.effect
-                res = fitted[c]
-                final = (
-                    res
-                    if not val_idx
-                    else calibrate(
-                        sim,
-                        res.params,
-                        res.model,
-                        list(range(n)),
-                        z0=res.z,
-                        max_nfev=opt.final_nfev,
-                        on_iter=lambda: bar.note("final fit"),
-                    )
-                )
-                final_model = final.model
-                final_params = _effect_values(final, c)
-                flags_fit = final
-                final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
-                effects = [
+        def decide(
+            best: Candidate | None, only_if_named: bool = False
+        ) -> tuple[Diagnosis, AnswerWithout | None] | None:
+            """The stage's answer with `best` as its candidate: the policy's tests, the rival check, the report;
+            and, when it names `best`, the answer without it. `only_if_named`: None when it does not name `best`
+            (without the report's costlier parts: the out-of-range search and the closest entries)."""
+            decision: dict[str, Any] = {
+                "noise_nrmse": noise_val,
+                "base_excess_nrmse": math.sqrt(e_base2),
+                "noise_fit_nrmse": noise_fit,
+                "base_excess_fit_nrmse": math.sqrt(e_fit2),
+                "validation": how,
+                "rule": opt.policy.rule,
+                "name_sigma": opt.policy.gate_sigma(later),
+                "min_gain": opt.policy.min_gain,
+                "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit, later),
+            }
+            chosen = None
+            if best is not None:
+                cand_ms = float(np.mean(np.square(list(best.heldout_per_log.values()))))
+                e_c2 = max(cand_ms - noise_val**2, 0.0)
+                gain = (e_base2 - e_c2) / e_base2 if e_base2 > 0 else 0.0
+                decision.update({"best": best.effect, "gain": gain, "delta_bic": best.dbic})
+                # missing physics shows in the fit logs too: a base that fits them to their noise has nothing
+                # left for an effect to explain there, and its held-out excess is extrapolation of uncertain
+                # values those logs do not pin down (seed 2 case_003, effect-free: fit logs 0.3 sigma above
+                # noise, held out 0.9 sigma; every effect case of seeds 2 and 5 is >= 2.5 sigma in-sample)
+                # A weak effect can be strongly evidenced in the fit logs yet show only a little on the
+                # held-out log (a supply droop shows in the fast fill of a step and a staircase much more than
+                # in a shift's ramp: seed 21 case_006, dBIC -34 with 20 % held-out gain; seed 22 case_009,
+                # dBIC -134 with 18 %). The held-out log must still confirm it: seed 24 case_029, effect-free,
+                # reached dBIC -83 with a held-out gain of 0.
+                # an effect whose strength is not distinguishable from its off value is not named
+                best_unc = uncertainty(sim, fitted[best.effect], fit_idx, corr)
+                strength_unc = best_unc[f"{best.effect}.{fps_of[best.effect][0].name}"]
+                lr_off = lr_off_of(best.effect)
+                distinct = opt.policy.strength_distinct(strength_unc["ci95_reaches_min"], lr_off)
+                decision.update(
                     {
-                        "effect": c,
-                        "params": final_params,
-                        "gain_heldout": decision["gain"],
-                        "delta_bic": chosen.dbic,
-                        "nrmse_heldout": chosen.nrmse_validation,
-                        "uncertainty": {k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")},
+                        "strength_ci95": strength_unc["ci95"],
+                        "strength_lr_off": lr_off,
+                        "strength_distinct_from_off": distinct,
                     }
-                ]
-            else:
-                final_model = base_all.model
-                final_params = {}
-                flags_fit = base_all
-                final_unc, effects = {}, []
-            base_unc = uncertainty(sim, base_all, list(range(n)), corr)
-            fin_raw = sim.run([final_model])[0]
-            stands_out = bool(windows) and opt.policy.stands_out(
-                math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
-            )
-            verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
-            out_of_range: dict[str, Any] = {}
-            if verdict == "unexplained":
-                # before answering "unexplained": could the base reach the logs with its parameters beyond their
-                # stated ranges? Then the answer is the base's parameters (flagged), not missing physics. A
-                # global search: a false "unexplained" would come from a valley the local starts missed
-                out_of_range = _out_of_range_check(
-                    _widened_fit(
-                        sim,
+                )
+                if opt.policy.names(
+                    math.sqrt(e_base2),
+                    noise_val,
+                    math.sqrt(e_fit2),
+                    noise_fit,
+                    gain,
+                    best.dbic,
+                    math.sqrt(e_c2) / noise_val,
+                    distinct,
+                    later,
+                ):
+                    chosen = best
+            widened: tuple[list[FitParam], FitResult] | None = None
+            rival: dict[str, Any] = {}
+            if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
+                # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
+                # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
+                # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on
+                # the final model of the selection)
+                if not widened_once:  # (the same widened fit whichever candidate it is weighed against)
+                    widened_once.append(_widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev))
+                widened = widened_once[0]
+                rival = _rival_check(widened, unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
+                decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
+            vetoed = bool(rival.get("vetoes"))
+            if vetoed and not defer_veto:
+                chosen = None
+            if chosen is None and only_if_named:
+                return None
+
+            def answer(
+                chosen: Candidate | None, decision: dict[str, Any], rejected: dict[str, str] | None = None
+            ) -> Diagnosis:
+                """The stage's Diagnosis with `chosen` named (or nothing): the final model, verdict, flags, report;
+                `rejected`: {effect: why it is not named} where a later judgement rejected it."""
+                # ---- 5. final model on all logs --------------------------------------------------
+                if chosen is not None:
+                    c = chosen.effect
+                    res = fitted[c]
+                    final = (
+                        res
+                        if not val_idx
+                        else calibrate(
+                            sim,
+                            res.params,
+                            res.model,
+                            list(range(n)),
+                            z0=res.z,
+                            max_nfev=opt.final_nfev,
+                            on_iter=lambda: bar.note("final fit"),
+                        )
+                    )
+                    final_model = final.model
+                    final_params = _effect_values(final, c)
+                    flags_fit = final
+                    final_unc = best_unc if final is res else uncertainty(sim, final, list(range(n)), corr)
+                    effects = [
+                        {
+                            "effect": c,
+                            "params": final_params,
+                            "gain_heldout": decision["gain"],
+                            "delta_bic": chosen.dbic,
+                            "nrmse_heldout": chosen.nrmse_validation,
+                            "uncertainty": {
+                                k.split(".", 1)[1]: v for k, v in final_unc.items() if k.startswith(c + ".")
+                            },
+                        }
+                    ]
+                else:
+                    final_model = base_all.model
+                    final_params = {}
+                    flags_fit = base_all
+                    final_unc, effects = {}, []
+                base_unc = uncertainty(sim, base_all, list(range(n)), corr)
+                fin_raw = sim.run([final_model])[0]
+                stands_out = bool(windows) and opt.policy.stands_out(
+                    math.sqrt(e_base2), noise_val, math.sqrt(e_fit2), noise_fit
+                )
+                verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
+                out_of_range: dict[str, Any] = {}
+                if verdict == "unexplained":
+                    # before answering "unexplained": could the base reach the logs with its parameters beyond their
+                    # stated ranges? Then the answer is the base's parameters (flagged), not missing physics. A
+                    # global search: a false "unexplained" would come from a valley the local starts missed
+                    out_of_range = _out_of_range_check(
+                        _widened_fit(
+                            sim,
+                            unc,
+                            nominal,
+                            fit_idx,
+                            base_fit,
+                            opt.base_nfev,
+                            global_search=True,
+                            also_from=widened[1] if widened else None,
+                        ),
                         unc,
-                        nominal,
                         fit_idx,
                         base_fit,
-                        opt.base_nfev,
-                        global_search=True,
-                        also_from=widened[1] if widened else None,
-                    ),
-                    unc,
-                    fit_idx,
-                    base_fit,
-                    noise_n,
-                    noise_fit,
-                    opt.policy,
+                        noise_n,
+                        noise_fit,
+                        opt.policy,
+                    )
+                    decision["out_of_range"] = {k: v for k, v in out_of_range.items() if k != "flags"}
+                    if out_of_range["explains"]:
+                        verdict = "none"
+                residual = describe_residual(
+                    logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
                 )
-                decision["out_of_range"] = {k: v for k, v in out_of_range.items() if k != "flags"}
-                if out_of_range["explains"]:
-                    verdict = "none"
-            residual = describe_residual(
-                logs, [s if s is not None else c for s, c in zip(fin_raw, cal_sims)], cal_cfg.params, sigma, windows
-            )
-            closest = (
-                []
-                if chosen is not None
-                else _closest(
-                    sim,
+                closest = (
+                    []
+                    if chosen is not None
+                    else _closest(
+                        sim,
+                        ranking,
+                        fitted,
+                        fps_of,
+                        e_base2,
+                        noise_val,
+                        fit_idx,
+                        corr,
+                        math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
+                        opt.policy,
+                        {c: lr_off_of(c) for c in fitted},
+                        later,
+                    )
+                )
+                reasons = dict(rejected or {})
+                if vetoed:
+                    reasons.setdefault(rival["effect"], _veto_reason(rival))
+                for c_near in closest:
+                    if c_near["effect"] in reasons:
+                        c_near["rejected_because"] = [reasons[c_near["effect"]]] + [
+                            w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
+                        ]
+                bar.tick("final model")
+                fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
+                flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
+                flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
+                flags += rival.get("flags", []) if rival.get("rivals") else []
+                if chosen is not None:
+                    flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
+                # back to the order the logs were given in
+                back = [canon.index(j) for j in range(n)]  # given position j -> canonical index
+                per_log = []
+                for k in back:
+                    lg = logs[k]
+                    role = (
+                        "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
+                    )
+                    per_log.append(
+                        {
+                            "log": lg.name,
+                            "path": lg.path,
+                            "role": role,
+                            "nrmse_before": nrmse(lg.p_meas, nom_sims[k]),
+                            "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
+                            "nrmse_after": nrmse(lg.p_meas, fin_sims[k]),
+                            "noise_floor_Pa": sigma[k],
+                            "noise_nrmse": noise_n[k],
+                            "supply_Pa": lg.supply,
+                            "nrmse_heldout_calibrated": base_held.get(k),
+                            "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k),
+                        }
+                    )
+                before = float(np.mean([p["nrmse_before"] for p in per_log]))
+                calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
+                after = float(np.mean([p["nrmse_after"] for p in per_log]))
+                validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
+                diag = Diagnosis(
+                    chosen.effect if chosen is not None else verdict,
+                    "",
                     ranking,
-                    fitted,
-                    fps_of,
-                    e_base2,
-                    noise_val,
-                    fit_idx,
-                    corr,
-                    math.sqrt(e_fit2) / noise_fit if noise_fit > 0 else math.inf,
-                    opt.policy,
-                    {c: lr_off_of(c) for c in fitted},
-                    later,
+                    base_cand,
+                    before,
+                    calib,
+                    after,
+                    per_log,
+                    windows,
+                    dict(base_all.values),
+                    final_model,
+                    flags,
+                    sorted(logs[k].name for k in fit_idx),
+                    validation_logs,
+                    {lg.name: s for lg, s in zip(logs, sigma)},
+                    decision,
+                    sim.n_sims,
+                    verdict,
+                    effects,
+                    final_unc or base_unc,
+                    [nom_sims[k] for k in back],
+                    [cal_sims[k] for k in back],
+                    [fin_sims[k] for k in back],
+                    residual=residual,
+                    closest=closest,
                 )
-            )
-            reasons = dict(rejected or {})
-            if vetoed:
-                reasons.setdefault(rival["effect"], _veto_reason(rival))
-            for c_near in closest:
-                if c_near["effect"] in reasons:
-                    c_near["rejected_because"] = [reasons[c_near["effect"]]] + [
-                        w for w in c_near["rejected_because"] if not w.startswith("the residual stands out but")
-                    ]
-            bar.tick("final model")
-            fin_sims = [s if s is not None else cal_sims[k] for k, s in enumerate(fin_raw)]
-            flags = [_flag(f, base_unc, "base calibration") for f in bound_flags(base_all)]
-            flags += out_of_range.get("flags", []) if out_of_range.get("explains") else []
-            flags += rival.get("flags", []) if rival.get("rivals") else []
-            if chosen is not None:
-                flags += [_flag(f, final_unc, "final fit", chosen.effect) for f in bound_flags(flags_fit)]
-            # back to the order the logs were given in
-            back = [canon.index(j) for j in range(n)]  # given position j -> canonical index
-            per_log = []
-            for k in back:
-                lg = logs[k]
-                role = "validation" if k in val_idx else ("fit, held out in turn" if folds and not val_idx else "fit")
-                per_log.append(
-                    {
-                        "log": lg.name,
-                        "path": lg.path,
-                        "role": role,
-                        "nrmse_before": nrmse(lg.p_meas, nom_sims[k]),
-                        "nrmse_calibrated": nrmse(lg.p_meas, cal_sims[k]),
-                        "nrmse_after": nrmse(lg.p_meas, fin_sims[k]),
-                        "noise_floor_Pa": sigma[k],
-                        "noise_nrmse": noise_n[k],
-                        "supply_Pa": lg.supply,
-                        "nrmse_heldout_calibrated": base_held.get(k),
-                        "nrmse_heldout_after": (chosen.heldout_per_log if chosen is not None else base_held).get(k),
-                    }
-                )
-            before = float(np.mean([p["nrmse_before"] for p in per_log]))
-            calib = float(np.mean([p["nrmse_calibrated"] for p in per_log]))
-            after = float(np.mean([p["nrmse_after"] for p in per_log]))
-            validation_logs = sorted(logs[k].name for k in (val_idx or (range(n) if folds else [])))
-            diag = Diagnosis(
-                chosen.effect if chosen is not None else verdict,
-                "",
-                ranking,
-                base_cand,
-                before,
-                calib,
-                after,
-                per_log,
-                windows,
-                dict(base_all.values),
-                final_model,
-                flags,
-                sorted(logs[k].name for k in fit_idx),
-                validation_logs,
-                {lg.name: s for lg, s in zip(logs, sigma)},
-                decision,
-                sim.n_sims,
-                verdict,
-                effects,
-                final_unc or base_unc,
-                [nom_sims[k] for k in back],
-                [cal_sims[k] for k in back],
-                [fin_sims[k] for k in back],
-                residual=residual,
-                closest=closest,
-            )
-            diag.explanation = explain(diag, final_params, logs)
-            return diag
+                diag.explanation = explain(diag, final_params, logs)
+                return diag
 
-        # the answer without the effect, for `diagnose` to give when it upholds a deferred veto (the same fits)
-        without = partial(answer, None, copy.deepcopy(decision)) if chosen is not None else None
-        return answer(chosen, decision), without
+            # the answer without the effect, for `diagnose` to give when it upholds a deferred veto (the same fits)
+            without = partial(answer, None, copy.deepcopy(decision)) if chosen is not None else None
+            return answer(chosen, decision), without
+
+        def name_other(effect: str) -> tuple[Diagnosis, AnswerWithout | None] | None:
+            """The stage answered with another validated candidate as its best (`diagnose`'s other first effects),
+            or None when the policy does not name it."""
+            return decide(next(r for r in ranking if r.effect == effect), only_if_named=True)
+
+        return (*cast(tuple[Diagnosis, AnswerWithout | None], decide(best)), name_other)
     finally:
         bar.close()
 

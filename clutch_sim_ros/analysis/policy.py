@@ -38,6 +38,9 @@ class EvidencePolicy:
     rival_veto_ratio: float = 1.0  # ... and below this factor (it reaches the held-out logs better): not named
     strength_lr: float = 3.841458820694124  # chi-square(1) 95 % quantile: the profile-likelihood test of the off value
     min_total_gain: float = 0.5  # the named effects together remove at least half the base's held-out excess ...
+    other_first_sigma: float = 5.0  # a greedy answer leaving this much unexplained held out: try other first effects
+    other_first_ratio: float = 1.3  # ... those whose held-out NRMSE in stage 1 came within this factor of the best
+    other_first_top: int = 2  # ... at most this many
 
     def worth_searching(self, excess_fit: float, noise_fit: float, later: bool = False) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named; `later`:
@@ -129,6 +132,24 @@ class EvidencePolicy:
         At 1.0 (strictly better), not tuned: seeds 55/72/73 had true effects at ratios 1.11-14.9, and the two
         effect-free false alarms of seed 74 that a 1.0 would clear sat at 0.08 and 0.56."""
         return excess_widened_heldout < self.rival_veto_ratio * excess_effect_heldout
+
+    def tries_other_first(self, rest_sigma: float, rest_unexplained: bool) -> bool:
+        """Greedy selection is fooled where the first effect named absorbs part of a second and leaves a rest no
+        single entry removes (fresh seed 86 case_003, a deadband + line: entrained air named first, 13 noise
+        sigmas left that neither the deadband nor the line then removed). Then the selection is run again from
+        the stage-1 runners-up. At 5 sigmas (2.5x the `unexplained` gate): on seeds 83-88 the pairs named in
+        full left 3.0-4.5 sigmas unexplained, the three greedy misses 7.4-13.4."""
+        return rest_unexplained and rest_sigma >= self.other_first_sigma
+
+    def other_first(self, validation_best: float, validation_other: float) -> bool:
+        """A stage-1 runner-up close enough to the winner on the held-out logs to start the selection from."""
+        return validation_other <= self.other_first_ratio * validation_best
+
+    def prefers_other_first(self, rest_sigma_greedy: float, rest_sigma_other: float) -> bool:
+        """The selection from another first effect leaves at most (1 - next_min_gain) of the greedy answer's
+        held-out excess power: it explains most of what the greedy order could not (the same share a further
+        effect below the first gate must remove)."""
+        return rest_sigma_other**2 <= (1.0 - self.next_min_gain) * rest_sigma_greedy**2
 
     def prefers_richer(self, dbic_richer_vs_simpler: float) -> bool:
         """Occam among nested candidates: the richer one leads only on very strong in-sample evidence."""

@@ -210,6 +210,29 @@ def test_a_second_effect_is_looked_for_once_the_first_leaves_the_residual_below_
     assert r["heldout_after"] < 0.5 * r["heldout_before"]
 
 
+def test_a_first_effect_that_absorbs_part_of_a_second_gives_way_to_a_runner_up(tmp_path):
+    """Fresh discovery seed 86's case_003 (a deadband + line): greedy selection named entrained air first (the
+    line's compliance), which left 13 noise sigmas held out that neither the deadband nor the line removed on top.
+    The selection is run again from the runner-up of stage 1, the line, and the deadband is then named on top;
+    that order leaves far less held out and is kept, the comparison in the report."""
+    r = _discovery_case("current_deadband+line_dynamics", 86000, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained"
+    assert set(r["predicted_effects"]) == {"current_deadband", "line_dynamics"}
+    other = r["decision"]["other_first"]
+    greedy, kept = other["tried"][0], next(t for t in other["tried"] if t["first"] == other["kept"])
+    assert greedy["first"] == "entrained_air" and other["kept"] == "line_dynamics"
+    assert kept["rest_sigma_heldout"] ** 2 <= (1 - DEFAULT_POLICY.next_min_gain) * greedy["rest_sigma_heldout"] ** 2
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_another_first_effect_is_tried_only_on_an_unexplained_rest_and_kept_only_when_clearly_better():
+    pol = DEFAULT_POLICY
+    assert pol.tries_other_first(13.4, True) and not pol.tries_other_first(13.4, False)
+    assert not pol.tries_other_first(4.5, True)  # 84_030, a dead time + seal friction named in full, left 4.5
+    assert pol.other_first(0.0340, 0.0386) and not pol.other_first(0.0081, 0.0142)  # 86_003's line; 86_013's lag
+    assert pol.prefers_other_first(13.4, 4.5) and not pol.prefers_other_first(4.5, 3.5)
+
+
 def test_below_the_first_gate_a_further_effect_must_remove_most_of_what_is_left():
     pol = DEFAULT_POLICY
     # 83_012, a true coil lag named: a dead time on top took 24 % of a 1.67-sigma rest with dBIC -34
