@@ -14,4 +14,4 @@ if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; 
 fi
 # the tests import the source tree: compile (or load) its numba caches once here, not in both test workers at once
 python -m clutch_sim_ros.core.warmup
-python -m pytest -n 2 --dist loadgroup -q "$@" test
+python -m pytest -n 2 --dist loadgroup -q --durations=20 "$@" test

@@ -393,7 +393,9 @@ def _widened(p: FitParam) -> FitParam:
 
 
 PUSH_BEYOND = 0.5  # the widened fit's second start: every pinned parameter this many widths beyond its bound
-GLOBAL_SCREEN = 256  # the out-of-range check's widened fit: quasi-random points screened over the widened box ...
+GLOBAL_SCREEN = (
+    256  # the widened base fit (rival, out-of-range check): quasi-random points screened over the widened box ...
+)
 GLOBAL_POLISH = 6  # ... and the best this many polished (besides the local starts)
 
 
@@ -405,7 +407,6 @@ def _widened_fit(
     base_fit: FitResult,
     nfev: int,
     global_search: bool = False,
-    also_from: FitResult | None = None,
 ) -> tuple[list[FitParam], FitResult]:
     """The base calibrated on the fit logs with every uncertain range widened (`_widened`): from the bounded
     fit, and from it with every parameter it left at a bound moved PUSH_BEYOND widths beyond that bound; the
@@ -414,8 +415,7 @@ def _widened_fit(
     weighed against (the candidates get grids and profile starts).
 
     `global_search` adds starts from all over the widened box (GLOBAL_SCREEN scrambled Sobol points with a
-    fixed seed, the best GLOBAL_POLISH polished) and `also_from` a fit already made (its z, widened units):
-    the widened box has several valleys and the local starts can end in the wrong one (seed 77 case_028,
+    fixed seed, the best GLOBAL_POLISH polished): the widened box has several valleys and the local starts can end in the wrong one (seed 77 case_028,
     effect-free, its base outside five ranges: 7.1 noise sigmas left from the local starts, 1.5 from the
     screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
     wide = [_widened(p) if p.effect is None else p for p in unc]  # (a reopened effect keeps its range)
@@ -431,8 +431,6 @@ def _widened_fit(
     if global_search:
         z0s += _screened_starts(sim, wide, nominal, fit_idx, GLOBAL_SCREEN, GLOBAL_POLISH)
     fits = [calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev) for z0 in z0s]
-    if also_from is not None:
-        fits.append(also_from)
     return wide, min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
 
 
@@ -789,15 +787,18 @@ def _other_first(
     greedy_without: AnswerWithout,
     name_other: NameOther,
 ) -> tuple[Selection[Diagnosis], AnswerWithout]:
-    """When the greedy selection leaves a rest that stands out and that no further entry removes, the
-    selection again from stage 1's close runners-up (`EvidencePolicy.tries_other_first`); the one that leaves
+    """When the greedy selection explains enough yet leaves a rest that stands out and that no further entry
+    removes, the selection again from stage 1's close runners-up (`EvidencePolicy.tries_other_first`); the one that leaves
     clearly least held out is kept. Each path passed every stage's policy on its own; the comparison is
     recorded in stage 1's decision (`other_first`) of the path kept."""
     policy = opt.policy
     first = greedy.named[0]
-    rest = _explains_enough(first, greedy.named[-1], policy)["rest_sigma"]
+    enough = _explains_enough(first, greedy.named[-1], policy)
+    rest = enough["rest_sigma"]
     nxt = greedy.stopped_by
-    if not policy.tries_other_first(rest, nxt is not None and nxt.verdict == "unexplained"):
+    # (only an answer that explains enough: one that does not is `unexplained` already, and other orders would
+    # search out the least bad combination of entries for physics the catalogue may not hold)
+    if not enough["explains"] or not policy.tries_other_first(rest, nxt is not None and nxt.verdict == "unexplained"):
         return greedy, greedy_without
     best_val = first.ranking[0].nrmse_validation if first.ranking else math.nan
     # (not a richer or simpler form of the first effect: the ranking already chose between nested ones by Occam)
@@ -1346,6 +1347,19 @@ def _search_one(
         )
         widened_once: list[tuple[list[FitParam], FitResult]] = []
 
+        def widened_base() -> tuple[list[FitParam], FitResult]:
+            """The base calibrated with its ranges widened, searched over the whole widened box: the rival of a
+            named effect and the out-of-range check of an `unexplained` answer alike, fitted once per stage. The
+            rival must be fitted as well as the effect it is weighed against: from the local starts alone it
+            ended in another valley (fresh seed 88 case_009, effect-free with four parameters beyond their ranges:
+            c_v at 1.83 for the rig's 2.27, 1.94x the excess of the air named; from the whole box 0.49x, vetoed;
+            seed 86 case_011's leak 1.08x -> 0.28x)."""
+            if not widened_once:
+                widened_once.append(
+                    _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev, global_search=True)
+                )
+            return widened_once[0]
+
         def decide(
             best: Candidate | None, only_if_named: bool = False
         ) -> tuple[Diagnosis, AnswerWithout | None] | None:
@@ -1402,17 +1416,13 @@ def _search_one(
                     later,
                 ):
                     chosen = best
-            widened: tuple[list[FitParam], FitResult] | None = None
             rival: dict[str, Any] = {}
             if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
                 # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
                 # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
                 # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on
                 # the final model of the selection)
-                if not widened_once:  # (the same widened fit whichever candidate it is weighed against)
-                    widened_once.append(_widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev))
-                widened = widened_once[0]
-                rival = _rival_check(widened, unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
+                rival = _rival_check(widened_base(), unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
                 decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
             vetoed = bool(rival.get("vetoes"))
             if vetoed and not defer_veto:
@@ -1475,16 +1485,7 @@ def _search_one(
                     # stated ranges? Then the answer is the base's parameters (flagged), not missing physics. A
                     # global search: a false "unexplained" would come from a valley the local starts missed
                     out_of_range = _out_of_range_check(
-                        _widened_fit(
-                            sim,
-                            unc,
-                            nominal,
-                            fit_idx,
-                            base_fit,
-                            opt.base_nfev,
-                            global_search=True,
-                            also_from=widened[1] if widened else None,
-                        ),
+                        widened_base(),
                         unc,
                         fit_idx,
                         base_fit,
