@@ -23,6 +23,10 @@ def _env(repo):
                 ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", AMENT_PREFIX_PATH=sys.prefix)
 
 
+# the tests on the one diagnosed case run in one test worker, so the module fixture is computed once
+ON_THE_CASE = pytest.mark.xdist_group("dead_time_case")
+
+
 @pytest.fixture(scope="module")
 def dead_time_case(tmp_path_factory):
     d = tmp_path_factory.mktemp("dead_time_case")
@@ -35,6 +39,7 @@ def dead_time_case(tmp_path_factory):
     return logs, json.load(open(rep)), str(rep), str(fitted), str(html)
 
 
+@ON_THE_CASE
 def test_diagnose_names_the_concealed_effect_and_improves_the_heldout_log(dead_time_case):
     logs, rep, *_ = dead_time_case
     assert rep["effect"] == "dead_time"
@@ -50,6 +55,7 @@ def test_diagnose_names_the_concealed_effect_and_improves_the_heldout_log(dead_t
     assert {w["log"] for w in rep["windows"]} <= {os.path.basename(p) for p in logs}
 
 
+@ON_THE_CASE
 def test_report_passes_the_contract_checker(dead_time_case, shared_dir, repo):
     logs, _, rep_path, _, _ = dead_time_case
     chk = os.path.join(shared_dir, "checks", "report_contract.py")
@@ -58,6 +64,7 @@ def test_report_passes_the_contract_checker(dead_time_case, shared_dir, repo):
     assert "report contract: OK" in out.stdout
 
 
+@ON_THE_CASE
 def test_fitted_yaml_resimulates_through_the_cli(dead_time_case, tmp_path, repo):
     logs, rep, _, fitted, _ = dead_time_case
     assert "dead_time" in load_config(fitted).effects
@@ -72,6 +79,7 @@ def test_fitted_yaml_resimulates_through_the_cli(dead_time_case, tmp_path, repo)
     assert e == pytest.approx(per_log[os.path.basename(logs[0])]["nrmse_after"], rel=1e-3, abs=1e-5)
 
 
+@ON_THE_CASE
 def test_html_report_has_before_after_plots(dead_time_case):
     *_, html = dead_time_case
     files = os.listdir(html)
@@ -233,6 +241,7 @@ def test_decision_accepts_small_heldout_gain_only_with_very_strong_insample_evid
     assert not evidenced(0.05, -134.0)        # the held-out log must still confirm it
 
 
+@ON_THE_CASE
 def test_report_lists_the_named_effects_with_confidence_intervals(dead_time_case):
     _, rep, *_ = dead_time_case
     assert rep["verdict"] == "explained"
@@ -308,6 +317,7 @@ def _contract_checker(repo):
     return mod
 
 
+@ON_THE_CASE
 def test_open_world_fields_pass_the_contract_checker(dead_time_case, repo):
     logs, rep, *_ = dead_time_case
     checker = _contract_checker(repo)
