@@ -65,17 +65,14 @@ def test_base_parameters_beyond_their_ranges_are_flagged_not_named_as_an_effect(
     assert "beyond the stated range" in d.explanation
 
 
-def _discovery_case(
-    effect: str, case_seed: int, out_dir: str, wide_base: bool, candidates: list[str] | None = None
-) -> dict:
-    """A benchmark case regenerated from its seed and diagnosed as the benchmark does (`candidates`: a smaller
-    catalogue, the entries that lead on that case, to keep the suite fast)."""
+def _discovery_case(effect: str, case_seed: int, out_dir: str, wide_base: bool) -> dict:
+    """A benchmark case regenerated from its seed and diagnosed as the benchmark does."""
     from clutch_sim_ros.analysis.discovery import _programme_order, run_case
     from clutch_sim_ros.truth import generate_case
 
     generate_case(effect, case_seed, out_dir, wide_base=wide_base)
     logs = _programme_order(out_dir, sorted(f for f in os.listdir(out_dir) if f.endswith(".csv")))
-    return run_case(out_dir, logs, load_config(), jobs=2, candidates=candidates)[1]
+    return run_case(out_dir, logs, load_config(), jobs=2)[1]
 
 
 def test_a_base_beyond_its_ranges_that_beats_the_effect_held_out_vetoes_it(tmp_path):
@@ -219,9 +216,8 @@ def test_a_first_effect_that_absorbs_part_of_a_second_gives_way_to_a_runner_up(t
     line's compliance), which left 13 noise sigmas held out that neither the deadband nor the line removed on top.
     The selection is run again from the runner-up of stage 1, the line, and the deadband is then named on top;
     that order leaves far less held out and is kept, the comparison in the report."""
-    # the catalogue's leaders on this case (stage 1: air, line, coil, deadband; after the air: seal friction)
-    leaders = ["entrained_air", "line_dynamics", "coil_dynamics", "current_deadband", "seal_friction", "dead_time"]
-    r = _discovery_case("current_deadband+line_dynamics", 86000, str(tmp_path / "case"), False, leaders)
+    # (the whole catalogue, as the benchmark ran it: with six entries only, a dead time was named on top as well)
+    r = _discovery_case("current_deadband+line_dynamics", 86000, str(tmp_path / "case"), wide_base=False)
     assert r["verdict"] == "explained"
     assert set(r["predicted_effects"]) == {"current_deadband", "line_dynamics"}
     other = r["decision"]["other_first"]
