@@ -393,9 +393,7 @@ def _widened(p: FitParam) -> FitParam:
 
 
 PUSH_BEYOND = 0.5  # the widened fit's second start: every pinned parameter this many widths beyond its bound
-GLOBAL_SCREEN = (
-    256  # the widened base fit (rival, out-of-range check): quasi-random points screened over the widened box ...
-)
+GLOBAL_SCREEN = 256  # the widened base fit: quasi-random points screened over the widened box ...
 GLOBAL_POLISH = 6  # ... and the best this many polished (besides the local starts)
 
 
@@ -415,9 +413,9 @@ def _widened_fit(
     weighed against (the candidates get grids and profile starts).
 
     `global_search` adds starts from all over the widened box (GLOBAL_SCREEN scrambled Sobol points with a
-    fixed seed, the best GLOBAL_POLISH polished): the widened box has several valleys and the local starts can end in the wrong one (seed 77 case_028,
-    effect-free, its base outside five ranges: 7.1 noise sigmas left from the local starts, 1.5 from the
-    screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
+    fixed seed, the best GLOBAL_POLISH polished): the widened box has several valleys and the local starts
+    can end in the wrong one (seed 77 case_028, effect-free, its base outside five ranges: 7.1 noise sigmas
+    left from the local starts, 1.5 from the screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
     wide = [_widened(p) if p.effect is None else p for p in unc]  # (a reopened effect keeps its range)
     at = {f["parameter"]: f["bound"] for f in bound_flags(base_fit)}
     starts, pushed = [], []
@@ -788,8 +786,8 @@ def _other_first(
     name_other: NameOther,
 ) -> tuple[Selection[Diagnosis], AnswerWithout]:
     """When the greedy selection explains enough yet leaves a rest that stands out and that no further entry
-    removes, the selection again from stage 1's close runners-up (`EvidencePolicy.tries_other_first`); the one that leaves
-    clearly least held out is kept. Each path passed every stage's policy on its own; the comparison is
+    removes, the selection again from stage 1's close runners-up (`EvidencePolicy.tries_other_first`); the
+    one that leaves clearly least held out is kept. Each path passed every stage's policy on its own; the comparison is
     recorded in stage 1's decision (`other_first`) of the path kept."""
     policy = opt.policy
     first = greedy.named[0]
