@@ -22,6 +22,8 @@ sys.path.insert(0, REPO)
 BEGIN, END = "<!-- discovery-table -->", "<!-- /discovery-table -->"
 ROWS = [("single", "top1", "single effect: top-1", ">= 95 %"),
         ("pair", "both_named", "two effects: both named", ">= 80 %"),
+        ("pair", "both_named_or_look_alike",
+         "two effects: both named, or one as a look-alike the report gives (not the target)", "-"),
         ("pair", "at_least_one", "two effects: at least one named", ">= 95 %"),
         ("single", "wrong_names", "single effect: named an effect the rig does not have", "-"),
         ("pair", "wrong_names", "two effects: named an effect the rig does not have", "-"),
@@ -48,7 +50,8 @@ def table(runs: list[dict]) -> str:
         cells = []
         for _, kinds in cols:
             row = kinds.get(kind)
-            cells.append("-" if row is None else f"{row[key]}/{row['n']} ({100 * row[key] / row['n']:.0f} %)")
+            cells.append("-" if row is None or key not in row
+                         else f"{row[key]}/{row['n']} ({100 * row[key] / row['n']:.0f} %)")
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {target} |")
     cells = []
     for _, kinds in cols:
@@ -59,6 +62,9 @@ def table(runs: list[dict]) -> str:
     times = [max(r["median_runtime_s"] for r in kinds.values()) for _, kinds in cols]
     lines.append("| median diagnosis time per case (worst kind) | " + " | ".join(f"{t:.0f} s" for t in times)
                  + " | <= 120 s |")
+    over = [(sum(r.get("over_120_s", 0) for r in kinds.values()), max(r.get("max_runtime_s", 0.0) for r in kinds.values()))
+            for _, kinds in cols]
+    lines.append("| cases over 120 s (slowest) | " + " | ".join(f"{n} ({t:.0f} s)" for n, t in over) + " | none |")
     return "\n".join(lines)
 
 

@@ -43,3 +43,15 @@ def shared_dir() -> str:
     if not os.path.isdir(SHARED):
         pytest.skip("../shared not present")
     return SHARED
+
+
+def pytest_collection_modifyitems(items):
+    """Tests that share a module-scoped fixture of their module run in one xdist worker (--dist loadgroup), so
+    the fixture is computed once, not once per worker (a diagnosis or a lesson takes minutes)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is not None:
+            continue
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs.values() if info is not None else ()
+        if any(fd[-1].scope == "module" and fd[-1].baseid == item.parent.nodeid for fd in defs if fd):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))

@@ -724,9 +724,28 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         if nxt.verdict == "unexplained":
             first.decision["rest_unexplained"] = _rest_unexplained(nxt, enough)
     if len(sel.named) > 1:
-        return _combine(config, logs, sel.named, opt)
+        return _with_look_alikes(_combine(config, logs, sel.named, opt))
     first.explanation += _partial_answer(first.decision)
-    return first
+    return _with_look_alikes(first)
+
+
+def _with_look_alikes(d: Diagnosis) -> Diagnosis:
+    """Each named effect's catalogue look-alikes (Effect.look_alikes: effects that leave the same logs as it, or
+    as a part of it), in its REPORT entry and in the explanation: the answer names one, the logs allow either."""
+    named = {e["effect"] for e in d.effects}
+    for e in d.effects:
+        effect = get_effect(e["effect"])
+        found = effect.look_alikes(e["params"], e.get("uncertainty", {}))
+        alikes = {other: found[other] for other in found if other not in named}
+        e["look_alikes"] = [{"effect": other, "params": vals, "why": why} for other, (vals, why) in alikes.items()]
+        for other, (vals, why) in alikes.items():
+            units = {p.name: p.unit for p in get_effect(other).params}
+            shown = ", ".join(f"{k} = {_fmt_value(v, units.get(k, ''))}" for k, v in vals.items())
+            d.explanation += (
+                f" These logs cannot tell the {effect.title} ({e['effect']}) from a {get_effect(other).title} "
+                f"({other}, {shown}): {why}; the answer names one, the rig may hold either or both."
+            )
+    return d
 
 
 AnswerWithout = Callable[[dict[str, str]], Diagnosis]  # a stage's answer without its effect, given why
@@ -1704,7 +1723,8 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         ),
         None,
     )
-    if richer is not None:
+    # (unless the effect gives that one as its look-alike: _with_look_alikes says so then)
+    if richer is not None and richer.effect not in get_effect(d.effect).look_alikes(final_params, {}):
         fixed = ", ".join(f"{k} = {v:g}" for k, v in get_effect(richer.effect).nests[d.effect].items())
         s += (
             f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "

@@ -51,6 +51,7 @@ class CaseResult:
     verdict: str = ""
     base_flags: list[str] | None = None  # base parameters the calibration left at a range limit
     widened_flags: list[str] | None = None  # base parameters a widened calibration moved beyond their ranges
+    look_alikes: list[str] | None = None  # effects the report says leave the same logs as a named one
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -99,6 +100,7 @@ def run_case(
         "base_validation": d.base.nrmse_validation,
         "verdict": d.verdict,
         "predicted_effects": [e["effect"] for e in d.effects],
+        "look_alikes": sorted({a["effect"] for e in d.effects for a in e.get("look_alikes", [])}),
         "base_flags": [f["parameter"] for f in d.flags if f["stage"] == "base calibration"],
         "widened_flags": [f["parameter"] for f in d.flags if f["stage"] == "widened base calibration"],
     }
@@ -224,6 +226,8 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
             "named": len(named),
             "heldout_improved_when_named": (sum(r.heldout_after < r.heldout_before for r in named), len(named)),
             "median_runtime_s": float(np.median([r.runtime_s for r in rs])),
+            "max_runtime_s": float(np.max([r.runtime_s for r in rs])),
+            "over_120_s": sum(r.runtime_s > 120.0 for r in rs),
         }
         if kind in ("single", "pair"):
             # a name the rig does not have, beside the true ones or instead of them: one more thing to check
@@ -232,6 +236,11 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
             row["top1"] = sum(r.predicted == r.truth for r in rs)
         elif kind == "pair":
             row["both_named"] = sum(set(r.truth_effects or []) <= set(_named(r)) for r in rs)
+            # not the target: both named, or one of them as a look-alike the report gives for a named effect
+            # (a dead time beside a sensor latency on pressure-only logs)
+            row["both_named_or_look_alike"] = sum(
+                set(r.truth_effects or []) <= set(_named(r)) | set(r.look_alikes or []) for r in rs
+            )
             row["at_least_one"] = sum(bool(set(r.truth_effects or []) & set(_named(r))) for r in rs)
         elif kind == "out-of-catalogue":
             row["no_catalogue_name"] = sum(not _named(r) for r in rs)

@@ -337,21 +337,24 @@ def test_a_small_gain_on_a_residual_that_still_stands_far_out_is_not_an_explanat
 def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
     from clutch_sim_ros.analysis.discovery import CaseResult, per_kind, summarise
 
-    def case(kind, truth, named, before=0.02, after=0.01, verdict=None):
+    def case(kind, truth, named, before=0.02, after=0.01, verdict=None, alikes=None, runtime=10.0):
         concealed = [] if truth == "none" else truth.split("+")
         pred = named[0] if named else (verdict or "none")
-        return CaseResult("c", truth, pred, "h.csv", 0.05, before, after, 0.0, 0.0, 10.0, "", {}, {}, kind=kind,
+        return CaseResult("c", truth, pred, "h.csv", 0.05, before, after, 0.0, 0.0, runtime, "", {}, {}, kind=kind,
                           truth_effects=concealed, predicted_effects=named,
-                          verdict=verdict or ("explained" if named else "none"))
+                          verdict=verdict or ("explained" if named else "none"), look_alikes=alikes)
 
     res = [case("single", "leakage", ["leakage"]), case("single", "dead_time", ["sensor_lag"]),
            case("pair", "dead_time+leakage", ["leakage", "dead_time"]), case("pair", "dead_time+leakage", ["leakage"]),
            case("pair", "dead_time+leakage", ["dead_time", "leakage", "supply_sag"]),
+           case("pair", "dead_time+sensor_lag", ["sensor_lag"], alikes=["dead_time"], runtime=150.0),
            case("out-of-catalogue", "sensor_resonance", [], verdict="unexplained"),
            case("out-of-catalogue", "sensor_resonance", ["line_dynamics"], after=0.03),
            case("effect-free", "none", []), case("effect-free", "none", [], verdict="unexplained")]
     k = per_kind(res)
-    assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 2 and k["pair"]["at_least_one"] == 3
+    assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 2 and k["pair"]["at_least_one"] == 4
+    assert k["pair"]["both_named_or_look_alike"] == 3  # the dead time as the sensor lag's look-alike
+    assert k["pair"]["over_120_s"] == 1 and k["pair"]["max_runtime_s"] == 150.0
     assert k["single"]["wrong_names"] == 1 and k["pair"]["wrong_names"] == 1  # sensor_lag; the third, supply_sag
     assert k["out-of-catalogue"]["no_catalogue_name"] == 1 and k["out-of-catalogue"]["unexplained"] == 1
     assert k["effect-free"]["false_alarms"] == 1                      # an `unexplained` there is an alarm too
@@ -365,8 +368,10 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
                           str(doc)], capture_output=True, text=True, env=_env(repo))
     assert out.returncode == 0, out.stderr
     text = doc.read_text()
-    assert "old" not in text and "| two effects: both named | 2/3 (67 %) | >= 80 % |" in text
-    assert "| two effects: named an effect the rig does not have | 1/3 (33 %) | - |" in text
+    assert "old" not in text and "| two effects: both named | 2/4 (50 %) | >= 80 % |" in text
+    assert "| two effects: both named, or one as a look-alike the report gives (not the target) | 3/4 (75 %) | - |" in text
+    assert "| two effects: named an effect the rig does not have | 1/4 (25 %) | - |" in text
+    assert "| cases over 120 s (slowest) | 1 (150 s) | none |" in text
     assert text.startswith("a\n") and text.endswith("b\n")
 
 
@@ -413,3 +418,14 @@ def test_an_answer_that_leaves_an_unexplained_rest_says_it_is_partial():
     assert "partial" in text and "13.4 noise sigmas" in text and "hysteresis, lag" in text
     assert "closest: seal_friction removing 3 %" in text
     assert _partial_answer({}) == ""  # nothing left unexplained: no such sentence
+
+
+@ON_THE_CASE
+def test_a_named_dead_time_gives_the_sensor_latency_it_cannot_be_told_from(dead_time_case):
+    _, rep, *_ = dead_time_case
+    (dead,) = [e for e in rep["effects"] if e["effect"] == "dead_time"]
+    (alike,) = dead["look_alikes"]
+    assert alike["effect"] == "sensor_lag" and alike["params"]["lag_share"] == 0.0
+    assert alike["params"]["latency_sensor_s"] == pytest.approx(dead["params"]["delay_s"], rel=1e-9)
+    assert "cannot tell the command dead time (dead_time) from a pressure-sensor lag (sensor_lag" in rep["explanation"]
+    assert "is the same model on these logs" not in rep["explanation"]  # said once, not twice

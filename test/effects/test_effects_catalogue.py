@@ -234,3 +234,43 @@ def test_dead_time_response_is_smooth_in_the_delay(cfg, step_inputs):
     assert step_half == pytest.approx(step_full / 2, rel=0.1)   # first order in the delay, no jump
     whole = _run(cfg, step_inputs, "dead_time", {"delay_s": 0.009})
     np.testing.assert_allclose(whole.p_clutch[9:], Plant(cfg).simulate(step_inputs).p_clutch[:-9], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "eid, values",
+    [
+        ("dead_time", {"delay_s": 0.0063}),  # a sub-sample part too
+        ("sensor_lag", {"latency_sensor_s": 0.009, "lag_share": 0.3}),
+    ],
+)
+def test_a_look_alike_leaves_the_same_log(cfg, step_inputs, eid, values):
+    """Effect.look_alikes: the look-alike in place of the effect (or of its part) gives the same pressure log;
+    the report's "these logs cannot tell ... apart" rests on that."""
+    eff = get_effect(eid)
+    alikes = eff.look_alikes(values, {"lag_share": {"ci95_reaches_max": False}})
+    assert alikes, eid
+    ref = _run(cfg, step_inputs, eid, values).p_clutch
+    for other, (vals, why) in alikes.items():
+        assert "tell them apart" in why
+        if eid == "sensor_lag":  # the transport part is the dead time; the lag part stays a sensor lag
+            tau, _ = eff.split(values)
+            swapped = {other: vals, eid: {"latency_sensor_s": tau, "lag_share": 1.0}}
+        else:
+            swapped = {other: vals}
+        alt = Plant(cfg.with_effects(swapped)).simulate(step_inputs).p_clutch
+        np.testing.assert_allclose(alt, ref, rtol=0, atol=2.0)  # Pa, of a 10 bar step
+        # and a look-alike of another size does not: the check can fail
+        off = {k: {n: 0.6 * v if n != "lag_share" else v for n, v in d.items()} for k, d in swapped.items()}
+        worse = Plant(cfg.with_effects(off)).simulate(step_inputs).p_clutch
+        assert np.max(np.abs(worse - ref)) > 0.1 * BAR
+
+
+def test_a_transport_part_the_fit_cannot_tell_from_zero_has_no_look_alike():
+    lag = get_effect("sensor_lag")
+    vals = {"latency_sensor_s": 0.009, "lag_share": 0.9}
+    assert lag.look_alikes(vals, {"lag_share": {"ci95_reaches_max": True}}) == {}
+    assert lag.look_alikes(vals, {}) == {}  # no interval: not offered
+    assert lag.look_alikes({"latency_sensor_s": 0.009, "lag_share": 1.0}, {"lag_share": {"ci95_reaches_max": False}}) == {}
+    assert set(lag.look_alikes(vals, {"lag_share": {"ci95_reaches_max": False}})) == {"dead_time"}
+    assert all(get_effect(e).look_alikes(get_effect(e).defaults(), {}) == {} for e in REQUIRED
+               if e not in ("dead_time", "sensor_lag"))

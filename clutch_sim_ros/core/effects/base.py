@@ -28,6 +28,9 @@ Implementer contract:
 6. `nests` names simpler catalogue effects this one reproduces with some of its parameters fixed (a sensor
    lag with no lag share is a pure delay, i.e. a dead time): the diagnosis then prefers the simpler one
    unless the extra freedom is very strongly evidenced.
+7. `look_alikes(values, uncertainty)` names other catalogue effects that leave the same logs as this one, or as
+   a part of it, with their equivalent values and why (a command dead time and a pure sensor latency, for a
+   time-invariant plant seen through its pressure only): the report then says the logs cannot tell them apart.
 """
 
 from __future__ import annotations
@@ -115,6 +118,14 @@ class Effect:
     def reduce_to(self, simpler: str, values: Mapping[str, float]) -> dict[str, float]:
         """The `nests` effect `simpler`'s values equivalent to these values with the nesting ones fixed."""
         raise KeyError(simpler)
+
+    def look_alikes(
+        self, values: Mapping[str, float], uncertainty: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, tuple[dict[str, float], str]]:
+        """Catalogue effects that leave the same logs as these fitted values (or as a part of them): effect id ->
+        (its equivalent values, why). `uncertainty` holds the fit's per-parameter intervals (ci95_reaches_min /
+        _max), so that a part the fit cannot tell from zero is not offered. None by default."""
+        return {}
 
     def describe(self, values: Mapping[str, float]) -> str:
         return ", ".join(f"{p.name} = {values.get(p.name, p.default):.4g} {p.unit}" for p in self.params)

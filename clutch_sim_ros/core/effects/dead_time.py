@@ -19,12 +19,19 @@ opposite-sign spikes at every edge (derivative-shaped), zero in steady holds.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
 from ._discrete import DelayStream, Stream, delay
 from .base import Effect, EffectParam
+
+#: why a delay of the command and a delay of the pressure reading are one answer on these logs
+SAME_DELAY = (
+    "the plant is time-invariant and the logs hold only the commanded current and the pressure, so a delayed "
+    "command and a delayed pressure reading leave the same logs (a log of the driven valve current would tell "
+    "them apart)"
+)
 
 
 class DeadTime(Effect):
@@ -43,6 +50,11 @@ class DeadTime(Effect):
     def transform_output(self, values: Mapping[str, float], t: np.ndarray, pressure: np.ndarray) -> np.ndarray:
         _, rest = _split(t, float(values["delay_s"]))
         return delay(t, pressure, rest)
+
+    def look_alikes(
+        self, values: Mapping[str, float], uncertainty: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, tuple[dict[str, float], str]]:
+        return {"sensor_lag": ({"latency_sensor_s": float(values["delay_s"]), "lag_share": 0.0}, SAME_DELAY)}
 
     # streams: the node steps on a uniform grid, so the split is the offline one at the step size
     def input_stream(self, values: Mapping[str, float]) -> Stream:

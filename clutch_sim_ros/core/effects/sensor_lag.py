@@ -19,12 +19,13 @@ plant's own fast features (the stroke knee, the overshoot peak is lower).
 
 from __future__ import annotations
 
-from typing import ClassVar, Mapping
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
 from ._discrete import Chain, DelayStream, LagStream, Stream, delay, first_order_lag
 from .base import Effect, EffectParam
+from .dead_time import SAME_DELAY
 
 
 class SensorLag(Effect):
@@ -59,6 +60,21 @@ class SensorLag(Effect):
         if simpler != "dead_time":
             raise KeyError(simpler)
         return {"delay_s": float(values["latency_sensor_s"])}
+
+    def look_alikes(
+        self, values: Mapping[str, float], uncertainty: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, tuple[dict[str, float], str]]:
+        """Its transport part is a command dead time on these logs, when the fit tells that part from zero
+        (the lag share's interval does not reach 1)."""
+        tau, late = self.split(values)
+        if late <= 0.0 or uncertainty.get("lag_share", {}).get("ci95_reaches_max", True):
+            return {}
+        return {
+            "dead_time": (
+                {"delay_s": late},
+                f"its {late * 1e3:.3g} ms transport part is a delayed pressure reading; {SAME_DELAY}",
+            )
+        }
 
     def describe(self, values: Mapping[str, float]) -> str:
         tau, late = self.split(values)
