@@ -49,6 +49,7 @@ __all__ = ["ValvePlantNode", "main"]
 
 SAFE_CURRENT_A = 0.0  # the wet clutch's rest command (every plant: its command inputs' rest values)
 SUBSCRIBER_SETTLE_S = 1.0  # wall time to let matched readers also match the writer before the first step
+END_LINGER_S = 0.5  # wall time the node stays up after its last step, so the last samples leave
 STALL_TOPIC = "/clutch/test/stall"  # stall_injection only
 STEAL_SAMPLE_EVERY = 100  # steps between two reads of /proc/stat (the start of a stall's steal window)
 STALL_REPORT_S = 0.01  # stalls this long are logged and published at once; every stall is counted
@@ -584,6 +585,12 @@ class ValvePlantNode(Node):
                 t_sent = time.perf_counter()
             if self.step_index % diag_every == 0:
                 self.publish_diagnostics()
+        # the middleware sends samples from its own thread (asynchronous publishing): a node destroyed right
+        # after its last publish can take that sample with it (fresh-clone CI: a monitor got p_cyl up to
+        # 0.599 s of 0.6 s), so it stays up a little before it exits
+        linger = time.monotonic() + END_LINGER_S
+        while not self._stop and running(self) and time.monotonic() < linger:
+            ex.spin_once(timeout_sec=0.05)
 
 
 def main(args: Sequence[str] | None = None) -> int:
