@@ -94,6 +94,9 @@ class DiagnoseOptions:
     progress: bool = True
     uncertain: Sequence[str] | None = None  # restrict the calibrated parameters (default: all uncertain)
     max_effects: int = 3  # forward selection: name at most this many effects
+    # an unexplained answer first checks whether the base beyond its ranges reaches the logs (a global search,
+    # the costliest part of a stage); off for the stops of `_other_first`'s orders, whose verdict it cannot change
+    check_out_of_range: bool = True
     policy: EvidencePolicy = field(default_factory=EvidencePolicy)  # when an effect is named (analysis/policy.py)
 
 
@@ -828,12 +831,17 @@ def _other_first(
     ][: policy.other_first_top]
     tried = [{"first": first.effect, "named": [d.effect for d in greedy.named], "rest_sigma_heldout": rest}]
     kept, kept_without, kept_rest = greedy, greedy_without, rest
+    # each other order searched for at most other_first_effects, and its stop's verdict is not refined by the
+    # out-of-range search (a verdict after the last named effect changes neither what it names nor what it
+    # leaves): a bounded cost per order (fresh seeds 89/91: 89_027 149 s, 91_022 156 s, their third searches and
+    # out-of-range searches 40-80 s of it)
+    other_opt = replace(opt, max_effects=min(opt.max_effects, policy.other_first_effects), check_out_of_range=False)
     for effect in others:
         stage1 = name_other(effect)
         if stage1 is None:  # the policy does not name it as the first effect
             tried.append({"first": effect, "named": [], "rest_sigma_heldout": None})
             continue
-        sel, without, _ = _select(config, logs, opt, first_stage=stage1)
+        sel, without, _ = _select(config, logs, other_opt, first_stage=stage1)
         r = _explains_enough(sel.named[0], sel.named[-1], policy)["rest_sigma"]
         tried.append({"first": effect, "named": [d.effect for d in sel.named], "rest_sigma_heldout": r})
         if policy.prefers_other_first(kept_rest, r):
@@ -845,7 +853,7 @@ def _other_first(
         "rule": f"a greedy answer leaving >= {policy.other_first_sigma:g} noise sigmas unexplained held out is "
         f"searched again from each stage-1 runner-up within {policy.other_first_ratio:g}x of the best's held-out "
         f"NRMSE (at most {policy.other_first_top}, none a nested form of it, in ranking order until one leaves <= "
-        f"{policy.unexplained_sigma:g} sigmas); another order is kept when it leaves <= "
+        f"{policy.unexplained_sigma:g} sigmas), each for at most {policy.other_first_effects} effects; another order is kept when it leaves <= "
         f"{100 * (1 - policy.next_min_gain):.0f} % of the excess power the greedy one leaves",
         "tried": tried,
         "kept": kept_first.effect,
@@ -1497,7 +1505,9 @@ def _search_one(
                 )
                 verdict = "explained" if chosen is not None else "unexplained" if stands_out else "none"
                 out_of_range: dict[str, Any] = {}
-                if verdict == "unexplained":
+                if verdict == "unexplained" and not opt.check_out_of_range:
+                    decision["out_of_range"] = {"searched": False, "explains": False}
+                elif verdict == "unexplained":
                     # before answering "unexplained": could the base reach the logs with its parameters beyond their
                     # stated ranges? Then the answer is the base's parameters (flagged), not missing physics. A
                     # global search: a false "unexplained" would come from a valley the local starts missed

@@ -41,6 +41,7 @@ class EvidencePolicy:
     other_first_sigma: float = 5.0  # a greedy answer leaving this much unexplained held out: try other first effects
     other_first_ratio: float = 1.3  # ... those whose held-out NRMSE in stage 1 came within this factor of the best
     other_first_top: int = 2  # ... at most this many
+    other_first_effects: int = 2  # ... each order searched for at most this many effects (a bounded cost per order)
 
     def worth_searching(self, excess_fit: float, noise_fit: float, later: bool = False) -> bool:
         """The model's in-sample error stands far enough out of the noise for an effect to be named; `later`:

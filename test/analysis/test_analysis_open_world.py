@@ -224,6 +224,9 @@ def test_a_first_effect_that_absorbs_part_of_a_second_gives_way_to_a_runner_up(t
     greedy, kept = other["tried"][0], next(t for t in other["tried"] if t["first"] == other["kept"])
     assert greedy["first"] == "entrained_air" and other["kept"] == "line_dynamics"
     assert kept["rest_sigma_heldout"] ** 2 <= (1 - DEFAULT_POLICY.next_min_gain) * greedy["rest_sigma_heldout"] ** 2
+    # another order is searched for at most other_first_effects (a bounded cost), and the rule says so
+    assert all(len(t["named"]) <= DEFAULT_POLICY.other_first_effects for t in other["tried"][1:])
+    assert f"at most {DEFAULT_POLICY.other_first_effects} effects" in other["rule"]
     assert r["heldout_after"] < 0.5 * r["heldout_before"]
 
 
