@@ -95,7 +95,8 @@ class DiagnoseOptions:
     uncertain: Sequence[str] | None = None  # restrict the calibrated parameters (default: all uncertain)
     max_effects: int = 3  # forward selection: name at most this many effects
     # an unexplained answer first checks whether the base beyond its ranges reaches the logs (a global search,
-    # the costliest part of a stage); off for the stops of `_other_first`'s orders, whose verdict it cannot change
+    # the costliest part of a stage); off for the stops of `_other_first`'s orders: it can turn their stop's
+    # `unexplained` into `none`, but not change what the order names or leaves
     check_out_of_range: bool = True
     policy: EvidencePolicy = field(default_factory=EvidencePolicy)  # when an effect is named (analysis/policy.py)
 
@@ -833,8 +834,8 @@ def _other_first(
     kept, kept_without, kept_rest = greedy, greedy_without, rest
     # each other order searched for at most other_first_effects, and its stop's verdict is not refined by the
     # out-of-range search (a verdict after the last named effect changes neither what it names nor what it
-    # leaves): a bounded cost per order (fresh seeds 89/91: 89_027 149 s, 91_022 156 s, their third searches and
-    # out-of-range searches 40-80 s of it)
+    # leaves): a bounded cost per order (91_022 187 -> 142 s side by side; 89_027 stays at ~169 s, its time in two
+    # second-stage rival fits)
     other_opt = replace(opt, max_effects=min(opt.max_effects, policy.other_first_effects), check_out_of_range=False)
     for effect in others:
         stage1 = name_other(effect)
