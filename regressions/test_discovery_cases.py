@@ -1,0 +1,107 @@
+"""Decisions pinned on benchmark cases (issue 14): each test regenerates one `clutch-sim benchmark-discovery` case
+from its seed and diagnoses it as the benchmark does (the whole catalogue, three logs, leave one log out). Each takes
+1-4 minutes, so they are a tier of their own, outside the suite run often: `bash scripts/regressions.sh`, which CI
+runs after `bash scripts/test.sh`."""
+import json
+import os
+
+from clutch_sim_ros.analysis.diagnose import DEFAULT_POLICY
+from clutch_sim_ros.core.params import load_config
+
+
+def _discovery_case(effect: str, case_seed: int, out_dir: str, wide_base: bool) -> dict:
+    """A benchmark case regenerated from its seed and diagnosed as the benchmark does."""
+    from clutch_sim_ros.analysis.discovery import _programme_order, run_case
+    from clutch_sim_ros.truth import generate_case
+
+    generate_case(effect, case_seed, out_dir, wide_base=wide_base)
+    logs = _programme_order(out_dir, sorted(f for f in os.listdir(out_dir) if f.endswith(".csv")))
+    return run_case(out_dir, logs, load_config(), jobs=2)[1]
+
+
+def test_a_base_beyond_its_ranges_that_beats_the_effect_held_out_vetoes_it(tmp_path):
+    """Discovery seed 72's effect-free case_006 (base C_d, V_dead, k_pack drawn outside the calibration ranges):
+    the bounded base is pinned at its bounds and entrained_air passes every evidence gate, but the base refitted
+    with the ranges widened reaches the held-out logs better than the model with the effect (excess ratio < 1):
+    the effect is not named, the parameters beyond their ranges are flagged, and the report says why."""
+    fig = _discovery_case("none", 72001, str(tmp_path), wide_base=True)
+    riv = fig["decision"]["base_rival"]
+    assert riv["effect"] == "entrained_air" and riv["vetoes"] and riv["excess_ratio"] < riv["rival_veto_ratio"]
+    assert fig["predicted_effects"] == [] and fig["verdict"] in ("none", "unexplained")
+    assert fig["widened_flags"] and set(fig["widened_flags"]) <= set(riv["beyond"]) | {"C_d", "V_dead", "k_pack"}
+    assert "entrained_air came closest but is not named" in fig["explanation"] or fig["verdict"] == "unexplained"
+    assert "reaches the held-out logs better" in json.dumps(fig)
+
+
+def test_a_base_beyond_its_ranges_that_nearly_matches_the_effect_is_a_caveat(tmp_path):
+    """Discovery seed 73's case_020 (a concealed deadband + coil pair on an in-range base): the deadband is named;
+    the widened base comes within the rival ratio of it held out (a deadband is an F_0 offset on these logs) but
+    does not beat it, so the effect stays named with a caveat and the widened parameters flagged."""
+    fig = _discovery_case("current_deadband+coil_dynamics", 73005, str(tmp_path), wide_base=False)
+    riv = fig["decision"]["base_rival"]
+    assert fig["predicted_effects"][:1] == ["current_deadband"] and riv["effect"] == "current_deadband"
+    assert riv["rivals"] and not riv["vetoes"]
+    assert riv["rival_veto_ratio"] <= riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
+    assert set(fig["widened_flags"]) == set(riv["beyond"])
+    assert "Caveat: the base alone" in fig["explanation"] and "check those parameters" in fig["explanation"]
+
+
+def test_forward_selection_refits_the_effects_it_named_with_each_new_candidate(tmp_path):
+    """Fresh discovery seed 80's case_029 (a CAN dead time of 12.5 ms and a PI-driven coil of 6.7 ms on the
+    truth rig): the dead time, fitted alone, also takes the coil's lag; held at that value in the second
+    stage a coil on top of it removed nothing and the dead time was named alone. Refitted with each new
+    candidate (as stepwise regression re-estimates every term), both are named with their values."""
+    r = _discovery_case("dead_time+coil_dynamics", 80001, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained"
+    assert sorted(r["predicted_effects"]) == ["coil_dynamics", "dead_time"]
+    assert 0.010 < r["fitted"]["dead_time"]["delay_s"] < 0.017
+    assert 0.003 < r["fitted"]["coil_dynamics"]["tau_coil_s"] < 0.010
+    stage2 = r["decision"]["stages"][1]
+    assert stage2["best"] == "coil_dynamics" and stage2["gain"] > 0.5
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_named_effects_that_leave_most_of_the_residual_far_out_are_no_answer(tmp_path):
+    """Fresh discovery seed 82's case_014 (a 31 Hz sensor-line resonance, in no catalogue): a dead time passed
+    the step's gate (27 % of the held-out excess removed, dBIC -224) and left 8.2 noise sigmas; nothing more
+    was found. The answer is `unexplained`, the dead time closest with why it is not named."""
+    r = _discovery_case("sensor_resonance", 82001, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "unexplained" and r["predicted_effects"] == []
+    enough = r["decision"]["explains_enough"]
+    assert not enough["explains"] and enough["named"] == ["dead_time"]
+    assert enough["total_gain"] < 0.5 and enough["rest_sigma"] > 2.0
+    assert "dead_time (the model with dead_time removes only" in r["explanation"]
+    assert "oscillation" in r["explanation"]
+
+
+def test_a_second_effect_is_looked_for_once_the_first_leaves_the_residual_below_the_first_gate(tmp_path):
+    """Fresh discovery seed 84's case_020 (a dead time + entrained air): the first stage named a sensor lag
+    (the dead time's equal on these logs), which left 1.8 noise sigmas in the fit logs, under the 2 needed to
+    name a first effect, so the search stopped there. A further effect is looked for down to 1.5 sigmas, and
+    the air, removing most of what was left held out, is named on top."""
+    r = _discovery_case("dead_time+entrained_air", 84005, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained" and "entrained_air" in r["predicted_effects"]
+    stage2 = r["decision"]["stages"][1]
+    sigma = stage2["base_excess_fit_nrmse"] / stage2["noise_fit_nrmse"]
+    assert stage2["name_sigma"] == DEFAULT_POLICY.next_sigma and DEFAULT_POLICY.next_sigma < sigma < 2.0
+    assert stage2["best"] == "entrained_air" and stage2["gain"] >= DEFAULT_POLICY.next_min_gain
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_a_first_effect_that_absorbs_part_of_a_second_gives_way_to_a_runner_up(tmp_path):
+    """Fresh discovery seed 86's case_003 (a deadband + line): greedy selection named entrained air first (the
+    line's compliance), which left 13 noise sigmas held out that neither the deadband nor the line removed on top.
+    The selection is run again from the runner-up of stage 1, the line, and the deadband is then named on top;
+    that order leaves far less held out and is kept, the comparison in the report."""
+    # (the whole catalogue, as the benchmark ran it: with six entries only, a dead time was named on top as well)
+    r = _discovery_case("current_deadband+line_dynamics", 86000, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained"
+    assert set(r["predicted_effects"]) == {"current_deadband", "line_dynamics"}
+    other = r["decision"]["other_first"]
+    greedy, kept = other["tried"][0], next(t for t in other["tried"] if t["first"] == other["kept"])
+    assert greedy["first"] == "entrained_air" and other["kept"] == "line_dynamics"
+    assert kept["rest_sigma_heldout"] ** 2 <= (1 - DEFAULT_POLICY.next_min_gain) * greedy["rest_sigma_heldout"] ** 2
+    # another order is searched for at most other_first_effects (a bounded cost), and the rule says so
+    assert all(len(t["named"]) <= DEFAULT_POLICY.other_first_effects for t in other["tried"][1:])
+    assert f"at most {DEFAULT_POLICY.other_first_effects} effects" in other["rule"]
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]
