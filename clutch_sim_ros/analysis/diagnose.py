@@ -95,8 +95,9 @@ class DiagnoseOptions:
     uncertain: Sequence[str] | None = None  # restrict the calibrated parameters (default: all uncertain)
     max_effects: int = 3  # forward selection: name at most this many effects
     # an unexplained answer first checks whether the base beyond its ranges reaches the logs (a global search,
-    # the costliest part of a stage); off for the stops of `_other_first`'s orders: it can turn their stop's
-    # `unexplained` into `none`, but not change what the order names or leaves
+    # the costliest part of a stage); off for the stops of `_other_first`'s orders, and for a greedy stop whose
+    # verdict decides nothing but the "may be partial" sentence (`_stop_verdict_decides`): there it can turn the
+    # stop's `unexplained` into `none`, but not change what the answer names or leaves
     check_out_of_range: bool = True
     policy: EvidencePolicy = field(default_factory=EvidencePolicy)  # when an effect is named (analysis/policy.py)
 
@@ -726,7 +727,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
             "next_search", {"verdict": nxt.verdict, **{k: v for k, v in nxt.decision.items() if k != "rule"}}
         )
         if nxt.verdict == "unexplained":
-            first.decision["rest_unexplained"] = _rest_unexplained(nxt, enough)
+            first.decision["rest_unexplained"] = _rest_unexplained(nxt, enough, opt.policy)
     if len(sel.named) > 1:
         return _with_look_alikes(_combine(config, logs, sel.named, opt))
     first.explanation += _partial_answer(first.decision)
@@ -788,6 +789,7 @@ def _select(
             candidates=rest,
             polish_top=min(opt.polish_top, NEXT_POLISH_TOP),
             refine_top=min(opt.refine_top, NEXT_REFINE_TOP),
+            check_out_of_range=opt.check_out_of_range and _stop_verdict_decides(named, opt.policy),
         )
         return _search_one(model_cfg, logs, narrower, reopen=[d.effect for d in named])[0]
 
@@ -798,6 +800,17 @@ def _select(
 
     sel = forward_selection(search, lambda d: d.verdict == "explained", misses_beyond_noise, opt.max_effects)
     return sel, cast(AnswerWithout, without_first[0]), name_other[0]
+
+
+def _stop_verdict_decides(named: Sequence[Diagnosis], policy: EvidencePolicy) -> bool:
+    """Whether a search after the effects `named` that names nothing decides anything by its verdict
+    (`unexplained` or `none`), so that its out-of-range search is worth its cost: only where the named effects
+    explain enough and leave enough for other first effects to be tried (`EvidencePolicy.tries_other_first`).
+    Elsewhere that verdict decides only whether the answer says it may be partial, and the answer says the
+    base beyond its ranges was not searched for the rest (fresh seed 99 case_022, a dead time + line: 30 of its
+    130 s in that search, with 3.2 noise sigmas left)."""
+    enough = _explains_enough(named[0], named[-1], policy)
+    return bool(enough["explains"]) and policy.tries_other_first(enough["rest_sigma"], True)
 
 
 def _other_first(
@@ -867,7 +880,7 @@ def _nested_pair(a: str, b: str) -> bool:
     return b in get_effect(a).nests or a in get_effect(b).nests
 
 
-def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any]) -> dict[str, Any]:
+def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any], policy: EvidencePolicy) -> dict[str, Any]:
     """The named effects explain enough to be the answer, yet what they leave still stands out and the search
     after them found nothing (its verdict `unexplained`): what that rest looks like and what came closest, so
     the answer is reported as partial (fresh seed 86 case_003, a deadband + line: entrained air named, 91 % of
@@ -875,6 +888,9 @@ def _rest_unexplained(nxt: Diagnosis, enough: dict[str, Any]) -> dict[str, Any]:
     dec = nxt.decision
     return {
         "sigma_heldout": enough["rest_sigma"],
+        # (the base beyond its ranges is searched for a rest only where the stop's verdict decides something)
+        "out_of_range_searched": dec.get("out_of_range", {}).get("searched", True),
+        "out_of_range_below_sigma": policy.other_first_sigma,
         "sigma_fit": dec["base_excess_fit_nrmse"] / dec["noise_fit_nrmse"] if dec["noise_fit_nrmse"] > 0 else math.inf,
         "features": list(nxt.residual.get("features", [])),
         "closest": [
@@ -890,12 +906,18 @@ def _partial_answer(decision: dict[str, Any]) -> str:
     if not rest:
         return ""
     near = ", ".join(f"{c['effect']} removing {100 * c['gain_heldout']:.0f} %" for c in rest["closest"][:2])
+    unsearched = (
+        ""
+        if rest.get("out_of_range_searched", True)
+        else f", or base parameters beyond their stated ranges (not searched for a rest under "
+        f"{rest['out_of_range_below_sigma']:g} sigmas)"
+    )
     shows = f" (it shows {', '.join(rest['features'])})" if rest["features"] else ""
     return (
         f" The answer may be partial: what the model leaves still stands {rest['sigma_heldout']:.1f} noise sigmas "
         f"out held out{shows}, and no further catalogue effect removes enough of it"
-        f"{f' (closest: {near})' if near else ''}; the rest may be physics the catalogue does not hold "
-        "(REPORT decision.rest_unexplained)."
+        f"{f' (closest: {near})' if near else ''}; the rest may be physics the catalogue does not hold"
+        f"{unsearched} (REPORT decision.rest_unexplained)."
     )
 
 

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from clutch_sim_ros.analysis.policy import EvidencePolicy
 from clutch_sim_ros.cli import main
 from clutch_sim_ros.core.params import load_config
 from clutch_sim_ros.io.benchlog import read_log
@@ -410,14 +411,38 @@ def test_an_answer_that_leaves_an_unexplained_rest_says_it_is_partial():
         residual={"features": ["hysteresis", "lag"]},
         closest=[{"effect": "seal_friction", "rejected_because": ["dBIC +3.0 (needs < -2)"], "gain_heldout": 0.03}],
     )
-    rest = _rest_unexplained(nxt, {"rest_sigma": 13.4, "total_gain": 0.91})
+    rest = _rest_unexplained(nxt, {"rest_sigma": 13.4, "total_gain": 0.91}, EvidencePolicy())
     assert rest["closest"] == [{"effect": "seal_friction", "gain_heldout": 0.03,
                                 "rejected_because": ["dBIC +3.0 (needs < -2)"]}]
     assert 12.5 < rest["sigma_fit"] < 13.5
     text = _partial_answer({"rest_unexplained": rest})
     assert "partial" in text and "13.4 noise sigmas" in text and "hysteresis, lag" in text
     assert "closest: seal_friction removing 3 %" in text
+    assert "beyond their stated ranges" not in text  # the stop searched the base beyond its ranges
     assert _partial_answer({}) == ""  # nothing left unexplained: no such sentence
+    # a rest under the sigmas that start other orders: the stop skipped that search, and the answer says so
+    nxt.decision["out_of_range"] = {"searched": False, "explains": False}
+    small = _rest_unexplained(nxt, {"rest_sigma": 3.2, "total_gain": 0.9}, EvidencePolicy())
+    assert small["out_of_range_searched"] is False
+    assert "or base parameters beyond their stated ranges (not searched for a rest under 5 sigmas)" in (
+        _partial_answer({"rest_unexplained": small})
+    )
+
+
+def test_a_stop_searches_the_base_beyond_its_ranges_only_where_its_verdict_decides():
+    from types import SimpleNamespace
+
+    from clutch_sim_ros.analysis.diagnose import _stop_verdict_decides
+
+    def stage(excess, gain=0.0):
+        return SimpleNamespace(decision={"base_excess_nrmse": excess, "noise_nrmse": 0.002, "gain": gain})
+
+    policy = EvidencePolicy()
+    first = stage(0.02, 0.9)  # 10 sigmas of excess; 90 % of its power removed: 3.2 sigmas left
+    assert not _stop_verdict_decides([first], policy)  # under 5 sigmas: other orders are not tried
+    assert _stop_verdict_decides([stage(0.04, 0.9)], policy)  # 6.3 sigmas left: the verdict decides other orders
+    assert not _stop_verdict_decides([stage(0.04, 0.2)], policy)  # does not explain enough: the answer is stage 1's
+    assert not _stop_verdict_decides([stage(0.04, 0.9), stage(0.0126, 0.6)], policy)  # the pair leaves 4 sigmas
 
 
 @ON_THE_CASE
