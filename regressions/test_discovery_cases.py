@@ -105,3 +105,20 @@ def test_a_first_effect_that_absorbs_part_of_a_second_gives_way_to_a_runner_up(t
     assert all(len(t["named"]) <= DEFAULT_POLICY.other_first_effects for t in other["tried"][1:])
     assert f"at most {DEFAULT_POLICY.other_first_effects} effects" in other["rule"]
     assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_a_stop_whose_verdict_decides_nothing_skips_the_out_of_range_search_and_says_so(tmp_path):
+    """Fresh discovery seed 99's case_022 (a dead time + line): both are named and leave 3.2 noise sigmas held
+    out, under the 5 that start other orders, so the search that stops the selection decides only whether the
+    answer says it may be partial. Its out-of-range search (30 of the case's 130 s) is skipped there, and the
+    answer says the base beyond its ranges was not searched for that rest."""
+    r = _discovery_case("dead_time+line_dynamics", 99005, str(tmp_path / "case"), wide_base=False)
+    assert r["verdict"] == "explained" and set(r["predicted_effects"]) == {"dead_time", "line_dynamics"}
+    enough = r["decision"]["explains_enough"]
+    assert enough["explains"] and enough["rest_sigma"] < DEFAULT_POLICY.other_first_sigma
+    stop = r["decision"]["next_search"]
+    assert stop["verdict"] == "unexplained" and stop["out_of_range"]["searched"] is False
+    assert r["decision"]["rest_unexplained"]["out_of_range_searched"] is False
+    assert "The answer may be partial" in r["explanation"]
+    assert f"not searched for a rest under {DEFAULT_POLICY.other_first_sigma:g} sigmas" in r["explanation"]
+    assert "other_first" not in r["decision"]
