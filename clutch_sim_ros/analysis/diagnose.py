@@ -831,8 +831,9 @@ def _other_first(
     rest = enough["rest_sigma"]
     nxt = greedy.stopped_by
     # (only an answer that explains enough: one that does not is `unexplained` already, and other orders would
-    # search out the least bad combination of entries for physics the catalogue may not hold)
-    if not enough["explains"] or not policy.tries_other_first(rest, nxt is not None and nxt.verdict == "unexplained"):
+    # search out the least bad combination of entries for physics the catalogue may not hold; the same test
+    # decided whether the greedy stop searched the base beyond its ranges)
+    if not (_stop_verdict_decides(greedy.named, policy) and nxt is not None and nxt.verdict == "unexplained"):
         return greedy, greedy_without
     best_val = first.ranking[0].nrmse_validation if first.ranking else math.nan
     # (not a richer or simpler form of the first effect: the ranking already chose between nested ones by Occam)
