@@ -122,3 +122,21 @@ def test_a_stop_whose_verdict_decides_nothing_skips_the_out_of_range_search_and_
     assert "The answer may be partial" in r["explanation"]
     assert f"not searched for a rest under {DEFAULT_POLICY.other_first_sigma:g} sigmas" in r["explanation"]
     assert "other_first" not in r["decision"]
+
+
+def test_other_orders_stop_once_the_order_kept_leaves_under_the_bar_that_started_them(tmp_path):
+    """Fresh discovery seed 103's case_027 (a single coil, driven by a PI current loop on the truth rig): the coil
+    named first left 7.7 noise sigmas, so other first effects were tried. The line first, tried first, left 3.5
+    and was kept; the sensor lag first, tried after it, cost 26 of the case's 123 s and left 5.9. An order kept
+    under the 5 sigmas that start other orders settles it: no further order is tried."""
+    r = _discovery_case("coil_dynamics", 103000, str(tmp_path / "case"), wide_base=False)
+    with open(tmp_path / "case" / "truth.json", encoding="utf-8") as fh:
+        assert json.load(fh)["case"] == "78a6d6f9f8"  # the benchmark's case, regenerated
+    assert r["verdict"] == "explained" and "coil_dynamics" in r["predicted_effects"]
+    other = r["decision"]["other_first"]
+    greedy, last = other["tried"][0], other["tried"][-1]
+    assert greedy["first"] == "coil_dynamics" and greedy["rest_sigma_heldout"] >= DEFAULT_POLICY.other_first_sigma
+    assert other["kept"] == last["first"] and last["rest_sigma_heldout"] < DEFAULT_POLICY.other_first_sigma
+    assert len(other["tried"]) == 2  # the second runner-up is not tried
+    assert f"until the order kept leaves < {DEFAULT_POLICY.other_first_sigma:g} sigmas" in other["rule"]
+    assert r["heldout_after"] < 0.7 * r["heldout_before"]

@@ -861,14 +861,14 @@ def _other_first(
         tried.append({"first": effect, "named": [d.effect for d in sel.named], "rest_sigma_heldout": r})
         if policy.prefers_other_first(kept_rest, r):
             kept, kept_without, kept_rest = sel, without, r
-        if kept_rest <= policy.unexplained_sigma:  # what is left is within the noise: no order can do clearly better
+        if policy.settles_other_first(kept_rest):  # below the bar that started the other orders
             break
     kept_first = kept.named[0]
     kept_first.decision["other_first"] = {
         "rule": f"a greedy answer leaving >= {policy.other_first_sigma:g} noise sigmas unexplained held out is "
         f"searched again from each stage-1 runner-up within {policy.other_first_ratio:g}x of the best's held-out "
-        f"NRMSE (at most {policy.other_first_top}, none a nested form of it, in ranking order until one leaves <= "
-        f"{policy.unexplained_sigma:g} sigmas), each for at most {policy.other_first_effects} effects; another order is kept when it leaves <= "
+        f"NRMSE (at most {policy.other_first_top}, none a nested form of it, in ranking order until the order kept leaves < "
+        f"{policy.other_first_sigma:g} sigmas), each for at most {policy.other_first_effects} effects; another order is kept when it leaves <= "
         f"{100 * (1 - policy.next_min_gain):.0f} % of the excess power the greedy one leaves",
         "tried": tried,
         "kept": kept_first.effect,

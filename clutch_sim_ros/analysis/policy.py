@@ -152,6 +152,13 @@ class EvidencePolicy:
         effect below the first gate must remove)."""
         return rest_sigma_other**2 <= (1.0 - self.next_min_gain) * rest_sigma_greedy**2
 
+    def settles_other_first(self, rest_sigma_kept: float) -> bool:
+        """No further order is tried once the order kept leaves less than the bar that started trying them
+        (`other_first_sigma`): a greedy answer leaving that little would have been accepted without trying any.
+        Fresh seed 103 case_027: the line first left 3.5 sigmas and was kept; the sensor lag first, tried after it,
+        took 26 s of the case's 123 s and left 5.9."""
+        return rest_sigma_kept < self.other_first_sigma
+
     def prefers_richer(self, dbic_richer_vs_simpler: float) -> bool:
         """Occam among nested candidates: the richer one leads only on very strong in-sample evidence."""
         return dbic_richer_vs_simpler <= self.strong_dbic

@@ -26,7 +26,10 @@ from ..procs import stop_processes
 
 __all__ = ["register", "run", "default_params_file"]
 
-START_TIMEOUT_S = 240.0  # numba cache load / first compile of the plant kernel on a busy machine
+# the default start-up budget: a cold start (numba caches loaded or compiled, rclpy, DDS discovery) takes 5-10 s
+# alone and has taken over 120 s beside a full test run on these 2 cores
+START_TIMEOUT_S = 600.0
+WAIT_NOTE_EVERY_S = 30.0  # while waiting for the first sample, a line every this many seconds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="wall clock: run the plant under SCHED_FIFO priority N and the TCU at N-1 (1-98; needs "
                         "CAP_SYS_NICE)")
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
+    p.add_argument("--start-timeout", type=float, default=START_TIMEOUT_S, metavar="S",
+                   help=f"fail when no first sample arrives within S seconds of the start (default {START_TIMEOUT_S:g}; "
+                        "a line every 30 s says which node has not logged yet)")
     p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                    help="N more subscribers of the plant's outputs (and, with a log or profile driving it, of the "
                         "commands) to wait for before the first step (e.g. 1 for a `recorder` started beside it: "
@@ -135,6 +141,11 @@ class _Children:
         except OSError:
             return "(no log)"
 
+    def silent_text(self) -> str:
+        """Which running nodes have written nothing to their logs yet (still importing, loading numba caches)."""
+        silent = [name for name in self.procs if self.tail(name) in ("(no output)", "(no log)")]
+        return f"not logged yet: {', '.join(silent)}" if silent else "every node has logged"
+
     def stop(self) -> None:
         stop_processes(self.procs.values())
 
@@ -146,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
     if args.config and not os.path.isfile(args.config):
         raise ConfigError(f"{args.config}: model config not found")
     cfg = load_config(args.config, plant=args.plant)
+    _start_timeout(args)  # a bad budget fails here, before anything starts
     if cfg.plant_id != "valve_clutch" or args.scenario[0] == "profile":
         return _run_any_plant(args, cfg)
     scen = args.scenario
@@ -234,6 +246,15 @@ def _live_comparison(bench_t, bench_p, t, p, log_path: str, rate: float, sim: bo
             + note)
 
 
+def _start_timeout(args: argparse.Namespace) -> float:
+    from ..errors import ConfigError
+
+    value = float(getattr(args, "start_timeout", START_TIMEOUT_S))
+    if not (1.0 <= value <= 86400.0):
+        raise ConfigError(f"--start-timeout must be within 1..86400 s, got {value:g}")
+    return value
+
+
 def _extra_subscribers(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
 
@@ -268,13 +289,15 @@ def _monitor(sim_clock: bool = False):
 
 
 def _watch(ex, children: _Children, duration: float, sim: bool, first_seen: Callable[[], bool],
-           last_stamp: Callable[[], float], each_spin: Callable[[float], None], what: str) -> tuple[str | None, bool]:
+           last_stamp: Callable[[], float], each_spin: Callable[[float], None], what: str,
+           start_timeout: float = START_TIMEOUT_S) -> tuple[str | None, bool]:
     """Spin the monitor until the scenario is over; returns (failure or None, interrupted).
 
     Over: in sim time when the plant has run `duration` of plant time (its last sample's stamp) or exited,
     then 0.5 s more for the last samples; in wall clock `duration` after the first sample. `each_spin(t)` runs
     after every spin (t: seconds since the start; it starts nodes that wait for others). A node that dies,
-    or no first sample within START_TIMEOUT_S, is a failure. Ctrl-C only sets a flag here: a
+    or no first sample within `start_timeout`, is a failure; while it waits, a line every WAIT_NOTE_EVERY_S names
+    the nodes that have not logged yet. Ctrl-C only sets a flag here: a
     KeyboardInterrupt raised inside rclpy's C++ take_message surfaces as a RuntimeError ("Unable to convert
     call argument"), not as an interrupt."""
     ctrl_c: list[bool] = []
@@ -283,6 +306,7 @@ def _watch(ex, children: _Children, duration: float, sim: bool, first_seen: Call
     try:
         t_start = time.monotonic()
         t_first = None
+        next_note = WAIT_NOTE_EVERY_S
         while not ctrl_c:
             ex.spin_once(timeout_sec=0.02)
             failure = children.failed()
@@ -292,9 +316,16 @@ def _watch(ex, children: _Children, duration: float, sim: bool, first_seen: Call
             if t_first is None:
                 if first_seen():
                     t_first = time.monotonic()
-                elif time.monotonic() - t_start > START_TIMEOUT_S:
-                    failure = f"no {what} within {START_TIMEOUT_S:.0f} s (see {children.log_dir})"
-                    break
+                else:
+                    waited = time.monotonic() - t_start
+                    if waited > start_timeout:
+                        failure = (f"no {what} within {start_timeout:g} s; {children.silent_text()} "
+                                   f"(see {children.log_dir}; --start-timeout sets the budget)")
+                        break
+                    if waited >= next_note:
+                        print(f"hil: waiting for the first {what}: {waited:.0f} s; {children.silent_text()}",
+                              flush=True)
+                        next_note += WAIT_NOTE_EVERY_S
                 continue
             if sim:
                 if children.procs["plant_node"].poll() is not None or last_stamp() >= duration - 1e-9:
@@ -388,7 +419,8 @@ def _run_scenario(args: argparse.Namespace, log_path: str | None, params_file: s
         failure, interrupted = _watch(
             ex, children, float(args.duration), sim,
             first_seen=lambda: bool(t_s) and (sim or log_path is None or bool(bench)),  # wall replay: its first
-            last_stamp=lambda: t_s[-1], each_spin=start_replay, what="clutch pressure")
+            last_stamp=lambda: t_s[-1], each_spin=start_replay, what="clutch pressure",
+            start_timeout=_start_timeout(args))
 
     if failure:
         print(f"hil: error: {failure}", file=sys.stderr)
@@ -534,7 +566,8 @@ def _any_plant_scenario(args: argparse.Namespace, cfg, params_file: str, childre
               f"{' '.join(args.scenario)}, {args.duration:g} s, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}",
               flush=True)
         failure, interrupted = _watch(ex, children, float(args.duration), sim, first_seen=lambda: bool(first[0]),
-                                      last_stamp=lambda: first[0][-1], each_spin=start_replay, what=measured[0].name)
+                                      last_stamp=lambda: first[0][-1], each_spin=start_replay, what=measured[0].name,
+                                      start_timeout=_start_timeout(args))
     if failure:
         print(f"hil: error: {failure}", file=sys.stderr)
         return 1

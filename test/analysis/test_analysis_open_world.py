@@ -137,6 +137,9 @@ def test_another_first_effect_is_tried_only_on_an_unexplained_rest_and_kept_only
     assert not pol.tries_other_first(4.5, True)  # 84_030, a dead time + seal friction named in full, left 4.5
     assert pol.other_first(0.0340, 0.0386) and not pol.other_first(0.0081, 0.0142)  # 86_003's line; 86_013's lag
     assert pol.prefers_other_first(13.4, 4.5) and not pol.prefers_other_first(4.5, 3.5)
+    # 103_027: the line first kept at 3.5 sigmas settles it (the sensor lag first not tried after); 5.9 would not
+    assert pol.settles_other_first(3.5) and not pol.settles_other_first(pol.other_first_sigma)
+    assert not pol.settles_other_first(5.9)
 
 
 def test_below_the_first_gate_a_further_effect_must_remove_most_of_what_is_left():

@@ -48,6 +48,28 @@ def test_hil_bad_scenario_is_one_line_exit_2(ros_domain):
     assert res.stderr.count("\n") == 1 and "--scenario" in res.stderr
 
 
+def test_hil_start_timeout_is_one_line_naming_the_silent_nodes_and_leaves_no_orphans(ros_domain, tmp_path):
+    """No first sample within --start-timeout (1 s: the plant's imports alone take longer): exit 1, one line that
+    says which nodes have not logged yet, and every node stopped."""
+    out = tmp_path / "hil"
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--sim-time", "--duration", "1.0",
+                          "--start-timeout", "1", "--out", str(out)], cwd=REPO,
+                         env=node_env(ros_domain), capture_output=True, text=True, timeout=START_TIMEOUT_S + 60)
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert res.stderr.count("\n") == 1 and "no clutch pressure within 1 s" in res.stderr, res.stderr
+    assert "not logged yet: plant_node" in res.stderr or "every node has logged" in res.stderr, res.stderr
+    assert "--start-timeout" in res.stderr
+    assert _children_of(str(out)) == [], "node processes outlived clutch-sim hil"
+
+
+def test_hil_bad_start_timeout_fails_before_starting_nodes(ros_domain, tmp_path):
+    res = subprocess.run([sys.executable, "-m", "clutch_sim_ros", "hil", "--start-timeout", "0", "--out",
+                          str(tmp_path / "hil")], cwd=REPO, env=node_env(ros_domain), capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 2 and "--start-timeout" in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert not (tmp_path / "hil").exists()
+
+
 def test_hil_bad_replay_log_fails_before_starting_nodes(ros_domain, tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("time_s,current_cmd_A\n0.0,0.1\n")
