@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="directory for hil_pressure.csv, summary.txt and the node logs")
     p.add_argument("--start-timeout", type=float, default=START_TIMEOUT_S, metavar="S",
                    help=f"fail when no first sample arrives within S seconds of the start (default {START_TIMEOUT_S:g}; "
-                        "a line every 30 s says which node has not logged yet)")
+                        f"a line every {WAIT_NOTE_EVERY_S:g} s says which node has not logged yet)")
     p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                    help="N more subscribers of the plant's outputs (and, with a log or profile driving it, of the "
                         "commands) to wait for before the first step (e.g. 1 for a `recorder` started beside it: "
@@ -290,7 +290,7 @@ def _monitor(sim_clock: bool = False):
 
 def _watch(ex, children: _Children, duration: float, sim: bool, first_seen: Callable[[], bool],
            last_stamp: Callable[[], float], each_spin: Callable[[float], None], what: str,
-           start_timeout: float = START_TIMEOUT_S) -> tuple[str | None, bool]:
+           start_timeout: float) -> tuple[str | None, bool]:
     """Spin the monitor until the scenario is over; returns (failure or None, interrupted).
 
     Over: in sim time when the plant has run `duration` of plant time (its last sample's stamp) or exited,
