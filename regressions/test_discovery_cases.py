@@ -140,3 +140,22 @@ def test_other_orders_stop_once_the_order_kept_leaves_under_the_bar_that_started
     assert len(other["tried"]) == 2  # the second runner-up is not tried
     assert f"until the order kept leaves < {DEFAULT_POLICY.other_first_sigma:g} sigmas" in other["rule"]
     assert r["heldout_after"] < 0.7 * r["heldout_before"]
+
+
+def test_a_sensor_lag_left_no_lag_share_by_the_joint_fit_is_named_as_the_dead_time_it_nests(tmp_path):
+    """Fresh discovery seed 107's case_015 (a CAN-like dead time of 5 ms with jitter + entrained air that
+    dissolves): stage 1 named a sensor lag (its lag share holding part of what the air does), the air was named on
+    top, and in the final joint fit the sensor lag's lag share went to 0.0004: a pure delay, which the catalogue
+    holds as the dead time with one parameter fewer. Occam is applied once more to the joint model, and the dead
+    time is named beside the air."""
+    r = _discovery_case("dead_time+entrained_air", 107000, str(tmp_path / "case"), wide_base=False)
+    with open(tmp_path / "case" / "truth.json", encoding="utf-8") as fh:
+        assert json.load(fh)["case"] == "eb92fc9559"  # the benchmark's case, regenerated
+    assert r["verdict"] == "explained" and sorted(r["predicted_effects"]) == ["dead_time", "entrained_air"]
+    assert r["decision"]["stages"][0]["best"] == "sensor_lag"
+    (nested,) = r["decision"]["nested_final"]
+    assert nested["named"] == "sensor_lag" and nested["kept"] == "dead_time"
+    assert nested["delta_bic_richer_vs_simpler"] > DEFAULT_POLICY.strong_dbic
+    assert 0.004 < r["fitted"]["dead_time"]["delay_s"] < 0.006 and "sensor_lag" not in r["fitted"]
+    assert "so the simpler entry is named" in r["explanation"] and "sensor_lag" in r["look_alikes"]
+    assert r["heldout_after"] < 0.5 * r["heldout_before"]

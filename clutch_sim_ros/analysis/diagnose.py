@@ -32,7 +32,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Callable, Sequence, TypeGuard, cast
+from typing import Any, Callable, Mapping, Sequence, TypeGuard, cast
 
 import numpy as np
 from scipy.stats import qmc
@@ -977,6 +977,8 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     all_idx = list(range(len(clogs)))
     joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
     corr = corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
+    n_eff = max(10.0, sum(lg.n for lg in clogs) / corr)
+    named, joint, nested_final = _simpler_nested_final(sim, unc, joint, named, n_eff, opt)
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]
     by_name = {lg.name: (lg, s) for lg, s in zip(clogs, fin)}
@@ -985,11 +987,13 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
         lg, s = by_name[p["log"]]
         per_log.append({**p, "nrmse_after": nrmse(lg.p_meas, s) if s is not None else p["nrmse_after"]})
     effects = []
-    for d in stages:
+    for d, c in zip(stages, named):
         e = dict(d.effects[0])
-        joint_vals = {p.name: p.from_unit(z) for p, z in zip(joint.params, joint.z) if p.effect == d.effect}
+        if c != d.effect:  # replaced by the simpler entry it reduced to (_simpler_nested_final)
+            e = {**e, "effect": c, "params": dict(joint.model.effects[c]), "named_in_stage_as": d.effect}
+        joint_vals = {p.name: p.from_unit(z) for p, z in zip(joint.params, joint.z) if p.effect == c}
         e["params"] = {**e["params"], **joint_vals}
-        e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(d.effect + ".")}
+        e["uncertainty"] = {k.split(".", 1)[1]: v for k, v in unc_joint.items() if k.startswith(c + ".")}
         effects.append(e)
     flags = [f for f in first.flags if f["stage"] in ("base calibration", "widened base calibration")]
     flags += [
@@ -998,11 +1002,13 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     ]
     decision = dict(first.decision)
     decision["stages"] = [{k: v for k, v in d.decision.items() if k != "rule"} for d in stages]
+    if nested_final:
+        decision["nested_final"] = nested_final
     after = float(np.mean([p["nrmse_after"] for p in per_log]))
     # (the joint fit is never worse than its start, the last stage's final model, which simulated every log)
     sims_final = cast(list[np.ndarray], [by_name[lg.name][1] for lg in given])
     d = Diagnosis(
-        first.effect,
+        named[0],
         "",
         first.ranking,
         first.base,
@@ -1030,8 +1036,84 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     sigma = [first.noise_floor[lg.name] for lg in clogs]
     fin_ok = [s if s is not None else lg.p_meas for lg, s in zip(clogs, fin)]
     d.residual = describe_residual(clogs, fin_ok, model_config(config, joint.model).params, sigma, first.windows)
-    d.explanation = explain(d, effects[0]["params"], given) + _partial_answer(decision)
+    d.explanation = (
+        explain(d, effects[0]["params"], given) + _nested_final_note(nested_final) + _partial_answer(decision)
+    )
     return d
+
+
+def _simpler_nested_final(
+    sim: BatchSimulator,
+    unc: list[FitParam],
+    joint: FitResult,
+    named: list[str],
+    n_eff: float,
+    opt: DiagnoseOptions,
+) -> tuple[list[str], FitResult, list[dict[str, Any]]]:
+    """Occam among nested entries once more, on the final joint model: a named effect that reduces to a simpler
+    catalogue entry (Effect.nests) not named beside it is replaced by that entry, refitted jointly from the
+    reduced values, unless its extra freedom is very strongly evidenced (`EvidencePolicy.prefers_richer` on
+    the two joint fits' BIC over all logs). Stage 1 chose between the nested pair on its own fits, where the
+    richer one's extra parameter may hold what a later effect takes over: fresh seed 107 case_015, a dead time
+    + entrained air, was named a sensor lag + the air, the sensor lag's lag share 0.0004 in the joint fit, i.e.
+    a pure delay. Returns the names, the joint fit kept and the record of each comparison."""
+    n_logs = len(sim.logs)
+
+    def bic(res: FitResult) -> float:
+        return n_eff * math.log(max(res.cost, 1e-300) / n_logs) + len(res.params) * math.log(n_eff)
+
+    records: list[dict[str, Any]] = []
+    for richer in list(named):
+        effect = get_effect(richer)
+        for simpler in effect.nests:
+            if simpler in named:
+                continue
+            reduced = {**_typical(simpler), **effect.reduce_to(simpler, joint.model.effects[richer])}
+            effects = {
+                (simpler if k == richer else k): (reduced if k == richer else dict(v))
+                for k, v in joint.model.effects.items()
+            }
+            trial = [simpler if c == richer else c for c in named]
+            params = [p for c in trial for p in effect_fit_params(c)] + unc
+            start = Model(dict(joint.model.params), effects)
+            z0 = np.array(
+                [p.to_unit(start.params[p.name] if p.effect is None else effects[p.effect][p.name]) for p in params]
+            )
+            alt = calibrate(sim, params, start, list(range(n_logs)), z0=z0, max_nfev=opt.final_nfev)
+            dbic = bic(joint) - bic(alt)
+            keeps_richer = opt.policy.prefers_richer(dbic)
+            records.append(
+                {
+                    "named": richer,
+                    "simpler": simpler,
+                    "reduced_values": {k: float(v) for k, v in effect.nests[simpler].items()},
+                    "delta_bic_richer_vs_simpler": dbic,
+                    "kept": richer if keeps_richer else simpler,
+                    "strong_dbic": opt.policy.strong_dbic,
+                    "rule": f"the richer one is kept only with dBIC <= {opt.policy.strong_dbic:g} over the joint fits",
+                }
+            )
+            if not keeps_richer:
+                named, joint = trial, alt
+                break
+    return named, joint, records
+
+
+def _nested_final_note(records: Sequence[Mapping[str, Any]]) -> str:
+    """The explanation's sentence for each named effect replaced by the simpler entry it reduced to."""
+    s = ""
+    for r in records:
+        if r["kept"] == r["named"]:
+            continue
+        rich, simple = get_effect(r["named"]), get_effect(r["simpler"])
+        fixed = ", ".join(f"{k} = {v:g}" for k, v in r["reduced_values"].items())
+        s += (
+            f" The search named a {rich.title} ({r['named']}) there; with the other effects in the final joint fit "
+            f"the {simple.title} ({r['simpler']}, the {rich.title} with {fixed}) fits as well (dBIC "
+            f"{r['delta_bic_richer_vs_simpler']:+.1f} for the richer form, which needs <= {r['strong_dbic']:g}), "
+            "so the simpler entry is named."
+        )
+    return s
 
 
 def _search_one(

@@ -151,3 +151,48 @@ def test_below_the_first_gate_a_further_effect_must_remove_most_of_what_is_left(
     assert not pol.names(1.2, 1.0, 1.4, 1.0, 0.9, -83.0, 0.3, True, later=True)  # under the later gate too
     assert pol.names(3.0, 1.0, 2.5, 1.0, 0.24, -34.0, 1.1, True, later=True)  # above 2 sigmas: the usual shares
     assert "1.5 for a further effect" in pol.rule
+
+
+def _joint_fit_naming(cfg, logs, effects):
+    """A joint fit of the uncertain parameters and every effect's fitted parameters from the given values (as
+    `_combine` makes of a forward selection), on all logs."""
+    from clutch_sim_ros.analysis.batchsim import BatchSimulator, Model
+    from clutch_sim_ros.analysis.calibrate import calibrate, effect_fit_params, uncertain_fit_params
+
+    sim = BatchSimulator(cfg, logs)
+    unc = uncertain_fit_params(cfg)
+    params = [p for c in effects for p in effect_fit_params(c)] + unc
+    nominal = dict(cfg.params.items())
+    start = Model({p.name: float(nominal[p.name]) for p in unc}, effects)
+    z0 = [p.to_unit(start.params[p.name] if p.effect is None else effects[p.effect][p.name]) for p in params]
+    return sim, unc, calibrate(sim, params, start, list(range(len(logs))), z0=z0, max_nfev=6)
+
+
+def test_a_named_effect_that_the_joint_fit_reduces_to_a_simpler_entry_is_named_as_that_entry(tmp_path):
+    """Occam on the final joint model (107_015: a sensor lag + air whose lag share went to 0.0004 once the air
+    joined it): a sensor lag with no lag share left is the dead time it nests, and is named so; one with a real
+    lag share keeps its name."""
+    from clutch_sim_ros.analysis.diagnose import _simpler_nested_final
+
+    cfg = load_config()
+    opt = DiagnoseOptions(progress=False, jobs=2)
+    (tmp_path / "delay").mkdir()
+    (tmp_path / "lag").mkdir()
+    delayed = cfg.with_effects({"dead_time": {"delay_s": 0.006}, "leakage": {"G_leak": 1.5e-11}})
+    logs = load_logs(make_logs(delayed, str(tmp_path / "delay"), noise_Pa=1500.0, seed=21), cfg.params.p_s_nominal)
+    sim, unc, joint = _joint_fit_naming(
+        cfg, logs, {"sensor_lag": {"latency_sensor_s": 0.006, "lag_share": 0.01}, "leakage": {"G_leak": 1.5e-11}})
+    named, kept, records = _simpler_nested_final(sim, unc, joint, ["sensor_lag", "leakage"], 500.0, opt)
+    assert named == ["dead_time", "leakage"] and set(kept.model.effects) == {"dead_time", "leakage"}
+    assert abs(kept.model.effects["dead_time"]["delay_s"] - 0.006) < 0.001
+    assert kept.cost <= 1.05 * joint.cost
+    assert records[0]["kept"] == "dead_time" and records[0]["delta_bic_richer_vs_simpler"] > DEFAULT_POLICY.strong_dbic
+
+    lagged = cfg.with_effects({"sensor_lag": {"latency_sensor_s": 0.008, "lag_share": 0.7},
+                               "leakage": {"G_leak": 1.5e-11}})
+    logs = load_logs(make_logs(lagged, str(tmp_path / "lag"), noise_Pa=1500.0, seed=22), cfg.params.p_s_nominal)
+    sim, unc, joint = _joint_fit_naming(
+        cfg, logs, {"sensor_lag": {"latency_sensor_s": 0.008, "lag_share": 0.7}, "leakage": {"G_leak": 1.5e-11}})
+    named, kept, records = _simpler_nested_final(sim, unc, joint, ["sensor_lag", "leakage"], 500.0, opt)
+    assert named == ["sensor_lag", "leakage"] and kept is joint
+    assert records[0]["kept"] == "sensor_lag" and records[0]["delta_bic_richer_vs_simpler"] <= DEFAULT_POLICY.strong_dbic
