@@ -1108,8 +1108,8 @@ def _nested_final_note(records: Sequence[Mapping[str, Any]]) -> str:
         rich, simple = get_effect(r["named"]), get_effect(r["simpler"])
         fixed = ", ".join(f"{k} = {v:g}" for k, v in r["reduced_values"].items())
         s += (
-            f" The search named a {rich.title} ({r['named']}) there; with the other effects in the final joint fit "
-            f"the {simple.title} ({r['simpler']}, the {rich.title} with {fixed}) fits as well (dBIC "
+            f" The search named the {simple.title} as a {rich.title} ({r['named']}); with the other effects in the "
+            f"final joint fit the {simple.title} ({r['simpler']}, the {rich.title} with {fixed}) fits as well (dBIC "
             f"{r['delta_bic_richer_vs_simpler']:+.1f} for the richer form, which needs <= {r['strong_dbic']:g}), "
             "so the simpler entry is named."
         )
