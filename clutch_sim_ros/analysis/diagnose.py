@@ -55,7 +55,7 @@ from .calibrate import (
 )
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
-from .metrics import corr_length, noise_floor, nrmse
+from .metrics import bic_of, corr_length, effective_samples, noise_floor, nrmse
 from .policy import EvidencePolicy
 from .selection import Selection, forward_selection
 
@@ -971,13 +971,11 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     named = [d.effect for d in stages]
     params = [p for c in named for p in effect_fit_params(c)] + unc
     start = last.final_model
-    z0 = np.array(
-        [p.to_unit(start.params[p.name] if p.effect is None else start.effects[p.effect][p.name]) for p in params]
-    )
+    z0 = np.array([p.to_unit(value_in(start, p)) for p in params])
     all_idx = list(range(len(clogs)))
     joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
     corr = corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
-    n_eff = max(10.0, sum(lg.n for lg in clogs) / corr)
+    n_eff = effective_samples(sum(lg.n for lg in clogs), corr)
     named, joint, nested_final = _simpler_nested_final(sim, unc, joint, named, n_eff, opt)
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]
@@ -1060,7 +1058,7 @@ def _simpler_nested_final(
     n_logs = len(sim.logs)
 
     def bic(res: FitResult) -> float:
-        return n_eff * math.log(max(res.cost, 1e-300) / n_logs) + len(res.params) * math.log(n_eff)
+        return bic_of(res.cost, n_logs, len(res.params), n_eff)
 
     records: list[dict[str, Any]] = []
     for richer in list(named):
@@ -1076,9 +1074,7 @@ def _simpler_nested_final(
             trial = [simpler if c == richer else c for c in named]
             params = [p for c in trial for p in effect_fit_params(c)] + unc
             start = Model(dict(joint.model.params), effects)
-            z0 = np.array(
-                [p.to_unit(start.params[p.name] if p.effect is None else effects[p.effect][p.name]) for p in params]
-            )
+            z0 = np.array([p.to_unit(value_in(start, p)) for p in params])
             alt = calibrate(sim, params, start, list(range(n_logs)), z0=z0, max_nfev=opt.final_nfev)
             dbic = bic(joint) - bic(alt)
             keeps_richer = opt.policy.prefers_richer(dbic)
@@ -1186,10 +1182,10 @@ def _search_one(
         n_fit = sum(logs[k].n for k in fit_idx)
         r_base = FitProblem(sim, unc, nominal, fit_idx).fun(base_fit.z)
         corr = corr_length(r_base)
-        n_eff = max(10.0, n_fit / corr)
+        n_eff = effective_samples(n_fit, corr)
 
         def bic(cost: float, k: int) -> float:
-            return n_eff * math.log(max(cost, 1e-300) / len(fit_idx)) + k * math.log(n_eff)
+            return bic_of(cost, len(fit_idx), k, n_eff)
 
         def lr_off_of(c: str) -> float:
             """Profile-likelihood ratio of candidate c's strength at its off value (= the fair base, refitted)."""

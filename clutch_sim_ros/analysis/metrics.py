@@ -7,6 +7,7 @@ estimated from the measurement alone, so a "beyond the noise" decision never nee
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -78,3 +79,18 @@ def corr_length(r: np.ndarray) -> float:
     ac /= ac[0]
     neg = np.nonzero(ac < 0.0)[0]
     return float(max(1, min(neg[0] if neg.size else n // 10, n // 10)))
+
+
+#: the fewest independent samples a fit's evidence is counted on, however long the residual's correlation
+MIN_EFFECTIVE_SAMPLES = 10.0
+
+
+def effective_samples(n_samples: int, corr: float) -> float:
+    """Independent samples in n_samples residual samples correlated over corr samples (corr_length)."""
+    return max(MIN_EFFECTIVE_SAMPLES, n_samples / corr)
+
+
+def bic_of(cost: float, n_logs: int, n_params: int, n_eff: float) -> float:
+    """Bayesian information criterion of a fit with n_params parameters whose cost is the sum of the per-log
+    NRMSE^2 over n_logs logs, counted on n_eff independent samples (lower is better)."""
+    return n_eff * math.log(max(cost, 1e-300) / n_logs) + n_params * math.log(n_eff)
