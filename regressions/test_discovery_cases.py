@@ -27,6 +27,7 @@ def test_a_base_beyond_its_ranges_that_beats_the_effect_held_out_vetoes_it(tmp_p
     fig = _discovery_case("none", 72001, str(tmp_path), wide_base=True)
     riv = fig["decision"]["base_rival"]
     assert riv["effect"] == "entrained_air" and riv["vetoes"] and riv["excess_ratio"] < riv["rival_veto_ratio"]
+    assert not riv["needed_beyond_rival"]  # fitted on top of the rival, the air adds too little
     assert fig["predicted_effects"] == [] and fig["verdict"] in ("none", "unexplained")
     assert fig["widened_flags"] and set(fig["widened_flags"]) <= set(riv["beyond"]) | {"C_d", "V_dead", "k_pack"}
     assert "entrained_air came closest but is not named" in fig["explanation"] or fig["verdict"] == "unexplained"
@@ -159,3 +160,21 @@ def test_a_sensor_lag_left_no_lag_share_by_the_joint_fit_is_named_as_the_dead_ti
     assert 0.004 < r["fitted"]["dead_time"]["delay_s"] < 0.006 and "sensor_lag" not in r["fitted"]
     assert "so the simpler entry is named" in r["explanation"] and "sensor_lag" in r["look_alikes"]
     assert r["heldout_after"] < 0.5 * r["heldout_before"]
+
+
+def test_a_rival_base_does_not_veto_an_effect_the_data_still_need_on_top_of_it(tmp_path):
+    """Fresh discovery seed 97's case_000 (a single driver deadband of 27 mA with hysteresis, on an in-range base):
+    the base refitted with its ranges widened (k_a, c_v, V_dead, k_pack beyond them) reached the held-out logs at
+    0.76x the deadband model's excess error, which vetoed the deadband (answered `unexplained`). The veto now first
+    fits the deadband on top of that rival: there it still removes most of the rival's held-out excess and its
+    strength is distinct from off, so the data ask for it: it is named, with the rival as a caveat."""
+    r = _discovery_case("current_deadband", 97000, str(tmp_path / "case"), wide_base=False)
+    with open(tmp_path / "case" / "truth.json", encoding="utf-8") as fh:
+        assert json.load(fh)["case"] == "e27b87651c"  # the benchmark's case, regenerated
+    riv = r["decision"]["base_rival"]
+    assert riv["effect"] == "current_deadband" and riv["excess_ratio"] < riv["rival_veto_ratio"]  # it would veto
+    assert riv["needed_beyond_rival"] and not riv["vetoes"]
+    assert riv["gain_over_rival"] >= DEFAULT_POLICY.min_gain and riv["lr_off_on_rival"] > DEFAULT_POLICY.strength_lr
+    assert r["verdict"] == "explained" and r["predicted_effects"] == ["current_deadband"]
+    assert "Caveat: the base alone" in r["explanation"]
+    assert r["heldout_after"] < 0.6 * r["heldout_before"]

@@ -510,12 +510,66 @@ def _rival_check(
     }
 
 
+def _effect_on_rival(
+    sim: BatchSimulator,
+    widened: tuple[list[FitParam], FitResult],
+    effect_fit: FitResult,
+    effect_params: list[FitParam],
+    fit_idx: list[int],
+    heldout: Callable[[FitResult, str], dict[int, float]],
+    excess_rival: float,
+    noise_val: float,
+    n_eff: float,
+    opt: DiagnoseOptions,
+) -> dict[str, Any]:
+    """Before a rival vetoes an effect: the effect fitted on top of the rival (its parameters and the widened
+    base's together, from the rival's optimum and from the effect's own fit), validated on the same folds. A
+    base beyond its ranges that reaches the held-out logs a little better than the effect does not show the
+    effect is not there: a current deadband is an F_0 offset over much of these logs, and the rival mimicked
+    true deadbands at 0.85-0.95x of their excess (fresh seeds 100 case_031, 107 case_005, 110 case_015). The
+    question the veto asks is whether the data need the effect once the base may leave its ranges; the effect
+    is `needed` when it is distinguishable from its off value on top of the rival (the profile-likelihood test
+    of `EvidencePolicy.strength_distinct`) and removes `policy.min_gain` of the rival's held-out excess."""
+    wide, rival = widened
+    params = effect_params + wide
+    n_eff_params = len(effect_params)
+    effect = cast(str, effect_params[0].effect)
+    fixed = Model(dict(rival.model.params), {**rival.model.effects, effect: dict(effect_fit.model.effects[effect])})
+    z_effect = [p.to_unit(value_in(effect_fit.model, p)) for p in effect_params]
+    z_effect_base = [w.to_unit(min(max(value_in(effect_fit.model, w), w.min), w.max)) for w in wide]
+    fits = [
+        calibrate(sim, params, fixed, fit_idx, z0=np.array(z_effect + list(z_base)), max_nfev=opt.refine_nfev)
+        for z_base in (rival.z, z_effect_base)
+    ]
+    on_rival = min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
+    lr_off = n_eff * math.log(max(rival.cost, 1e-300) / max(on_rival.cost, 1e-300))
+    e_rival2 = excess_rival**2
+    held = heldout(on_rival, "effect on the widened base")
+    e_on2 = max(float(np.mean(np.square(list(held.values())))) - noise_val**2, 0.0)
+    gain = (e_rival2 - e_on2) / e_rival2 if e_rival2 > 0 else 0.0
+    return {
+        "excess_effect_on_rival_heldout": math.sqrt(e_on2),
+        "gain_over_rival": gain,
+        "lr_off_on_rival": lr_off,
+        "effect_values_on_rival": {p.name: p.from_unit(z) for p, z in zip(effect_params, on_rival.z[:n_eff_params])},
+        "needed_beyond_rival": opt.policy.needed_beyond_rival(gain, lr_off),
+        "needed_rule": f"the effect fitted on top of the rival removes >= {100 * opt.policy.min_gain:.0f} % of its "
+        f"held-out excess and its strength is distinct from off there (profile LR > {opt.policy.strength_lr:.2f})",
+    }
+
+
 def _veto_reason(rival: dict[str, Any]) -> str:
     beyond = rival["beyond"]
+    on_top = (
+        f", and fitted on top of it {rival['effect']} removes {100 * rival['gain_over_rival']:.0f} % of its held-out "
+        f"excess (profile LR {rival['lr_off_on_rival']:.1f})"
+        if "gain_over_rival" in rival
+        else ""
+    )
     return (
         f"the base alone, with {', '.join(beyond)} beyond the stated range{'s' if len(beyond) > 1 else ''}, reaches "
         f"the held-out logs better ({rival['excess_ratio']:.2f}x the excess error of the model with "
-        f"{rival['effect']}, below {rival['rival_veto_ratio']:g}x)"
+        f"{rival['effect']}, below {rival['rival_veto_ratio']:g}x){on_top}"
     )
 
 
@@ -953,7 +1007,9 @@ def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: Evidenc
         "excess_final_heldout": e_final,
         "final_ratio": w / e_final if e_final > 0 else math.inf,
         "veto_judged_on": f"stage 1's effect and the final model ({n_named} effect{'s' if n_named > 1 else ''})",
-        "vetoes": policy.base_beats(w, riv["excess_effect_heldout"]) and policy.base_beats(w, e_final),
+        "vetoes": policy.base_beats(w, riv["excess_effect_heldout"])
+        and policy.base_beats(w, e_final)
+        and not riv.get("needed_beyond_rival", False),
     }
     riv.update(judged)
     return judged
@@ -1550,6 +1606,22 @@ def _search_one(
                 # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on
                 # the final model of the selection)
                 rival = _rival_check(widened_base(), unc, heldout, noise_val, e_c2, chosen.effect, opt.policy)
+                if rival["vetoes"]:
+                    rival.update(
+                        _effect_on_rival(
+                            sim,
+                            widened_base(),
+                            fitted[chosen.effect],
+                            fps_of[chosen.effect],
+                            fit_idx,
+                            heldout,
+                            rival["excess_widened_heldout"],
+                            noise_val,
+                            n_eff,
+                            opt,
+                        )
+                    )
+                    rival["vetoes"] = not rival["needed_beyond_rival"]
                 decision["base_rival"] = {k: v for k, v in rival.items() if k != "flags"}
             vetoed = bool(rival.get("vetoes"))
             if vetoed and not defer_veto:

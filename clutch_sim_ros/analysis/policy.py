@@ -134,6 +134,12 @@ class EvidencePolicy:
         effect-free false alarms of seed 74 that a 1.0 would clear sat at 0.08 and 0.56."""
         return excess_widened_heldout < self.rival_veto_ratio * excess_effect_heldout
 
+    def needed_beyond_rival(self, gain_over_rival: float, lr_off_on_rival: float) -> bool:
+        """The effect fitted on top of a base beyond its ranges (a rival that `base_beats` it) is still asked for
+        by the data: it removes `min_gain` of the rival's held-out excess and its strength is distinct from off
+        there (the profile-likelihood test). Then the rival does not veto it (it stays a caveat)."""
+        return gain_over_rival >= self.min_gain and lr_off_on_rival > self.strength_lr
+
     def tries_other_first(self, rest_sigma: float, rest_unexplained: bool) -> bool:
         """Greedy selection is fooled where the first effect named absorbs part of a second and leaves a rest no
         single entry removes (fresh seed 86 case_003, a deadband + line: entrained air named first, 13 noise
