@@ -174,7 +174,7 @@ def test_a_rival_base_does_not_veto_an_effect_the_data_still_need_on_top_of_it(t
     riv = r["decision"]["base_rival"]
     assert riv["effect"] == "current_deadband" and riv["excess_ratio"] < riv["rival_veto_ratio"]  # it would veto
     assert riv["needed_beyond_rival"] and not riv["vetoes"]
-    assert riv["gain_over_rival"] >= DEFAULT_POLICY.min_gain and riv["lr_off_on_rival"] > DEFAULT_POLICY.strength_lr
+    assert riv["gain_over_rival"] >= DEFAULT_POLICY.min_total_gain and riv["lr_off_on_rival"] > DEFAULT_POLICY.strength_lr
     assert r["verdict"] == "explained" and r["predicted_effects"] == ["current_deadband"]
     assert "Caveat: the base alone" in r["explanation"]
     assert r["heldout_after"] < 0.6 * r["heldout_before"]

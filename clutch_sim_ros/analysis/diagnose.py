@@ -529,7 +529,7 @@ def _effect_on_rival(
     true deadbands at 0.85-0.95x of their excess (fresh seeds 100 case_031, 107 case_005, 110 case_015). The
     question the veto asks is whether the data need the effect once the base may leave its ranges; the effect
     is `needed` when it is distinguishable from its off value on top of the rival (the profile-likelihood test
-    of `EvidencePolicy.strength_distinct`) and removes `policy.min_gain` of the rival's held-out excess."""
+    of `EvidencePolicy.strength_distinct`) and removes `policy.min_total_gain` of the rival's held-out excess."""
     wide, rival = widened
     params = effect_params + wide
     n_eff_params = len(effect_params)
@@ -553,7 +553,7 @@ def _effect_on_rival(
         "lr_off_on_rival": lr_off,
         "effect_values_on_rival": {p.name: p.from_unit(z) for p, z in zip(effect_params, on_rival.z[:n_eff_params])},
         "needed_beyond_rival": opt.policy.needed_beyond_rival(gain, lr_off),
-        "needed_rule": f"the effect fitted on top of the rival removes >= {100 * opt.policy.min_gain:.0f} % of its "
+        "needed_rule": f"the effect fitted on top of the rival removes >= {100 * opt.policy.min_total_gain:.0f} % of its "
         f"held-out excess and its strength is distinct from off there (profile LR > {opt.policy.strength_lr:.2f})",
     }
 

@@ -136,9 +136,11 @@ class EvidencePolicy:
 
     def needed_beyond_rival(self, gain_over_rival: float, lr_off_on_rival: float) -> bool:
         """The effect fitted on top of a base beyond its ranges (a rival that `base_beats` it) is still asked for
-        by the data: it removes `min_gain` of the rival's held-out excess and its strength is distinct from off
-        there (the profile-likelihood test). Then the rival does not veto it (it stays a caveat)."""
-        return gain_over_rival >= self.min_gain and lr_off_on_rival > self.strength_lr
+        by the data: it removes at least `min_total_gain` of the rival's held-out excess (the share an answer must
+        remove, `explains_enough`) and its strength is distinct from off there (the profile-likelihood test). Then
+        the rival does not veto it (it stays a caveat). Not `min_gain`: on seeds 92-110 two effect-free rigs with
+        their base beyond the ranges had an effect remove 34 and 36 % over the rival (true effects: 46-82 %)."""
+        return gain_over_rival >= self.min_total_gain and lr_off_on_rival > self.strength_lr
 
     def tries_other_first(self, rest_sigma: float, rest_unexplained: bool) -> bool:
         """Greedy selection is fooled where the first effect named absorbs part of a second and leaves a rest no
