@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 
-from clutch_sim_ros.analysis.metrics import mean_nrmse, noise_floor, nrmse, residual_stats
+from clutch_sim_ros.analysis.metrics import (
+    MIN_EFFECTIVE_SAMPLES,
+    bic_of,
+    effective_samples,
+    mean_nrmse,
+    noise_floor,
+    nrmse,
+    residual_stats,
+)
 
 
 def test_nrmse_is_plant_reference_definition():
@@ -35,3 +43,15 @@ def test_noise_floor_recovers_white_noise_on_a_clutch_like_signal(sigma):
 def test_noise_floor_of_a_clean_signal_is_small():
     t = np.linspace(0, 1, 1000)
     assert noise_floor(1e5 * np.sin(3 * t)) < 1.0
+
+
+def test_bic_pays_ln_n_eff_per_parameter_and_counts_independent_samples():
+    n_eff = effective_samples(6000, 20.0)
+    assert n_eff == pytest.approx(300.0)
+    assert effective_samples(50, 20.0) == MIN_EFFECTIVE_SAMPLES  # a long correlation never counts below the floor
+    # one parameter more at the same cost costs ln(N_eff); the cost is a sum over logs, so per log it is the mean
+    assert bic_of(0.02, 2, 4, n_eff) - bic_of(0.02, 2, 3, n_eff) == pytest.approx(np.log(n_eff))
+    assert bic_of(0.02, 2, 3, n_eff) == pytest.approx(n_eff * np.log(0.01) + 3 * np.log(n_eff))
+    # halving the cost is worth N_eff ln 2, which buys ln 2 N_eff / ln N_eff parameters
+    assert bic_of(0.01, 2, 3, n_eff) < bic_of(0.02, 2, 3, n_eff) - n_eff * np.log(2) + 1e-9
+    assert np.isfinite(bic_of(0.0, 2, 3, n_eff))  # a perfect fit does not take the log of zero
