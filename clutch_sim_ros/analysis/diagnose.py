@@ -55,7 +55,7 @@ from .calibrate import (
 )
 from .dataset import LogData
 from .locate import Window, describe_residual, locate_windows
-from .metrics import bic_of, corr_length, effective_samples, noise_floor, nrmse
+from .metrics import bic_of, corr_length, effective_samples, likelihood_ratio, noise_floor, nrmse
 from .policy import EvidencePolicy
 from .selection import Selection, forward_selection
 
@@ -542,7 +542,7 @@ def _effect_on_rival(
         for z_base in (rival.z, z_effect_base)
     ]
     on_rival = min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
-    lr_off = n_eff * math.log(max(rival.cost, 1e-300) / max(on_rival.cost, 1e-300))
+    lr_off = likelihood_ratio(rival.cost, on_rival.cost, n_eff)
     e_rival2 = excess_rival**2
     held = heldout(on_rival, "effect on the widened base")
     e_on2 = max(float(np.mean(np.square(list(held.values())))) - noise_val**2, 0.0)
@@ -1245,7 +1245,7 @@ def _search_one(
 
         def lr_off_of(c: str) -> float:
             """Profile-likelihood ratio of candidate c's strength at its off value (= the fair base, refitted)."""
-            return n_eff * math.log(max(base_fit.cost, 1e-300) / max(fitted[c].cost, 1e-300))
+            return likelihood_ratio(base_fit.cost, fitted[c].cost, n_eff)
 
         bar.tick("base on all logs")
         # ---- 3a. screening -------------------------------------------------------------------

@@ -94,3 +94,9 @@ def bic_of(cost: float, n_logs: int, n_params: int, n_eff: float) -> float:
     """Bayesian information criterion of a fit with n_params parameters whose cost is the sum of the per-log
     NRMSE^2 over n_logs logs, counted on n_eff independent samples (lower is better)."""
     return n_eff * math.log(max(cost, 1e-300) / n_logs) + n_params * math.log(n_eff)
+
+
+def likelihood_ratio(cost_without: float, cost_with: float, n_eff: float) -> float:
+    """Profile-likelihood ratio statistic of a nested fit: the cost without the extra freedom (an effect at its
+    off value) against the cost with it, on n_eff independent samples (chi-square distributed under the null)."""
+    return n_eff * math.log(max(cost_without, 1e-300) / max(cost_with, 1e-300))

@@ -5,6 +5,7 @@ from clutch_sim_ros.analysis.metrics import (
     MIN_EFFECTIVE_SAMPLES,
     bic_of,
     effective_samples,
+    likelihood_ratio,
     mean_nrmse,
     noise_floor,
     nrmse,
@@ -55,3 +56,7 @@ def test_bic_pays_ln_n_eff_per_parameter_and_counts_independent_samples():
     # halving the cost is worth N_eff ln 2, which buys ln 2 N_eff / ln N_eff parameters
     assert bic_of(0.01, 2, 3, n_eff) < bic_of(0.02, 2, 3, n_eff) - n_eff * np.log(2) + 1e-9
     assert np.isfinite(bic_of(0.0, 2, 3, n_eff))  # a perfect fit does not take the log of zero
+    # the nested fit's LR: zero with no gain, N_eff ln 2 for a halved cost, negative if the fit ended worse
+    assert likelihood_ratio(0.02, 0.02, n_eff) == 0.0
+    assert likelihood_ratio(0.02, 0.01, n_eff) == pytest.approx(n_eff * np.log(2))
+    assert likelihood_ratio(0.01, 0.02, n_eff) < 0.0
