@@ -28,6 +28,7 @@ def test_a_base_beyond_its_ranges_that_beats_the_effect_held_out_vetoes_it(tmp_p
     riv = fig["decision"]["base_rival"]
     assert riv["effect"] == "entrained_air" and riv["vetoes"] and riv["excess_ratio"] < riv["rival_veto_ratio"]
     assert not riv["needed_beyond_rival"]  # fitted on top of the rival, the air adds too little
+    assert riv["lr_off_on_rival"] >= -1e-6  # one start is the rival itself: the fit on top is never worse in-sample
     assert fig["predicted_effects"] == [] and fig["verdict"] in ("none", "unexplained")
     assert fig["widened_flags"] and set(fig["widened_flags"]) <= set(riv["beyond"]) | {"C_d", "V_dead", "k_pack"}
     assert "entrained_air came closest but is not named" in fig["explanation"] or fig["verdict"] == "unexplained"

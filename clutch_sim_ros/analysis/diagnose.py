@@ -523,9 +523,9 @@ def _effect_on_rival(
     opt: DiagnoseOptions,
 ) -> dict[str, Any]:
     """Before a rival vetoes an effect: the effect fitted on top of the rival (its parameters and the widened
-    base's together, from the rival's optimum and from the effect's own fit), validated on the same folds. A
-    base beyond its ranges that reaches the held-out logs a little better than the effect does not show the
-    effect is not there: a current deadband is an F_0 offset over much of these logs, and the rival mimicked
+    base's together, from the rival's optimum and from the effect's own fit, and from the rival with the effect
+    off), validated on the same folds. A base beyond its ranges that reaches the held-out logs a little better
+    than the effect does not show the effect is not there: a current deadband is an F_0 offset over much of these logs, and the rival mimicked
     true deadbands at 0.85-0.95x of their excess (fresh seeds 100 case_031, 107 case_005, 110 case_015). The
     question the veto asks is whether the data need the effect once the base may leave its ranges; the effect
     is `needed` when it is distinguishable from its off value on top of the rival (the profile-likelihood test
@@ -537,9 +537,14 @@ def _effect_on_rival(
     fixed = Model(dict(rival.model.params), {**rival.model.effects, effect: dict(effect_fit.model.effects[effect])})
     z_effect = [p.to_unit(value_in(effect_fit.model, p)) for p in effect_params]
     z_effect_base = [w.to_unit(min(max(value_in(effect_fit.model, w), w.min), w.max)) for w in wide]
+    z_off = [p.to_unit(p.default) for p in effect_params]
+    # the third start is the rival itself (the effect at its off value): the fit on top of the rival is never
+    # worse than the rival, so a failed fit from the effect's values is not read as evidence against it
+    # (fresh seed 113 case_006: from those two starts the deadband ended above the rival's cost, LR -5.4)
+    starts = ((z_effect, rival.z), (z_effect, z_effect_base), (z_off, rival.z))
     fits = [
-        calibrate(sim, params, fixed, fit_idx, z0=np.array(z_effect + list(z_base)), max_nfev=opt.refine_nfev)
-        for z_base in (rival.z, z_effect_base)
+        calibrate(sim, params, fixed, fit_idx, z0=np.array(list(z_eff) + list(z_base)), max_nfev=opt.refine_nfev)
+        for z_eff, z_base in starts
     ]
     on_rival = min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
     lr_off = likelihood_ratio(rival.cost, on_rival.cost, n_eff)
@@ -560,10 +565,12 @@ def _effect_on_rival(
 
 def _veto_reason(rival: dict[str, Any]) -> str:
     beyond = rival["beyond"]
+    gain = rival.get("gain_over_rival")
+    removes = "none" if gain is None or gain <= 0 else f"{100 * gain:.0f} %"
     on_top = (
-        f", and fitted on top of it {rival['effect']} removes {100 * rival['gain_over_rival']:.0f} % of its held-out "
-        f"excess (profile LR {rival['lr_off_on_rival']:.1f})"
-        if "gain_over_rival" in rival
+        f", and fitted on top of it {rival['effect']} removes {removes} of its held-out excess (profile LR "
+        f"{rival['lr_off_on_rival']:.1f})"
+        if gain is not None
         else ""
     )
     return (
