@@ -46,6 +46,7 @@ def test_a_base_beyond_its_ranges_that_nearly_matches_the_effect_is_a_caveat(tmp
     assert riv["rival_veto_ratio"] <= riv["excess_ratio"] <= riv["rival_ratio"] and riv["beyond"]
     assert set(fig["widened_flags"]) == set(riv["beyond"])
     assert "Caveat: the base alone" in fig["explanation"] and "check those parameters" in fig["explanation"]
+    assert "nearly as well" in fig["explanation"]  # within the rival ratio, not below the veto's 1x
 
 
 def test_forward_selection_refits_the_effects_it_named_with_each_new_candidate(tmp_path):
@@ -178,4 +179,5 @@ def test_a_rival_base_does_not_veto_an_effect_the_data_still_need_on_top_of_it(t
     assert riv["gain_over_rival"] >= DEFAULT_POLICY.min_total_gain and riv["lr_off_on_rival"] > DEFAULT_POLICY.strength_lr
     assert r["verdict"] == "explained" and r["predicted_effects"] == ["current_deadband"]
     assert "Caveat: the base alone" in r["explanation"]
+    assert "slightly better" in r["explanation"] and "still removes" in r["explanation"]  # not "nearly as well"
     assert r["heldout_after"] < 0.6 * r["heldout_before"]

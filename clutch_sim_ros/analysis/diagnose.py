@@ -461,7 +461,7 @@ def _beyond_flags(unc: list[FitParam], values: dict[str, float], evidence: str) 
             "unit": p.unit,
             "stage": "widened base calibration",
             "evidence": f"beyond its stated range: calibrated with the ranges widened it moves to "
-            f"{values[p.name]:.4g} {p.unit}; " + evidence,
+            f"{_fmt_value(values[p.name], p.unit)}; " + evidence,
             "pushes_beyond_range": True,
         }
         for p in unc
@@ -1923,10 +1923,16 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         )
     riv = d.decision.get("base_rival", {})
     if riv.get("rivals"):
+        ranges = f"range{'s' if len(riv['beyond']) > 1 else ''}"
+        how = (
+            f"slightly better ({riv['excess_ratio']:.2f}x this model's excess error), yet fitted on top of it "
+            f"{riv['effect']} still removes {100 * riv['gain_over_rival']:.0f} % of what it leaves (profile LR "
+            f"{riv['lr_off_on_rival']:.1f})"
+            if riv.get("needed_beyond_rival")
+            else f"nearly as well ({riv['excess_ratio']:.2f}x this model's excess error, within {riv['rival_ratio']:g}x)"
+        )
         s += (
-            f" Caveat: the base alone, with {', '.join(riv['beyond'])} beyond the stated "
-            f"range{'s' if len(riv['beyond']) > 1 else ''}, reaches the held-out logs nearly as well "
-            f"({riv['excess_ratio']:.2f}x this model's excess error, within {riv['rival_ratio']:g}x): check those "
-            f"parameters on the rig before trusting {riv['effect']}."
+            f" Caveat: the base alone, with {', '.join(riv['beyond'])} beyond the stated {ranges}, reaches the "
+            f"held-out logs {how}: check those parameters on the rig before trusting {riv['effect']}."
         )
     return s
