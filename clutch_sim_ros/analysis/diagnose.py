@@ -525,11 +525,12 @@ def _effect_on_rival(
     """Before a rival vetoes an effect: the effect fitted on top of the rival (its parameters and the widened
     base's together, from the rival's optimum and from the effect's own fit, and from the rival with the effect
     off), validated on the same folds. A base beyond its ranges that reaches the held-out logs a little better
-    than the effect does not show the effect is not there: a current deadband is an F_0 offset over much of these logs, and the rival mimicked
-    true deadbands at 0.85-0.95x of their excess (fresh seeds 100 case_031, 107 case_005, 110 case_015). The
-    question the veto asks is whether the data need the effect once the base may leave its ranges; the effect
-    is `needed` when it is distinguishable from its off value on top of the rival (the profile-likelihood test
-    of `EvidencePolicy.strength_distinct`) and removes `policy.min_total_gain` of the rival's held-out excess."""
+    than the effect does not show the effect is not there: a current deadband is an F_0 offset over much of
+    these logs, and the rival mimicked true deadbands at 0.85-0.95x of their excess (fresh seeds 100 case_031,
+    107 case_005, 110 case_015). The question the veto asks is whether the data need the effect once the base
+    may leave its ranges; the effect is `needed` when it is distinguishable from its off value on top of the
+    rival (the profile-likelihood test of `EvidencePolicy.strength_distinct`) and removes
+    `policy.min_total_gain` of the rival's held-out excess."""
     wide, rival = widened
     params = effect_params + wide
     n_eff_params = len(effect_params)
