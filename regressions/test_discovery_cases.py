@@ -181,3 +181,21 @@ def test_a_rival_base_does_not_veto_an_effect_the_data_still_need_on_top_of_it(t
     assert "Caveat: the base alone" in r["explanation"]
     assert "slightly better" in r["explanation"] and "still removes" in r["explanation"]  # not "nearly as well"
     assert r["heldout_after"] < 0.6 * r["heldout_before"]
+
+
+def test_what_the_named_effects_leave_is_judged_on_their_best_fit_the_next_search_refitted(tmp_path):
+    """Fresh discovery seed 117's case_019 (a weak supply droop: regulator droop, pump flow limit and a gas
+    accumulator): stage 1's supply_sag fit settled in a valley at R_sup 1.2e9 and removed only 47 % of the held-out
+    excess, leaving 2.0 noise sigmas, so the answer was `unexplained`. The search after it refits the named droop
+    with the uncertain values (its base is that model) and, by the same folds, leaves 0.46 sigmas: what the named
+    effects leave is judged on that refit, the droop is named, and the final model starts from the refit."""
+    r = _discovery_case("supply_sag", 117000, str(tmp_path / "case"), wide_base=False)
+    with open(tmp_path / "case" / "truth.json", encoding="utf-8") as fh:
+        assert json.load(fh)["case"] == "adf4b08f7d"  # the benchmark's case, regenerated
+    enough = r["decision"]["explains_enough"]
+    assert enough["judged_on"] == "the next search's refit"
+    assert enough["excess_heldout_refit"] < 0.5 * enough["excess_heldout_named_stage"]
+    assert enough["explains"] and enough["rest_sigma"] <= DEFAULT_POLICY.unexplained_sigma
+    assert r["verdict"] == "explained" and r["predicted_effects"] == ["supply_sag"]
+    assert r["decision"]["stages"][0]["gain"] < DEFAULT_POLICY.min_total_gain  # stage 1's own fit alone: not enough
+    assert r["heldout_after"] < 0.7 * r["heldout_before"]

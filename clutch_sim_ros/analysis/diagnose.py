@@ -769,7 +769,7 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         vetoed = answer_without({first.effect: _veto_reason(first.decision["base_rival"])})
         vetoed.decision["base_rival"].update(judged)
         return vetoed
-    enough = _explains_enough(first, sel.named[-1], opt.policy)
+    enough = _explains_enough(first, sel.named[-1], opt.policy, refit=sel.stopped_by)
     if not enough["explains"]:
         # the named effects leave most of the residual, far out of the noise: not an explanation
         named = ", ".join(d.effect for d in sel.named)
@@ -790,8 +790,10 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
         )
         if nxt.verdict == "unexplained":
             first.decision["rest_unexplained"] = _rest_unexplained(nxt, enough, opt.policy)
-    if len(sel.named) > 1:
-        return _with_look_alikes(_combine(config, logs, sel.named, opt))
+    if len(sel.named) > 1 or _refit_is_better(enough):
+        # (the final model starts from the better fit of the named effects: the refit when it leaves less)
+        start = cast(Diagnosis, nxt).final_model if _refit_is_better(enough) else None
+        return _with_look_alikes(_combine(config, logs, sel.named, opt, start=start))
     first.explanation += _partial_answer(first.decision)
     return _with_look_alikes(first)
 
@@ -984,20 +986,38 @@ def _partial_answer(decision: dict[str, Any]) -> str:
     )
 
 
-def _explains_enough(first: Diagnosis, last: Diagnosis, policy: EvidencePolicy) -> dict[str, Any]:
+def _explains_enough(
+    first: Diagnosis, last: Diagnosis, policy: EvidencePolicy, refit: Diagnosis | None = None
+) -> dict[str, Any]:
     """The final model of the selection against stage 1's base: the share of the base's held-out excess it
-    removes and what it leaves, in noise sigmas (from the last stage's base excess and gain)."""
+    removes and what it leaves, in noise sigmas (from the last stage's base excess and gain). `refit`: the
+    search after the last named effect, whose base IS the model with the named effects, refitted (`reopen`)
+    and validated by the same folds; when it leaves less held out, that is what the named effects leave."""
     e0, noise = first.decision["base_excess_nrmse"], first.decision["noise_nrmse"]
-    e_final = math.sqrt(max(last.decision["base_excess_nrmse"] ** 2 * (1.0 - last.decision.get("gain", 0.0)), 0.0))
+    e_named = math.sqrt(max(last.decision["base_excess_nrmse"] ** 2 * (1.0 - last.decision.get("gain", 0.0)), 0.0))
+    e_refit = refit.decision["base_excess_nrmse"] if refit is not None else math.inf
+    e_final = min(e_named, e_refit)
     total = 1.0 - e_final**2 / e0**2 if e0 > 0 else 0.0
     rest = e_final / noise if noise > 0 else math.inf
-    return {
+    out = {
         "total_gain": total,
         "rest_sigma": rest,
         "explains": policy.explains_enough(total, rest),
         "rule": f"the named effects together remove >= {100 * policy.min_total_gain:.0f} % of the base's held-out "
         f"excess or leave <= {policy.unexplained_sigma:g} noise sigmas",
     }
+    if refit is not None:
+        out["excess_heldout_named_stage"] = e_named
+        out["excess_heldout_refit"] = e_refit
+        out["judged_on"] = "the next search's refit" if e_refit < e_named else "the last named stage's fit"
+    return out
+
+
+def _refit_is_better(enough: dict[str, Any]) -> bool:
+    """The search after the last named effect refitted the named effects to a model that leaves less held out
+    than the stages' own fits (fresh seed 117 case_019, a supply droop: stage 1's droop settled in a valley at
+    R_sup 1.2e9 leaving 2.0 noise sigmas; refitted with the uncertain values in the next search, 0.46)."""
+    return enough.get("judged_on") == "the next search's refit"
 
 
 def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: EvidencePolicy) -> dict[str, Any]:
@@ -1023,9 +1043,16 @@ def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: Evidenc
     return judged
 
 
-def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosis], opt: DiagnoseOptions) -> Diagnosis:
+def _combine(
+    config: ModelConfig,
+    logs: Sequence[LogData],
+    stages: list[Diagnosis],
+    opt: DiagnoseOptions,
+    start: Model | None = None,
+) -> Diagnosis:
     """One Diagnosis of the forward selection: stage 1's ranking, base and windows, every named effect in
-    order, the final model refitted jointly (uncertain + all named effects' parameters) over all logs."""
+    order, the final model refitted jointly (uncertain + all named effects' parameters) over all logs, from
+    `start` (default: the last stage's final model)."""
     first, last = stages[0], stages[-1]
     given = list(logs)
     canon = canonical_order(given)
@@ -1034,13 +1061,17 @@ def _combine(config: ModelConfig, logs: Sequence[LogData], stages: list[Diagnosi
     unc = uncertain_fit_params(config, opt.uncertain)
     named = [d.effect for d in stages]
     params = [p for c in named for p in effect_fit_params(c)] + unc
-    start = last.final_model
+    start = last.final_model if start is None else start
     z0 = np.array([p.to_unit(value_in(start, p)) for p in params])
     all_idx = list(range(len(clogs)))
     joint = calibrate(sim, params, start, all_idx, z0=z0, max_nfev=opt.final_nfev)  # never worse than z0
     corr = corr_length(FitProblem(sim, params, start, all_idx).fun(joint.z))
     n_eff = effective_samples(sum(lg.n for lg in clogs), corr)
-    named, joint, nested_final = _simpler_nested_final(sim, unc, joint, named, n_eff, opt)
+    # (a single named effect's nested choice was made by stage 1's ranking; the final fit revisits it only where a
+    # later effect may have taken over the richer one's extra freedom)
+    named, joint, nested_final = (
+        _simpler_nested_final(sim, unc, joint, named, n_eff, opt) if len(named) > 1 else (named, joint, [])
+    )
     unc_joint = uncertainty(sim, joint, all_idx, corr)
     fin = sim.run([joint.model])[0]
     by_name = {lg.name: (lg, s) for lg, s in zip(clogs, fin)}

@@ -196,3 +196,23 @@ def test_a_named_effect_that_the_joint_fit_reduces_to_a_simpler_entry_is_named_a
     named, kept, records = _simpler_nested_final(sim, unc, joint, ["sensor_lag", "leakage"], 500.0, opt)
     assert named == ["sensor_lag", "leakage"] and kept is joint
     assert records[0]["kept"] == "sensor_lag" and records[0]["delta_bic_richer_vs_simpler"] <= DEFAULT_POLICY.strong_dbic
+
+
+def test_what_named_effects_leave_is_judged_on_the_better_of_their_stage_fit_and_the_next_searchs_refit():
+    """The search after the last named effect has that model as its base, refitted and validated by the same
+    folds: when it leaves less held out than the stage's own fit, that is what the named effects leave (fresh
+    seed 117 case_019's figures); when it leaves more, the stage's fit stands."""
+    from types import SimpleNamespace
+
+    from clutch_sim_ros.analysis.diagnose import _explains_enough, _refit_is_better
+
+    stage = SimpleNamespace(decision={"base_excess_nrmse": 0.00865, "noise_nrmse": 0.00309, "gain": 0.47})
+    alone = _explains_enough(stage, stage, DEFAULT_POLICY)
+    assert not alone["explains"] and 2.0 < alone["rest_sigma"] < 2.1 and "judged_on" not in alone
+    better = SimpleNamespace(decision={"base_excess_nrmse": 0.00141, "noise_nrmse": 0.00309})
+    judged = _explains_enough(stage, stage, DEFAULT_POLICY, refit=better)
+    assert judged["explains"] and _refit_is_better(judged)
+    assert abs(judged["rest_sigma"] - 0.00141 / 0.00309) < 1e-9 and judged["total_gain"] > 0.95
+    worse = SimpleNamespace(decision={"base_excess_nrmse": 0.0080, "noise_nrmse": 0.00309})
+    kept = _explains_enough(stage, stage, DEFAULT_POLICY, refit=worse)
+    assert not _refit_is_better(kept) and kept["rest_sigma"] == alone["rest_sigma"] and not kept["explains"]
