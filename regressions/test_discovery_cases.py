@@ -199,3 +199,19 @@ def test_what_the_named_effects_leave_is_judged_on_their_best_fit_the_next_searc
     assert r["verdict"] == "explained" and r["predicted_effects"] == ["supply_sag"]
     assert r["decision"]["stages"][0]["gain"] < DEFAULT_POLICY.min_total_gain  # stage 1's own fit alone: not enough
     assert r["heldout_after"] < 0.7 * r["heldout_before"]
+
+
+def test_a_weak_first_effect_below_the_gate_is_named_on_decisive_evidence(tmp_path):
+    """Fresh discovery seed 123's case_016 (a weak supply droop): the base stood only 1.28 noise sigmas out in the
+    fit logs, under the first gate's 2, so the answer was `none` although supply_sag removed 95 % of the held-out
+    excess with dBIC -96. Between 1 and 2 sigmas a first effect is named on decisive evidence (>= 75 % removed,
+    dBIC < -10), and the unseen fourth log improves."""
+    r = _discovery_case("supply_sag", 123000, str(tmp_path / "case"), wide_base=False)
+    with open(tmp_path / "case" / "truth.json", encoding="utf-8") as fh:
+        assert json.load(fh)["case"] == "e76984521a"  # the benchmark's case, regenerated
+    first = r["decision"].get("stages", [r["decision"]])[0]  # one stage: the decision is its own
+    assert not first["stands_out_fit"] and first["named_below_gate"]
+    assert first["base_excess_fit_nrmse"] > DEFAULT_POLICY.weak_sigma * first["noise_fit_nrmse"]
+    assert r["verdict"] == "explained" and r["predicted_effects"] == ["supply_sag"]
+    assert "named on decisive evidence" in r["explanation"]
+    assert r["heldout_after"] < 0.8 * r["heldout_before"]

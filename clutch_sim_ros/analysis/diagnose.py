@@ -681,10 +681,18 @@ def _closest(
                 f"a further effect below {policy.name_sigma:g} noise sigmas must remove >= "
                 f"{100 * policy.next_min_gain:.0f} % of what is left held out (it removes {100 * gain:.0f} %)"
             )
-        if not policy.worth_searching(fit_sigma, 1.0, later):
+        if not policy.worth_searching(fit_sigma, 1.0, later) and not policy.decisive_below_gate(
+            gain, c.dbic, fit_sigma, 1.0, later
+        ):
+            below = (
+                ""
+                if later
+                else f"; above {policy.weak_sigma:g} if it removes >= {100 * policy.weak_min_gain:.0f} % with dBIC < "
+                f"{policy.strong_dbic:g}"
+            )
             why.append(
                 f"the base misses the fit logs by only {fit_sigma:.1f} noise sigmas (an effect is named above "
-                f"{policy.gate_sigma(later):g})"
+                f"{policy.gate_sigma(later):g}{below})"
             )
         if not policy.strength_distinct(strength["ci95_reaches_min"], (lr_off or {}).get(c.effect, 0.0)):
             why.append(
@@ -1599,6 +1607,12 @@ def _search_one(
                 "min_gain": opt.policy.min_gain,
                 "stands_out_fit": opt.policy.worth_searching(math.sqrt(e_fit2), noise_fit, later),
             }
+            if not later:  # the first gate's decisive-evidence path (EvidencePolicy.decisive_below_gate)
+                decision["decisive_below_gate"] = {
+                    "sigma": opt.policy.weak_sigma,
+                    "min_gain": opt.policy.weak_min_gain,
+                    "max_delta_bic": opt.policy.strong_dbic,
+                }
             chosen = None
             if best is not None:
                 cand_ms = float(np.mean(np.square(list(best.heldout_per_log.values()))))
@@ -1638,6 +1652,8 @@ def _search_one(
                     later,
                 ):
                     chosen = best
+                    if not decision["stands_out_fit"]:
+                        decision["named_below_gate"] = True  # the policy's decisive-evidence path
             rival: dict[str, Any] = {}
             if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
                 # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
@@ -1851,10 +1867,18 @@ def _below_naming_gate(decision: dict[str, Any]) -> str:
     gate, min_gain = decision.get("name_sigma", DEFAULT_POLICY.name_sigma), decision.get("min_gain", 1.0)
     if decision.get("stands_out_fit", True) or noise <= 0.0 or best == "none" or not gain >= min_gain:
         return ""
+    dec = decision.get("decisive_below_gate")
+    weak = (
+        f" (or {dec['sigma']:g} with decisive evidence: >= {100 * dec['min_gain']:.0f} % removed, dBIC < "
+        f"{dec['max_delta_bic']:g})"
+        if dec
+        else ""
+    )
     return (
         f". The base stood {excess / noise:.1f} noise sigmas out in the fit logs, below the {gate:g} needed to name "
-        f"anything; {best} came closest (it would remove {100 * gain:.0f} % of the held-out excess): a longer or "
-        "richer log decides"
+        f"anything{weak}; {best} came closest (it would remove {100 * gain:.0f} % of "
+        "the held-out excess, dBIC "
+        f"{decision.get('delta_bic', float('nan')):+.1f}): a longer or richer log decides"
     )
 
 
@@ -1952,6 +1976,13 @@ def explain(d: Diagnosis, final_params: dict[str, float], logs: Sequence[LogData
         s += (
             f" A {get_effect(richer.effect).title} with {fixed} ({richer.effect}) is the same model on these logs "
             f"and fits as well; pressure logs alone cannot tell the two apart, and the simpler one is named."
+        )
+    if d.decision.get("named_below_gate"):
+        dec = d.decision
+        s += (
+            f" The base stood only {dec['base_excess_fit_nrmse'] / dec['noise_fit_nrmse']:.1f} noise sigmas out in the "
+            f"fit logs (below the {dec['name_sigma']:g} of the first gate); it is named on decisive evidence "
+            f"({100 * dec['gain']:.0f} % of the held-out excess removed, dBIC {dec['delta_bic']:+.1f}): a weak effect."
         )
     riv = d.decision.get("base_rival", {})
     if riv.get("rivals"):

@@ -29,6 +29,8 @@ class EvidencePolicy:
     name_sigma: float = 2.0  # an effect is named only where the residual stands this far out in-sample
     next_sigma: float = 1.5  # ... a further one, once an effect is named, where what it leaves stands this far out
     next_min_gain: float = 0.5  # ... and, below name_sigma, only if it removes at least half of what is left
+    weak_sigma: float = 1.0  # a first effect between this and name_sigma: named only on decisive evidence ...
+    weak_min_gain: float = 0.75  # ... removing three quarters of the held-out excess with dBIC < strong_dbic
     min_gain: float = 0.25  # the winner removes >= 25 % of the base's held-out excess ...
     min_dbic: float = -2.0  # ... and improves the penalised in-sample fit (BIC) by at least 2
     strong_dbic: float = -10.0  # or: very strong in-sample evidence (Kass & Raftery: dBIC beyond 10) ...
@@ -59,6 +61,20 @@ class EvidencePolicy:
         dBIC -34; the true second effects of 84_020 and 84_021 took 71 % and 96 %)."""
         return later and not self.worth_searching(excess_fit, noise_fit) and gain < self.next_min_gain
 
+    def decisive_below_gate(self, gain: float, dbic: float, excess_fit: float, noise_fit: float, later: bool) -> bool:
+        """A first effect where the base stands between `weak_sigma` and `name_sigma` out in-sample, named because
+        the evidence is decisive: it removes `weak_min_gain` of the held-out excess with very strong in-sample
+        evidence (dBIC < strong_dbic). A base that is merely imperfect leaves a residual no catalogue form removes
+        that well: on seeds 117-125 the effect-free rigs between 1 and 2 sigmas had best gains of 0.09-0.54, bar
+        one at 0.77 with dBIC -9.2 (122_025); the weak supply droops below the gate (123_016, 124_001, 125_025)
+        removed 79-95 % with dBIC -95 to -199 (a weak entrained air, 120_014: 74.9 %, just short; not tuned to it)."""
+        return (
+            not later
+            and self.weak_sigma * noise_fit < excess_fit <= self.name_sigma * noise_fit
+            and gain >= self.weak_min_gain
+            and dbic < self.strong_dbic
+        )
+
     def gate_sigma(self, later: bool = False) -> float:
         return self.next_sigma if later else self.name_sigma
 
@@ -83,12 +99,15 @@ class EvidencePolicy:
         strength_distinct: bool,
         later: bool = False,
     ) -> bool:
-        """Name the best candidate: the base error stands out held out and in-sample, the candidate's
-        evidence holds (with a larger share below the first gate), and its strength is distinguishable from
-        the effect's off value."""
+        """Name the best candidate: the base error stands out held out and in-sample (or, for a first effect,
+        a little less with decisive evidence), the candidate's evidence holds (with a larger share below the
+        first gate), and its strength is distinguishable from the effect's off value."""
         return (
             excess_heldout > self.min_excess * noise_heldout
-            and self.worth_searching(excess_fit, noise_fit, later)
+            and (
+                self.worth_searching(excess_fit, noise_fit, later)
+                or self.decisive_below_gate(gain, dbic, excess_fit, noise_fit, later)
+            )
             and self.evidenced(gain, dbic, rest_sigma)
             and not self.short_below_first_gate(gain, excess_fit, noise_fit, later)
             and strength_distinct
@@ -174,8 +193,10 @@ class EvidencePolicy:
     @property
     def rule(self) -> str:
         return (
-            f"base error above noise > {self.name_sigma:g} sigma in the fit logs ({self.next_sigma:g} for a further "
-            f"effect, removing >= {100 * self.next_min_gain:.0f} % below {self.name_sigma:g}) and > {self.min_excess} "
+            f"base error above noise > {self.name_sigma:g} sigma in the fit logs (> {self.weak_sigma:g} for a first "
+            f"effect removing >= {100 * self.weak_min_gain:.0f} % with dBIC < {self.strong_dbic:g}; {self.next_sigma:g} "
+            f"for a further effect, removing >= {100 * self.next_min_gain:.0f} % below {self.name_sigma:g}) and > "
+            f"{self.min_excess} "
             f"sigma held out, winner removes >= {100 * self.min_gain:.0f} % of it held out with dBIC < {self.min_dbic}, or >= "
             f"{100 * self.min_gain_strong:.0f} % with dBIC < {self.strong_dbic}"
         )

@@ -397,6 +397,10 @@ def test_a_none_below_the_naming_gate_says_which_candidate_came_closest():
     assert _below_naming_gate({**below, "stands_out_fit": True}) == ""  # above the gate: not the reason
     assert _below_naming_gate({**below, "gain": 0.1}) == ""                     # a poor candidate is no hint
     assert _below_naming_gate({**below, "best": "none"}) == ""
+    decisive = {"sigma": 1.0, "min_gain": 0.75, "max_delta_bic": -10.0}  # the first stage's decisive path, stated
+    assert "or 1 with decisive evidence: >= 75 % removed, dBIC < -10" in _below_naming_gate(
+        {**below, "gain": 0.6, "delta_bic": -40.0, "decisive_below_gate": decisive}
+    )
 
 
 def test_an_answer_that_leaves_an_unexplained_rest_says_it_is_partial():

@@ -147,10 +147,27 @@ def test_below_the_first_gate_a_further_effect_must_remove_most_of_what_is_left(
     # 83_012, a true coil lag named: a dead time on top took 24 % of a 1.67-sigma rest with dBIC -34
     assert pol.names(1.2, 1.0, 1.67, 1.0, 0.24, -34.0, 1.1, True, later=True) is False
     assert pol.names(1.2, 1.0, 1.67, 1.0, 0.71, -83.0, 0.6, True, later=True)  # 84_020's air on a sensor lag
-    assert not pol.names(1.2, 1.0, 1.67, 1.0, 0.71, -83.0, 0.6, True)  # a first effect needs 2 sigmas
+    assert not pol.names(1.2, 1.0, 1.67, 1.0, 0.71, -83.0, 0.6, True)  # a first effect: 2 sigmas, or decisive
     assert not pol.names(1.2, 1.0, 1.4, 1.0, 0.9, -83.0, 0.3, True, later=True)  # under the later gate too
     assert pol.names(3.0, 1.0, 2.5, 1.0, 0.24, -34.0, 1.1, True, later=True)  # above 2 sigmas: the usual shares
     assert "1.5 for a further effect" in pol.rule
+
+
+def test_a_first_effect_below_the_gate_is_named_only_on_decisive_evidence():
+    pol = DEFAULT_POLICY
+    # fresh seed 123 case_016, a weak supply droop: the base 1.28 sigmas out, supply_sag removed 95 % with dBIC -96
+    assert pol.names(1.28, 1.0, 1.28, 1.0, 0.95, -95.6, 0.29, True)
+    assert pol.decisive_below_gate(0.95, -95.6, 1.28, 1.0, later=False)
+    # effect-free 122_025: 1.20 sigmas, a deadband removed 77 % but with dBIC -9.2 (not very strong evidence)
+    assert not pol.names(1.2, 1.0, 1.2, 1.0, 0.77, -9.2, 0.5, True)
+    # effect-free 118_029: 1.72 sigmas, a deadband removed 54 % with dBIC -339 (a share a form mismatch reaches)
+    assert not pol.names(1.72, 1.0, 1.72, 1.0, 0.54, -339.0, 1.2, True)
+    # 120_014, a true entrained air: 74.9 % is short of the three quarters
+    assert not pol.names(1.43, 1.0, 1.34, 1.0, 0.749, -118.0, 0.7, True)
+    assert not pol.names(0.9, 1.0, 0.9, 1.0, 0.99, -200.0, 0.1, True)  # within 1 sigma: never
+    assert not pol.decisive_below_gate(0.95, -95.6, 1.28, 1.0, later=True)  # later stages have their own gate
+    assert not pol.names(0.4, 1.0, 1.28, 1.0, 0.95, -95.6, 0.29, True)  # the held-out excess must stand out too
+    assert "> 1 for a first effect removing >= 75 % with dBIC < -10" in pol.rule
 
 
 def _joint_fit_naming(cfg, logs, effects):
