@@ -71,6 +71,9 @@ DEFAULT_POLICY = EvidencePolicy()
 N_CLOSEST = 3  # catalogue entries reported as the closest, with why each was rejected
 NEXT_POLISH_TOP = 4  # forward selection: polish / refine fewer candidates in the searches after the first
 NEXT_REFINE_TOP = 2
+# the next search's refit replaces the named stages' fit only when it leaves this much less held out: equal
+# models differ in the last digits (125_021: 2e-15) and must not flip which one the report is judged on
+REFIT_TOLERANCE = 1e-9
 POLISH_STARTS = 2  # polish each candidate from its best two starts (calibrated, nominal, profile)
 PROFILE_SV_REL = 0.01  # profile correction: base Jacobian directions above 1 % of the largest singular value
 FAIR_BASE_PATH = (0.3,)  # fair base: the candidate's strength lowered to these fractions before 0 ...
@@ -1004,7 +1007,8 @@ def _explains_enough(
     e0, noise = first.decision["base_excess_nrmse"], first.decision["noise_nrmse"]
     e_named = math.sqrt(max(last.decision["base_excess_nrmse"] ** 2 * (1.0 - last.decision.get("gain", 0.0)), 0.0))
     e_refit = refit.decision["base_excess_nrmse"] if refit is not None else math.inf
-    e_final = min(e_named, e_refit)
+    refit_better = e_refit < e_named * (1.0 - REFIT_TOLERANCE)
+    e_final = e_refit if refit_better else e_named
     total = 1.0 - e_final**2 / e0**2 if e0 > 0 else 0.0
     rest = e_final / noise if noise > 0 else math.inf
     out = {
@@ -1017,7 +1021,8 @@ def _explains_enough(
     if refit is not None:
         out["excess_heldout_named_stage"] = e_named
         out["excess_heldout_refit"] = e_refit
-        out["judged_on"] = "the next search's refit" if e_refit < e_named else "the last named stage's fit"
+        out["refit_better"] = refit_better
+        out["judged_on"] = "the next search's refit" if refit_better else "the last named stage's fit"
     return out
 
 
@@ -1025,7 +1030,7 @@ def _refit_is_better(enough: dict[str, Any]) -> bool:
     """The search after the last named effect refitted the named effects to a model that leaves less held out
     than the stages' own fits (fresh seed 117 case_019, a supply droop: stage 1's droop settled in a valley at
     R_sup 1.2e9 leaving 2.0 noise sigmas; refitted with the uncertain values in the next search, 0.46)."""
-    return enough.get("judged_on") == "the next search's refit"
+    return bool(enough.get("refit_better", False))
 
 
 def _final_veto(first: Diagnosis, last: Diagnosis, n_named: int, policy: EvidencePolicy) -> dict[str, Any]:

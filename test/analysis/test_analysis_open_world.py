@@ -233,3 +233,9 @@ def test_what_named_effects_leave_is_judged_on_the_better_of_their_stage_fit_and
     worse = SimpleNamespace(decision={"base_excess_nrmse": 0.0080, "noise_nrmse": 0.00309})
     kept = _explains_enough(stage, stage, DEFAULT_POLICY, refit=worse)
     assert not _refit_is_better(kept) and kept["rest_sigma"] == alone["rest_sigma"] and not kept["explains"]
+    # the same model refitted, equal but for the last digits (125_021: 2e-15): the stage's fit stands
+    e_named = 0.00865 * (1.0 - 0.47) ** 0.5
+    same = SimpleNamespace(decision={"base_excess_nrmse": e_named * (1.0 - 1e-13), "noise_nrmse": 0.00309})
+    tied = _explains_enough(stage, stage, DEFAULT_POLICY, refit=same)
+    assert not _refit_is_better(tied) and tied["judged_on"] == "the last named stage's fit"
+    assert tied["rest_sigma"] == alone["rest_sigma"]
