@@ -29,7 +29,12 @@ ROWS = [("single", "top1", "single effect: top-1", ">= 95 %"),
         ("pair", "wrong_names", "two effects: named an effect the rig does not have", "-"),
         ("out-of-catalogue", "no_catalogue_name", "out of catalogue: no catalogue name", ">= 90 %"),
         ("out-of-catalogue", "unexplained", "out of catalogue: answered `unexplained`", "-"),
-        ("effect-free", "false_alarms", "effect-free: false alarms", "<= 5 %")]
+        ("effect-free", "false_alarms", "effect-free: false alarms", "<= 5 %"),
+        ("single-wide-base", "top1", "single effect on a base beyond its ranges: top-1", ">= 95 % (single's)"),
+        ("single-wide-base", "wrong_names", "single effect on a base beyond its ranges: named an effect the rig "
+         "does not have", "-"),
+        ("single-wide-base", "beyond_flagged", "single effect on a base beyond its ranges: a parameter beyond its "
+         "range flagged", "-")]
 
 
 def table(runs: list[dict]) -> str:

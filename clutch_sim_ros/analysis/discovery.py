@@ -45,13 +45,14 @@ class CaseResult:
     decision: dict[str, Any] | None = None
     ranking: list[dict[str, Any]] | None = None
     base_validation: float | None = None
-    kind: str = "single"  # single | pair | out-of-catalogue | effect-free
+    kind: str = "single"  # single | pair | out-of-catalogue | effect-free | single-wide-base
     truth_effects: list[str] | None = None  # the concealed effects (a pair has two)
     predicted_effects: list[str] | None = None  # every effect the diagnosis named, in order
     verdict: str = ""
     base_flags: list[str] | None = None  # base parameters the calibration left at a range limit
     widened_flags: list[str] | None = None  # base parameters a widened calibration moved beyond their ranges
     look_alikes: list[str] | None = None  # effects the report says leave the same logs as a named one
+    truth_base_outside: list[str] | None = None  # base parameters the rig drew beyond their stated ranges
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -116,6 +117,7 @@ def run_benchmark(
     on_case: Callable[[CaseResult], None] | None = None,
     n_pair: int | None = None,
     n_ooc: int | None = None,
+    n_wide: int = 0,
 ) -> list[CaseResult]:
     """Generate (or reuse) the suite under out_dir/cases and diagnose every case blind."""
     from ..truth import TRUTH_FILE, generate_suite
@@ -129,6 +131,7 @@ def run_benchmark(
         "effects": list(effects or []),
         "n_pair": n_pair,
         "n_ooc": n_ooc,
+        "n_wide": int(n_wide),
         "generator": 2,
     }
     key_file = os.path.join(out_dir, "suite_key.json")
@@ -149,6 +152,7 @@ def run_benchmark(
             jobs=max(1, int(jobs or 1)),
             n_pair=n_pair,
             n_ooc=n_ooc,
+            n_wide=n_wide,
         )
         with open(key_file, "w", encoding="utf-8") as fh:
             json.dump(key, fh)
@@ -169,6 +173,7 @@ def run_benchmark(
             truth_params=truth.get("params", {}),
             kind=kind,
             truth_effects=concealed,
+            truth_base_outside=truth.get("base_outside_ranges", []),
             **fig,
         )
         results.append(res)
@@ -213,10 +218,11 @@ def _named(r: CaseResult) -> list[str]:
 def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
     """The issue-14 figures per case kind: single top-1; pair both / at least one named (and, for both, how
     often an effect the rig does not have was named); out of catalogue
-    no catalogue name (and how often `unexplained`); effect-free false alarms; held-out error improved
-    whenever something was named."""
+    no catalogue name (and how often `unexplained`); effect-free false alarms; a single effect on a base beyond
+    its ranges: top-1 as single, and how often the report flagged a parameter the rig has beyond its range; held-out
+    error improved whenever something was named."""
     out: dict[str, dict[str, Any]] = {}
-    for kind in ("single", "pair", "out-of-catalogue", "effect-free"):
+    for kind in KINDS:
         rs = [r for r in results if r.kind == kind]
         if not rs:
             continue
@@ -229,11 +235,18 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
             "max_runtime_s": float(np.max([r.runtime_s for r in rs])),
             "over_120_s": sum(r.runtime_s > 120.0 for r in rs),
         }
-        if kind in ("single", "pair"):
+        if kind in ("single", "pair", "single-wide-base"):
             # a name the rig does not have, beside the true ones or instead of them: one more thing to check
             row["wrong_names"] = sum(bool(set(_named(r)) - set(r.truth_effects or [r.truth])) for r in rs)
-        if kind == "single":
+        if kind in ("single", "single-wide-base"):
             row["top1"] = sum(r.predicted == r.truth for r in rs)
+        if kind == "single-wide-base":
+            # the report flagged (at a range limit, or moved beyond it by the widened fit) a parameter the rig has
+            # beyond its range
+            row["beyond_flagged"] = sum(
+                bool((set(r.base_flags or []) | set(r.widened_flags or [])) & set(r.truth_base_outside or []))
+                for r in rs
+            )
         elif kind == "pair":
             row["both_named"] = sum(set(r.truth_effects or []) <= set(_named(r)) for r in rs)
             # not the target: both named, or one of them as a look-alike the report gives for a named effect
@@ -245,15 +258,18 @@ def per_kind(results: Sequence[CaseResult]) -> dict[str, dict[str, Any]]:
         elif kind == "out-of-catalogue":
             row["no_catalogue_name"] = sum(not _named(r) for r in rs)
             row["unexplained"] = sum(r.verdict == "unexplained" for r in rs)
-        else:
+        elif kind == "effect-free":
             row["false_alarms"] = sum(r.predicted != "none" for r in rs)
             row["unexplained"] = sum(r.verdict == "unexplained" for r in rs)
         out[kind] = row
     return out
 
 
+KINDS = ("single", "pair", "out-of-catalogue", "effect-free", "single-wide-base")
+
 TARGETS = {
     "single": ("top1", 0.95, ">="),
+    "single-wide-base": ("top1", 0.95, ">="),  # no target of the issue's own: single's
     "pair": ("both_named", 0.80, ">="),
     "out-of-catalogue": ("no_catalogue_name", 0.90, ">="),
     "effect-free": ("false_alarms", 0.05, "<="),

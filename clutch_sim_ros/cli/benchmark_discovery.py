@@ -9,7 +9,8 @@ __all__ = ["register", "run"]
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("benchmark-discovery", help="blind discovery benchmark on truth-generator cases",
                        description="Generate N random truth draws per concealed catalogue effect, pairs of "
-                                   "concealed effects, rig-only physics in no catalogue and effect-free cases, "
+                                   "concealed effects, rig-only physics in no catalogue, effect-free cases and "
+                                   "single effects on a base beyond its ranges, "
                                    "diagnose each blind on three logs, score on the held-out fourth; print the "
                                    "confusion matrix, the figures per case kind and the held-out NRMSE.")
     p.add_argument("--cases", type=int, default=3, metavar="N", help="draws per effect (default 3)")
@@ -17,6 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                          "partly outside the calibration ranges (default: 2 N)")
     p.add_argument("--pairs", type=int, metavar="M", help="cases with two concealed effects (default: 3 N)")
     p.add_argument("--ooc", type=int, metavar="M", help="cases with rig-only physics in no catalogue (default: 2 N)")
+    p.add_argument("--wide", type=int, default=0, metavar="M",
+                   help="single catalogue effects on a base drawn partly outside the calibration ranges, the "
+                        "effects in turn (default 0)")
     p.add_argument("--seed", type=int, default=1, help="suite seed (default 1)")
     p.add_argument("--out", default="discovery", metavar="DIR", help="cases and results.json go here (reused when the same suite)")
     p.add_argument("--effects", help="comma-separated subset of effect ids")
@@ -39,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.cases < 1:
         raise ConfigError(f"--cases must be >= 1, got {args.cases}")
-    for opt in ("none", "pairs", "ooc"):
+    for opt in ("none", "pairs", "ooc", "wide"):
         v = getattr(args, opt)
         if v is not None and v < 0:
             raise ConfigError(f"--{opt} must be >= 0, got {v}")
@@ -54,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
               f"{100 * r.heldout_before:.2f} % -> {100 * r.heldout_after:.2f} % ({r.runtime_s:.1f} s)", flush=True)
 
     res = run_benchmark(args.cases, args.seed, args.out, n_none=args.none, effects=effects, jobs=args.jobs,
-                        on_case=show, n_pair=args.pairs, n_ooc=args.ooc)
+                        on_case=show, n_pair=args.pairs, n_ooc=args.ooc, n_wide=args.wide)
     print(format_summary(summarise(res)))
     print(f"per-case results: {args.out}/results.json")
     return 0

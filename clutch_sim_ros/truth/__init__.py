@@ -5,7 +5,8 @@ kernel, nor `clutch_sim_ros.analysis` (only the config's parameter values, by na
 has its own forms (truth/physics.py), its effects are richer physical forms (truth/effects.py), integrated
 by scipy's Radau on its own compiled right-hand side (truth/rig.py). A case conceals one catalogue effect,
 a pair 'a+b' (one input-side effect, dead time or deadband, with one in-rig effect), rig-only physics in no
-catalogue (truth/effects.py OUT_OF_CATALOGUE), or nothing.
+catalogue (truth/effects.py OUT_OF_CATALOGUE), or nothing; a single effect or nothing may sit on a base
+drawn partly beyond the calibration ranges (`wide_base`).
 
     info = generate_case("leakage", seed=3, out_dir="cases/c3")     # 4 logs + truth.json
     infos = generate_suite(n_per_effect=3, seed=1, out_dir="suite")  # shuffled, opaque case names
@@ -151,6 +152,9 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
         if eff == in_rig:
             E, rig_code = te.pack(d), CODES[eff]
     single = effect in CODES and effect != "none"
+    kind = _kind(effect)
+    if wide_base and kind == "single":
+        kind = "single-wide-base"
     os.makedirs(out_dir, exist_ok=True)
     logs = []
     programme = standard_programme(second_supply)
@@ -174,7 +178,7 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
              "form": "; ".join(forms) or "nominal plant",
              "params": eparams[effect] if single else eparams,
              "candidate_equivalent": equiv[effect] if single else equiv,
-             "kind": _kind(effect), "base_params": base, "base_outside_ranges": outside, "noise_rms_Pa": noise,
+             "kind": kind, "base_params": base, "base_outside_ranges": outside, "noise_rms_Pa": noise,
              "seed": int(seed), "case": _case_tag(effect, seed),
              "logs": [os.path.basename(p) for p in logs], "supply_Pa": [programme[k].supply_Pa for k in chosen]}
     truth_path = os.path.join(out_dir, TRUTH_FILE)
@@ -184,12 +188,17 @@ def generate_case(effect: str | None, seed: int, out_dir: str, rig: str = "bench
 
 
 def _kind(effect: str) -> str:
-    """The benchmark's case kinds: single (a catalogue effect), pair, out-of-catalogue, effect-free."""
+    """The benchmark's case kinds: single (a catalogue effect), pair, out-of-catalogue, effect-free (and
+    single-wide-base: a single effect on a wide base, set by generate_case)."""
     if effect == "none":
         return "effect-free"
     if "+" in effect:
         return "pair"
     return "out-of-catalogue" if effect in OUT_OF_CATALOGUE else "single"
+
+
+WIDE_STREAM = 5         # the random stream that picks the wide-base singles' first effect
+WIDE_CASE_SEED = 500    # their case seeds start here, so none repeats a single case's draws on a wider base
 
 
 def _one(job: tuple) -> CaseInfo:
@@ -200,12 +209,15 @@ def _one(job: tuple) -> CaseInfo:
 def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | None = None,
                    effects: Sequence[str] | None = None, jobs: int = 1,
                    tests: Sequence[int] | None = None, n_pair: int | None = None,
-                   n_ooc: int | None = None) -> list[CaseInfo]:
+                   n_ooc: int | None = None, n_wide: int = 0) -> list[CaseInfo]:
     """The benchmark suite, in a seeded random order under opaque names case_000, case_001, ...:
     n_per_effect cases of every catalogue effect (single), n_pair concealed pairs (default 3 n_per_effect:
     one input-side effect with one in-rig effect, drawn), n_ooc out-of-catalogue cases (default 2
     n_per_effect) and n_none effect-free cases (default 2 n_per_effect; every other one with its base
-    parameters drawn partly outside the calibration ranges). Writes suite.json (case list only)."""
+    parameters drawn partly outside the calibration ranges) and n_wide single catalogue effects on a base drawn
+    partly outside the calibration ranges (kind single-wide-base, default none: a rig with an effect AND a base
+    beyond its ranges, where a rule that lets an effect stand beside such a base pays its price; the effects in
+    turn from a seeded start). Writes suite.json (case list only)."""
     singles = [e for e in EFFECT_IDS if e not in OUT_OF_CATALOGUE] if effects is None else list(effects)
     for e in singles:
         if e not in TRUTH_EFFECTS or e in OUT_OF_CATALOGUE:
@@ -214,15 +226,21 @@ def generate_suite(n_per_effect: int, seed: int, out_dir: str, n_none: int | Non
     n_none = 2 * n_per_effect if n_none is None else n_none
     n_pair = 3 * n_per_effect if n_pair is None else n_pair
     n_ooc = 2 * n_per_effect if n_ooc is None else n_ooc
-    if min(n_per_effect, n_none, n_pair, n_ooc) < 0 or n_per_effect * len(singles) + n_none + n_pair + n_ooc == 0:
+    if min(n_per_effect, n_none, n_pair, n_ooc, n_wide) < 0 or (
+        n_per_effect * len(singles) + n_none + n_pair + n_ooc + n_wide == 0
+    ):
         raise ConfigError(f"need at least one case (n_per_effect = {n_per_effect}, n_none = {n_none})")
     rng = np.random.default_rng(seed)
     in_rig = [e for e in EFFECT_IDS if e not in INPUT_SIDE and e not in OUT_OF_CATALOGUE]
     pairs = [f"{rng.choice(INPUT_SIDE)}+{rng.choice(in_rig)}" for _ in range(n_pair)]
+    # the wide-base singles draw from their own stream, so a suite without them is the suite it always was
+    first_wide = int(np.random.default_rng([int(seed), WIDE_STREAM]).integers(len(singles)))
+    wide_effects = [singles[(first_wide + k) % len(singles)] for k in range(n_wide)]
     plan = ([(e, k, False) for e in singles for k in range(n_per_effect)]
             + [(p, k, False) for k, p in enumerate(pairs)]
             + [(OUT_OF_CATALOGUE[k % len(OUT_OF_CATALOGUE)], k, False) for k in range(n_ooc)]
-            + [("none", k, k % 2 == 1) for k in range(n_none)])
+            + [("none", k, k % 2 == 1) for k in range(n_none)]
+            + [(e, WIDE_CASE_SEED + k, True) for k, e in enumerate(wide_effects)])
     order = rng.permutation(len(plan))
     jobs_list = []
     for pos, j in enumerate(order):

@@ -338,12 +338,14 @@ def test_a_small_gain_on_a_residual_that_still_stands_far_out_is_not_an_explanat
 def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
     from clutch_sim_ros.analysis.discovery import CaseResult, per_kind, summarise
 
-    def case(kind, truth, named, before=0.02, after=0.01, verdict=None, alikes=None, runtime=10.0):
+    def case(kind, truth, named, before=0.02, after=0.01, verdict=None, alikes=None, runtime=10.0, outside=(),
+             flags=()):
         concealed = [] if truth == "none" else truth.split("+")
         pred = named[0] if named else (verdict or "none")
         return CaseResult("c", truth, pred, "h.csv", 0.05, before, after, 0.0, 0.0, runtime, "", {}, {}, kind=kind,
                           truth_effects=concealed, predicted_effects=named,
-                          verdict=verdict or ("explained" if named else "none"), look_alikes=alikes)
+                          verdict=verdict or ("explained" if named else "none"), look_alikes=alikes,
+                          truth_base_outside=list(outside), widened_flags=list(flags))
 
     res = [case("single", "leakage", ["leakage"]), case("single", "dead_time", ["sensor_lag"]),
            case("pair", "dead_time+leakage", ["leakage", "dead_time"]), case("pair", "dead_time+leakage", ["leakage"]),
@@ -351,8 +353,13 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
            case("pair", "dead_time+sensor_lag", ["sensor_lag"], alikes=["dead_time"], runtime=150.0),
            case("out-of-catalogue", "sensor_resonance", [], verdict="unexplained"),
            case("out-of-catalogue", "sensor_resonance", ["line_dynamics"], after=0.03),
-           case("effect-free", "none", []), case("effect-free", "none", [], verdict="unexplained")]
+           case("effect-free", "none", []), case("effect-free", "none", [], verdict="unexplained"),
+           case("single-wide-base", "leakage", ["leakage"], outside=["F_0", "c_v"], flags=["c_v"]),
+           case("single-wide-base", "leakage", ["leakage", "dead_time"], outside=["F_0"], flags=["c_v"]),
+           case("single-wide-base", "seal_friction", [], outside=["V_dead"])]
     k = per_kind(res)
+    wide = k["single-wide-base"]  # top-1 as single; a flag counts only on a parameter the rig has beyond its range
+    assert (wide["n"], wide["top1"], wide["wrong_names"], wide["beyond_flagged"]) == (3, 2, 1, 1)
     assert k["single"]["top1"] == 1 and k["pair"]["both_named"] == 2 and k["pair"]["at_least_one"] == 4
     assert k["pair"]["both_named_or_look_alike"] == 3  # the dead time as the sensor lag's look-alike
     assert k["pair"]["over_120_s"] == 1 and k["pair"]["max_runtime_s"] == 150.0
@@ -373,6 +380,7 @@ def test_benchmark_figures_per_kind_and_the_table_script(tmp_path, repo):
     assert "| two effects: both named, or one as a look-alike the report gives (not the target) | 3/4 (75 %) | - |" in text
     assert "| two effects: named an effect the rig does not have | 1/4 (25 %) | - |" in text
     assert "| cases over 120 s (slowest) | 1 (150 s) | none |" in text
+    assert "| single effect on a base beyond its ranges: top-1 | 2/3 (67 %) | >= 95 % (single's) |" in text
     assert text.startswith("a\n") and text.endswith("b\n")
 
 

@@ -166,3 +166,18 @@ def test_suite_has_the_four_kinds_and_wide_bases_only_where_effect_free(tmp_path
     for i in infos:
         header = "".join(ln for ln in open(i.logs[0], encoding="utf-8") if ln.startswith("#")).lower()
         assert "case:" not in header and i.truth["case"] not in header
+
+
+def test_wide_base_singles_carry_an_effect_on_a_base_beyond_its_ranges_and_leave_the_rest_of_the_suite_alone(tmp_path):
+    plain = generate_suite(1, 13, str(tmp_path / "plain"), n_none=1, effects=["leakage", "dead_time"], tests=[0],
+                           n_pair=0, n_ooc=0)
+    wide = generate_suite(1, 13, str(tmp_path / "wide"), n_none=1, effects=["leakage", "dead_time"], tests=[0],
+                          n_pair=0, n_ooc=0, n_wide=2)
+    extra = [i for i in wide if i.truth["kind"] == "single-wide-base"]
+    assert sorted(i.effect for i in extra) == ["dead_time", "leakage"]      # the effects in turn
+    assert all(i.truth["base_outside_ranges"] for i in extra)
+    same = {i.effect: i for i in wide if i.truth["kind"] != "single-wide-base"}
+    for i in plain:                         # the other cases are the cases a suite without them draws
+        assert filecmp.cmp(i.logs[0], same[i.effect].logs[0], shallow=False)
+    single = same["leakage"].truth["params"]
+    assert next(i for i in extra if i.effect == "leakage").truth["params"] != single   # a draw of its own
