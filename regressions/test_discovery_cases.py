@@ -215,3 +215,46 @@ def test_a_weak_first_effect_below_the_gate_is_named_on_decisive_evidence(tmp_pa
     assert r["verdict"] == "explained" and r["predicted_effects"] == ["supply_sag"]
     assert "named on decisive evidence" in r["explanation"]
     assert r["heldout_after"] < 0.8 * r["heldout_before"]
+
+
+
+def test_an_effect_on_a_base_beyond_its_ranges_is_named_once_the_ranges_are_widened(tmp_path):
+    """Benchmark kind single-wide-base, development seed 117's supply droop (case seed 117502, k_a, F_0, C_d and
+    k_pack drawn beyond their ranges), through `clutch-sim diagnose` as a user runs it: within the stated ranges
+    the base is pinned at its bounds, no candidate removes enough (seal friction closest, 19 %) and the answer was
+    `unexplained`, while the base with its ranges widened removed 94 % of the in-sample excess power. The diagnosis
+    runs once more on the widened ranges: the droop is named, the parameters beyond their ranges are flagged, the
+    report passes the contract, and FITTED.yaml (holding the widened ranges) loads and holds those values."""
+    from clutch_sim_ros.analysis.discovery import _programme_order
+    from clutch_sim_ros.cli import main
+    from clutch_sim_ros.truth import generate_case
+
+    case = str(tmp_path / "case")
+    generate_case("supply_sag", 117502, case, wide_base=True)
+    with open(os.path.join(case, "truth.json"), encoding="utf-8") as fh:
+        truth = json.load(fh)
+    assert truth["kind"] == "single-wide-base" and truth["case"] == "9a00d97dcb"  # the case, regenerated
+    logs = _programme_order(case, sorted(f for f in os.listdir(case) if f.endswith(".csv")))[:3]  # as the benchmark
+    rep_path, fitted = str(tmp_path / "REPORT.json"), str(tmp_path / "FITTED.yaml")
+    assert main(["diagnose", *logs, "--json", rep_path, "--save-model", fitted, "--jobs", "2", "--quiet"]) == 0
+    with open(rep_path, encoding="utf-8") as fh:
+        rep = json.load(fh)
+    assert rep["verdict"] == "explained" and [e["effect"] for e in rep["effects"]] == ["supply_sag"]
+    beyond = rep["decision"]["beyond_ranges"]
+    assert beyond["verdict_within_ranges"] == "unexplained" and beyond["named_widened"] == ["supply_sag"]
+    assert set(beyond["beyond"]) & set(truth["base_outside_ranges"])  # a parameter the rig has beyond its range
+    flagged = {f["parameter"] for f in rep["flags"] if f["stage"] == "widened base calibration"}
+    assert set(beyond["beyond"]) <= flagged
+    assert "beyond its stated ranges" in rep["explanation"] and "check those parameters on the rig" in rep["explanation"]
+    checker = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "checks",
+                           "report_contract.py")
+    if os.path.isfile(checker):
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("report_contract", checker)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        assert mod.problems(rep, logs) == []
+    cfg, loaded = load_config(), load_config(fitted)  # its values within its own, widened, ranges
+    assert "supply_sag" in loaded.effects
+    assert any(not cfg.uncertain[p].min <= getattr(loaded.params, p) <= cfg.uncertain[p].max for p in beyond["beyond"])

@@ -59,7 +59,7 @@ from .metrics import bic_of, corr_length, effective_samples, likelihood_ratio, n
 from .policy import EvidencePolicy
 from .selection import Selection, forward_selection
 
-__all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config"]
+__all__ = ["DiagnoseOptions", "Candidate", "Diagnosis", "diagnose", "model_config", "answer_config"]
 
 GRID_FACTORS = (0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 4.0, 8.0)  # x the effect's typical strength
 # The decision rule is the policy object `DiagnoseOptions.policy` (analysis/policy.py). Its defaults and why:
@@ -102,6 +102,13 @@ class DiagnoseOptions:
     # verdict decides nothing but the "may be partial" sentence (`_stop_verdict_decides`): there it can turn the
     # stop's `unexplained` into `none`, but not change what the answer names or leaves
     check_out_of_range: bool = True
+    # an `unexplained` answer on a base pinned at its bounds: the whole diagnosis again with every uncertain range
+    # widened (`_beyond_ranges`); off inside that search (it widens once)
+    search_beyond_ranges: bool = True
+    # ... which calibrates stage 1's base from the values the out-of-range check found (a start, not a bound) ...
+    base_start: Mapping[str, float] | None = None
+    # ... and has no rival check: its base may already leave the stated ranges, the rival's question
+    rival_check: bool = True
     policy: EvidencePolicy = field(default_factory=EvidencePolicy)  # when an effect is named (analysis/policy.py)
 
 
@@ -766,8 +773,97 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
     single-effect search (_search_one), then, while it names one and the residual still stands out of the
     noise in-sample, the search again with the named effects in the model (their values held, re-validated
     leave-one-out at each step), up to `max_effects`; finally every named effect's parameters and the
-    uncertain ones refitted jointly over all logs."""
+    uncertain ones refitted jointly over all logs. An `unexplained` answer whose base, widened beyond its
+    ranges, comes clearly nearer the logs is searched once more with the ranges widened (`_beyond_ranges`)."""
     opt = options or DiagnoseOptions()
+    answer = _diagnose_within(config, logs, opt)
+    if opt.search_beyond_ranges and _unexplained_beyond_ranges(answer, opt.policy):
+        return _beyond_ranges(config, logs, opt, answer)
+    return answer
+
+
+def _unexplained_beyond_ranges(answer: Diagnosis, policy: EvidencePolicy) -> bool:
+    """An `unexplained` answer whose out-of-range check moved the base beyond its stated ranges and removed there at
+    least `min_gain` of the base's in-sample excess (`EvidencePolicy.base_beyond_worth_searching`): the rig's base
+    may lie outside the ranges AND something may be missing."""
+    oor = answer.decision.get("out_of_range") or {}
+    return (
+        answer.verdict == "unexplained"
+        and bool(oor.get("beyond"))
+        and "sigmas_widened" in oor
+        and policy.base_beyond_worth_searching(oor["sigmas_before"], oor["sigmas_widened"])
+    )
+
+
+def _widened_config(config: ModelConfig) -> ModelConfig:
+    """The config with every uncertain range widened as the out-of-range check widens it (`_widened`)."""
+    return replace(config, uncertain={n: _widened(r) for n, r in config.uncertain.items()})
+
+
+def _beyond_ranges(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions, within: Diagnosis) -> Diagnosis:
+    """Within the stated ranges nothing explains the logs, and the base beyond them comes clearly nearer: a rig whose base lies
+    outside the ranges may also miss an effect, and within the ranges the base misfit hides it (the benchmark's
+    single-wide-base kind, fresh-seed development set 117: a supply droop, a sensor lag and a spool friction on
+    bases beyond three to five ranges answered `unexplained`). The whole diagnosis runs once more on the config
+    with every range widened, every gate as before; where it names effects, they are the answer, with the base
+    parameters beyond their stated ranges flagged; else the answer within the ranges stands. The search and its
+    outcome are in REPORT `decision.beyond_ranges`."""
+    wide_opt = replace(
+        opt,
+        search_beyond_ranges=False,
+        check_out_of_range=False,
+        rival_check=False,
+        base_start=_widened_values(within, config),
+    )
+    wide = _diagnose_within(_widened_config(config), logs, wide_opt)
+    record: dict[str, Any] = {
+        "rule": f"an `unexplained` answer whose base, widened beyond its ranges, removes >= "
+        f"{100 * opt.policy.min_gain:.0f} % of its in-sample excess is diagnosed again with every uncertain range "
+        f"widened by {WIDEN_RANGES:g} width(s) on each side; effects it names are the answer, the base parameters "
+        f"beyond their stated ranges flagged",
+        "verdict_within_ranges": within.verdict,
+        "verdict_widened": wide.verdict,
+        "named_widened": [e["effect"] for e in wide.effects],
+    }
+    if wide.verdict != "explained":
+        within.decision["beyond_ranges"] = record
+        return within
+    unc = uncertain_fit_params(config, opt.uncertain)
+    values = {p.name: value_in(wide.final_model, p) for p in unc}
+    named = ", ".join(e["effect"] for e in wide.effects)
+    beyond = _beyond_flags(unc, values, f"named with {named} once the ranges were widened")
+    record["beyond"] = [f["parameter"] for f in beyond]
+    record["within_ranges"] = {"effect": within.effect, "explanation": within.explanation}
+    wide.flags = [f for f in wide.flags if f.get("parameter") not in record["beyond"]] + beyond
+    wide.decision["beyond_ranges"] = record
+    if beyond:
+        shown = ", ".join(f"{f['parameter']} = {_fmt_value(f['value'], f['unit'])}" for f in beyond)
+        wide.explanation = (
+            f"Within the stated ranges no catalogue effect explains these logs (and the base beyond them comes "
+            f"clearly nearer); with every range widened by {WIDEN_RANGES:g} width(s) they are explained, and the base lies "
+            f"beyond its stated ranges ({shown}): check those parameters on the rig. " + wide.explanation
+        )
+    return wide
+
+
+def answer_config(config: ModelConfig, d: Diagnosis) -> ModelConfig:
+    """The config the answer's model lives in: the stated ranges, or the widened ones where the answer was found
+    beyond them (`_beyond_ranges`), so that FITTED.yaml holds its values within its own ranges and loads."""
+    return _widened_config(config) if d.decision.get("beyond_ranges", {}).get("beyond") else config
+
+
+def _widened_values(answer: Diagnosis, config: ModelConfig) -> dict[str, float] | None:
+    """The uncertain values of the widened base fit the answer made (its out-of-range check, else its rival): the
+    widened box has several valleys, and that fit searched it globally (`_widened_fit`)."""
+    for key in ("out_of_range", "base_rival"):
+        values = answer.decision.get(key, {}).get("values")
+        if values:
+            return {k: float(v) for k, v in values.items() if k in config.uncertain}
+    return None
+
+
+def _diagnose_within(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions) -> Diagnosis:
+    """The forward selection on the config's ranges as they are (`diagnose` without the search beyond them)."""
     sel, answer_without, name_other = _select(config, logs, opt)
     if not sel.named:  # stage 1 named nothing: it is the answer (none / unexplained)
         return cast(Diagnosis, sel.stopped_by)
@@ -1273,6 +1369,12 @@ def _search_one(
     base_effects = {k: dict(v) for k, v in config.effects.items()}
     nominal = Model({p.name: getattr(config.params, p.name) for p in unc if p.effect is None}, base_effects)
     z_nominal = np.array([p.to_unit(value_in(nominal, p)) for p in unc])
+    z_start = z_nominal
+    if opt.base_start is not None and not reopen:
+        base_start = Model(
+            {**nominal.params, **{k: float(v) for k, v in opt.base_start.items() if k in base_keys}}, base_effects
+        )
+        z_start = np.array([p.to_unit(value_in(base_start, p)) for p in unc])
     sigma = [noise_floor(lg.p_meas) for lg in logs]
     noise_n = [s / lg.span for s, lg in zip(sigma, logs)]
     bar = _Bar(6 + min(opt.polish_top, len(cands)), opt.progress, sim)
@@ -1284,7 +1386,7 @@ def _search_one(
             raise FitError(f"the given model does not simulate {', '.join(bad)}")
         # ---- 1. base calibration on the fit logs (all logs unless --validate chose held-out ones) --
         base_fit = calibrate(
-            sim, unc, nominal, fit_idx, z0=z_nominal, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit")
+            sim, unc, nominal, fit_idx, z0=z_start, max_nfev=opt.base_nfev, on_iter=lambda: bar.note("base fit")
         )
         bar.tick("base calibrated")
         n_fit = sum(logs[k].n for k in fit_idx)
@@ -1660,7 +1762,11 @@ def _search_one(
                     if not decision["stands_out_fit"]:
                         decision["named_below_gate"] = True  # the policy's decisive-evidence path
             rival: dict[str, Any] = {}
-            if chosen is not None and any(f["parameter"] in base_keys for f in bound_flags(base_fit)):
+            if (
+                chosen is not None
+                and opt.rival_check
+                and any(f["parameter"] in base_keys for f in bound_flags(base_fit))
+            ):
                 # the base pinned at its bounds: could it reach the held-out logs as well with its parameters beyond
                 # their stated ranges? A caveat within rival_ratio; better than the effect: a veto (with `defer_veto`
                 # the effect stays named and the answer without it is handed back too: `diagnose` judges the veto on

@@ -153,6 +153,15 @@ class EvidencePolicy:
         effect-free false alarms of seed 74 that a 1.0 would clear sat at 0.08 and 0.56."""
         return excess_widened_heldout < self.rival_veto_ratio * excess_effect_heldout
 
+    def base_beyond_worth_searching(self, sigmas_before: float, sigmas_widened: float) -> bool:
+        """An `unexplained` answer whose base, calibrated with its ranges widened, removes at least `min_gain` of the
+        in-sample excess power (the share an effect must remove to be named): evidence that the rig's base lies
+        outside its ranges, so the catalogue is searched again on the widened base. Where the base beyond its ranges
+        removes less, it is not what hides an effect. Development set (single-wide-base seeds 117/118, 133_008):
+        bases truly beyond their ranges removed 31-96 % (wide118 case_000's droop, 14 %, is left `unexplained`); the
+        16 out-of-catalogue resonances of seeds 130-133 at most 6 %, 133_019's droop on an in-range base 7 %."""
+        return sigmas_widened**2 <= (1.0 - self.min_gain) * sigmas_before**2
+
     def needed_beyond_rival(self, gain_over_rival: float, lr_off_on_rival: float) -> bool:
         """The effect fitted on top of a base beyond its ranges (a rival that `base_beats` it) is still asked for
         by the data: it removes at least `min_total_gain` of the rival's held-out excess (the share an answer must

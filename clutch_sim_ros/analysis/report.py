@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.params import ModelConfig
 from .dataset import LogData
-from .diagnose import Diagnosis, model_config
+from .diagnose import Diagnosis, answer_config, model_config
 from .phases import label_phases, segments
 
 __all__ = ["report_dict", "write_report_json", "save_fitted", "write_html_report", "clean_json"]
@@ -95,13 +95,19 @@ def write_report_json(path: str, report: dict[str, Any]) -> None:
 
 
 def save_fitted(path: str, d: Diagnosis, config: ModelConfig) -> ModelConfig:
-    cfg = model_config(config, d.final_model)
+    cfg = model_config(answer_config(config, d), d.final_model)
+    beyond = d.decision.get("beyond_ranges", {}).get("beyond")
     head = (
         f"Fitted by clutch-sim diagnose: verdict {d.verdict}, effects = "
         f"{', '.join(e['effect'] for e in d.effects) or d.effect}\n"
         f"NRMSE nominal {100 * d.nrmse_before:.3f} %, calibrated {100 * d.nrmse_calibrated:.3f} %, "
         f"fitted {100 * d.nrmse_after:.3f} %\n"
         f"logs: {', '.join(p['log'] for p in d.per_log)}"
+        + (
+            f"\nuncertain ranges widened: {', '.join(beyond)} lie beyond their stated ranges (REPORT flags)"
+            if beyond
+            else ""
+        )
     )
     cfg.save(path, header=head)
     return cfg
@@ -112,7 +118,7 @@ def write_html_report(out_dir: str, d: Diagnosis, config: ModelConfig, logs: Seq
     from .plots import plot_comparison
 
     os.makedirs(out_dir, exist_ok=True)
-    fitted = model_config(config, d.final_model)
+    fitted = model_config(answer_config(config, d), d.final_model)
     written = []
     imgs = []
     for k, lg in enumerate(logs):

@@ -41,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.discovery import format_summary, run_benchmark, summarise
     from ..errors import ConfigError
 
-    if args.cases < 1:
-        raise ConfigError(f"--cases must be >= 1, got {args.cases}")
+    if args.cases < 0:
+        raise ConfigError(f"--cases must be >= 0, got {args.cases}")
     for opt in ("none", "pairs", "ooc", "wide"):
         v = getattr(args, opt)
         if v is not None and v < 0:

@@ -466,3 +466,33 @@ def test_a_named_dead_time_gives_the_sensor_latency_it_cannot_be_told_from(dead_
     assert alike["params"]["latency_sensor_s"] == pytest.approx(dead["params"]["delay_s"], rel=1e-9)
     assert "cannot tell the command dead time (dead_time) from a pressure-sensor lag (sensor_lag" in rep["explanation"]
     assert "is the same model on these logs" not in rep["explanation"]  # said once, not twice
+
+
+def test_an_unexplained_answer_is_searched_again_with_the_ranges_widened_only_where_the_base_beyond_them_helps():
+    from types import SimpleNamespace
+
+    from clutch_sim_ros.analysis.diagnose import _unexplained_beyond_ranges, _widened_config, _widened_values
+    from clutch_sim_ros.core.params import load_config
+
+    cfg, policy = load_config(), EvidencePolicy()
+
+    def answer(verdict, before, widened, beyond=("C_d",)):
+        oor = {"beyond": list(beyond), "sigmas_before": before, "sigmas_widened": widened}
+        return SimpleNamespace(verdict=verdict, decision={"out_of_range": oor})
+
+    assert _unexplained_beyond_ranges(answer("unexplained", 8.7, 2.1), policy)  # a droop on a wide base (117_006)
+    assert _unexplained_beyond_ranges(answer("unexplained", 6.5, 5.4), policy)  # 31 % of the excess power removed
+    assert not _unexplained_beyond_ranges(answer("unexplained", 23.3, 22.6), policy)  # a resonance: 6 %, no search
+    assert not _unexplained_beyond_ranges(answer("none", 8.7, 2.1), policy)  # nothing stands out
+    assert not _unexplained_beyond_ranges(answer("unexplained", 8.7, 2.1, beyond=()), policy)
+    assert not _unexplained_beyond_ranges(SimpleNamespace(verdict="unexplained", decision={}), policy)
+    wide = _widened_config(cfg)
+    for name, r in cfg.uncertain.items():  # one width beyond each end (a positive one above half its minimum)
+        w = r.max - r.min
+        assert wide.uncertain[name].max == pytest.approx(r.max + w)
+        assert wide.uncertain[name].min == pytest.approx(max(r.min - w, 0.5 * r.min) if r.min > 0 else r.min - w)
+    assert wide.params == cfg.params and cfg.uncertain["C_d"].max < wide.uncertain["C_d"].max  # the config kept
+    found = {"values": {"C_d": 0.61, "F_seal_N": 40.0}}  # a later stage's rival holds an effect's value too
+    assert _widened_values(SimpleNamespace(decision={"out_of_range": found}), cfg) == {"C_d": 0.61}
+    assert _widened_values(SimpleNamespace(decision={"base_rival": found}), cfg) == {"C_d": 0.61}
+    assert _widened_values(SimpleNamespace(decision={}), cfg) is None
