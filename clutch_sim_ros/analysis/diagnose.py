@@ -785,10 +785,14 @@ def diagnose(config: ModelConfig, logs: Sequence[LogData], options: DiagnoseOpti
 def _unexplained_beyond_ranges(answer: Diagnosis, policy: EvidencePolicy) -> bool:
     """An `unexplained` answer whose out-of-range check moved the base beyond its stated ranges and removed there at
     least `min_gain` of the base's in-sample excess (`EvidencePolicy.base_beyond_worth_searching`): the rig's base
-    may lie outside the ranges AND something may be missing."""
+    may lie outside the ranges AND something may be missing. Not after a rival veto: that veto has already fitted
+    the effect on top of the widened base and found it not needed there (`EvidencePolicy.needed_beyond_rival`, a
+    stricter share than a widened search's `min_gain`: effect-free rigs beyond their ranges had effects remove 34
+    and 36 % over the rival on seeds 92-110)."""
     oor = answer.decision.get("out_of_range") or {}
     return (
         answer.verdict == "unexplained"
+        and not (answer.decision.get("base_rival") or {}).get("vetoes")
         and bool(oor.get("beyond"))
         and "sigmas_widened" in oor
         and policy.base_beyond_worth_searching(oor["sigmas_before"], oor["sigmas_widened"])

@@ -476,14 +476,15 @@ def test_an_unexplained_answer_is_searched_again_with_the_ranges_widened_only_wh
 
     cfg, policy = load_config(), EvidencePolicy()
 
-    def answer(verdict, before, widened, beyond=("C_d",)):
+    def answer(verdict, before, widened, beyond=("C_d",), vetoed=False):
         oor = {"beyond": list(beyond), "sigmas_before": before, "sigmas_widened": widened}
-        return SimpleNamespace(verdict=verdict, decision={"out_of_range": oor})
+        return SimpleNamespace(verdict=verdict, decision={"out_of_range": oor, "base_rival": {"vetoes": vetoed}})
 
     assert _unexplained_beyond_ranges(answer("unexplained", 8.7, 2.1), policy)  # a droop on a wide base (117_006)
     assert _unexplained_beyond_ranges(answer("unexplained", 6.5, 5.4), policy)  # 31 % of the excess power removed
     assert not _unexplained_beyond_ranges(answer("unexplained", 23.3, 22.6), policy)  # a resonance: 6 %, no search
     assert not _unexplained_beyond_ranges(answer("none", 8.7, 2.1), policy)  # nothing stands out
+    assert not _unexplained_beyond_ranges(answer("unexplained", 18.0, 3.7, vetoed=True), policy)  # asked already
     assert not _unexplained_beyond_ranges(answer("unexplained", 8.7, 2.1, beyond=()), policy)
     assert not _unexplained_beyond_ranges(SimpleNamespace(verdict="unexplained", decision={}), policy)
     wide = _widened_config(cfg)
