@@ -102,8 +102,8 @@ class DiagnoseOptions:
     # verdict decides nothing but the "may be partial" sentence (`_stop_verdict_decides`): there it can turn the
     # stop's `unexplained` into `none`, but not change what the answer names or leaves
     check_out_of_range: bool = True
-    # an `unexplained` answer on a base pinned at its bounds: the whole diagnosis again with every uncertain range
-    # widened (`_beyond_ranges`); off inside that search (it widens once)
+    # an `unexplained` answer whose base comes clearly nearer beyond its ranges: the whole diagnosis again with every
+    # uncertain range widened (`_beyond_ranges`); off inside that search (it widens once)
     search_beyond_ranges: bool = True
     # ... which calibrates stage 1's base from the values the out-of-range check found (a start, not a bound) ...
     base_start: Mapping[str, float] | None = None
@@ -807,7 +807,7 @@ def _widened_config(config: ModelConfig) -> ModelConfig:
 def _beyond_ranges(config: ModelConfig, logs: Sequence[LogData], opt: DiagnoseOptions, within: Diagnosis) -> Diagnosis:
     """Within the stated ranges nothing explains the logs, and the base beyond them comes clearly nearer: a rig whose base lies
     outside the ranges may also miss an effect, and within the ranges the base misfit hides it (the benchmark's
-    single-wide-base kind, fresh-seed development set 117: a supply droop, a sensor lag and a spool friction on
+    single-wide-base kind, development seeds 117/118: a supply droop, a sensor lag, a spool friction and a coil on
     bases beyond three to five ranges answered `unexplained`). The whole diagnosis runs once more on the config
     with every range widened, every gate as before; where it names effects, they are the answer, with the base
     parameters beyond their stated ranges flagged; else the answer within the ranges stands. The search and its
