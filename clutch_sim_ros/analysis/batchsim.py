@@ -8,8 +8,10 @@ job's hook row, input transforms on the job's inputs, sensor transforms on the s
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence, TypeVar
 
 import numpy as np
 
@@ -18,7 +20,10 @@ from ..core.params import ModelConfig
 from ..core.plant import Plant
 from .dataset import LogData
 
-__all__ = ["Model", "BatchSimulator", "set_jobs"]
+__all__ = ["Model", "BatchSimulator", "set_jobs", "map_fits"]
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,40 @@ def set_jobs(jobs: int | None) -> int:
     return numba.get_num_threads()
 
 
+_in_pool = threading.local()  # set in map_fits' worker threads: a map inside them runs in the worker
+
+
+def _launches_from_threads() -> bool:
+    """numba's threading layer takes parallel launches from two threads at once (tbb, omp; not workqueue, and
+    not known before the first launch)."""
+    import numba
+
+    try:
+        return numba.threading_layer() in ("tbb", "omp")
+    except ValueError:
+        return False
+
+
+def map_fits(fn: Callable[[T], R], items: Sequence[T], jobs: int | None) -> list[R]:
+    """[fn(x) for x in items], with jobs >= 2 (None: all cores) on that many threads side by side, each running its
+    simulations on one numba thread. One fit keeps two cores only partly busy: its single-model evaluations are
+    a few jobs of unequal length and its optimiser steps are serial. Independent fits side by side keep both
+    busy. Each fit runs exactly as it would alone (its own start, its own simulations, which do not depend on the
+    thread count), so the results, returned in item order, are the same."""
+    import numba
+
+    workers = min(numba.config.NUMBA_NUM_THREADS if jobs is None else int(jobs), len(items))
+    if workers < 2 or getattr(_in_pool, "active", False) or not _launches_from_threads():
+        return [fn(x) for x in items]
+
+    def one_thread() -> None:
+        _in_pool.active = True
+        numba.set_num_threads(1)  # (per thread)
+
+    with ThreadPoolExecutor(max_workers=workers, initializer=one_thread) as pool:
+        return list(pool.map(fn, items))
+
+
 class BatchSimulator:
     """Simulates models on a fixed set of logs; failed jobs come back as None (the caller penalises them).
 
@@ -51,6 +90,7 @@ class BatchSimulator:
         self._inputs = [lg.inputs() for lg in self.logs]
         self.outputs = [lg.output for lg in self.logs]  # the judged output of each log
         self.n_sims = 0  # (model, log) simulations run so far
+        self._count = threading.Lock()  # (fits may run side by side: map_fits)
 
     def plant(self, model: Model) -> Plant:
         cfg = self.config.with_params(**{k: float(v) for k, v in model.params.items()})
@@ -76,7 +116,8 @@ class BatchSimulator:
             sorted(set(self.outputs)),
             self.config.params,
         )
-        self.n_sims += len(jobs)
+        with self._count:
+            self.n_sims += len(jobs)
         res: list[list[np.ndarray | None]] = []
         j = 0
         for _m in models:

@@ -40,7 +40,7 @@ from scipy.stats import qmc
 from ..core.effects import effect_ids, effects_for, get_effect
 from ..core.params import ModelConfig
 from ..errors import FitError
-from .batchsim import BatchSimulator, Model, set_jobs
+from .batchsim import BatchSimulator, Model, map_fits, set_jobs
 from .calibrate import (
     FitParam,
     FitProblem,
@@ -84,7 +84,7 @@ FAIR_BASE_LEG_NFEV = 4  # ... with this many evaluations of the uncertain values
 class DiagnoseOptions:
     candidates: Sequence[str] | None = None  # effect ids (default: the whole catalogue)
     validation: Sequence[int] | None = None  # indices of held-out logs (default: leave one log out in turn)
-    jobs: int | None = None  # numba threads (None: all cores)
+    jobs: int | None = None  # threads: numba's, and independent fits side by side (map_fits); None: all cores
     base_nfev: int = 30
     polish_nfev: int = 5
     final_nfev: int = 6
@@ -229,10 +229,11 @@ def _profile_starts(
     screen: list,
     nfev: int,
     on_iter: Callable[[], None] | None = None,
+    jobs: int | None = 1,
 ) -> dict[str, tuple[float, dict[str, float], np.ndarray]]:
     """Per candidate: (cost, effect values, uncertain z) after refitting the uncertain values at the grid point
     that is best once the base's compensation is undone linearly (screening with the calibrated values, owner
-    start set 0)."""
+    start set 0); the refits side by side on `jobs` threads (`map_fits`)."""
     prob = FitProblem(sim, unc, nominal, fit_idx)
     J = prob.jac(base_fit.z)
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
@@ -256,13 +257,15 @@ def _profile_starts(
         cost = float(sum(nrmse(logs[k].p_meas, s) ** 2 for k, s in zip(fit_idx, sims)))
         if c not in best or cost < best[c][0]:
             best[c] = (cost, zu, m)
-    out = {}
-    for c, (cost, zu, m) in best.items():
-        res = calibrate(
+
+    def refit(c: str) -> FitResult:
+        _cost, zu, m = best[c]
+        return calibrate(
             sim, unc, Model(dict(nominal.params), m.effects), fit_idx, z0=zu, max_nfev=nfev, on_iter=on_iter
         )
-        out[c] = (res.cost, dict(m.effects[c]), res.z)
-    return out
+
+    refits = map_fits(refit, list(best), jobs)
+    return {c: (res.cost, dict(best[c][2].effects[c]), res.z) for c, res in zip(best, refits)}
 
 
 SCAN_COARSE = np.linspace(-0.10, 0.10, 21)  # strength scan: +-10 % in 1 % steps, then ...
@@ -420,6 +423,7 @@ def _widened_fit(
     base_fit: FitResult,
     nfev: int,
     global_search: bool = False,
+    jobs: int | None = 1,
 ) -> tuple[list[FitParam], FitResult]:
     """The base calibrated on the fit logs with every uncertain range widened (`_widened`): from the bounded
     fit, and from it with every parameter it left at a bound moved PUSH_BEYOND widths beyond that bound; the
@@ -430,7 +434,8 @@ def _widened_fit(
     `global_search` adds starts from all over the widened box (GLOBAL_SCREEN scrambled Sobol points with a
     fixed seed, the best GLOBAL_POLISH polished): the widened box has several valleys and the local starts
     can end in the wrong one (seed 77 case_028, effect-free, its base outside five ranges: 7.1 noise sigmas
-    left from the local starts, 1.5 from the screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9)."""
+    left from the local starts, 1.5 from the screen's best; seed 75 case_016 5.0 -> 0.8, case_027 2.6 -> 0.9). The
+    starts are fitted side by side on `jobs` threads (`map_fits`)."""
     wide = [_widened(p) if p.effect is None else p for p in unc]  # (a reopened effect keeps its range)
     at = {f["parameter"]: f["bound"] for f in bound_flags(base_fit)}
     starts, pushed = [], []
@@ -443,7 +448,7 @@ def _widened_fit(
     z0s = [np.array(starts)] + ([np.array(pushed)] if at else [])
     if global_search:
         z0s += _screened_starts(sim, wide, nominal, fit_idx, GLOBAL_SCREEN, GLOBAL_POLISH)
-    fits = [calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev) for z0 in z0s]
+    fits = map_fits(lambda z0: calibrate(sim, wide, nominal, fit_idx, z0=z0, max_nfev=nfev), z0s, jobs)
     return wide, min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
 
 
@@ -552,11 +557,13 @@ def _effect_on_rival(
     # the third start is the rival itself (the effect at its off value): the fit on top of the rival is never
     # worse than the rival, so a failed fit from the effect's values is not read as evidence against it
     # (fresh seed 113 case_006: from those two starts the deadband ended above the rival's cost, LR -5.4)
-    starts = ((z_effect, rival.z), (z_effect, z_effect_base), (z_off, rival.z))
-    fits = [
-        calibrate(sim, params, fixed, fit_idx, z0=np.array(list(z_eff) + list(z_base)), max_nfev=opt.refine_nfev)
-        for z_eff, z_base in starts
+    starts = [
+        np.array(list(z_eff) + list(z_base))
+        for z_eff, z_base in ((z_effect, rival.z), (z_effect, z_effect_base), (z_off, rival.z))
     ]
+    fits = map_fits(
+        lambda z0: calibrate(sim, params, fixed, fit_idx, z0=z0, max_nfev=opt.refine_nfev), starts, opt.jobs
+    )
     on_rival = min(fits, key=lambda r: r.cost)  # (the first of equal costs: deterministic)
     lr_off = likelihood_ratio(rival.cost, on_rival.cost, n_eff)
     e_rival2 = excess_rival**2
@@ -752,19 +759,27 @@ def heldout_nrmse(
     fit_idx: Sequence[int],
     nfev: int,
     on_iter: Callable[[], None] | None = None,
+    jobs: int | None = 1,
 ) -> dict[int, float]:
     """NRMSE of a fitted model on every fold's held-out logs, {log index: NRMSE}: refitted (warm start from
     the fit, `nfev` evaluations of the same parameters) on the fold's training logs first, unless those are
-    the logs it was fitted on. Without folds (one log) the figures are in-sample."""
+    the logs it was fitted on. Without folds (one log) the figures are in-sample. The folds are fitted side by
+    side on `jobs` threads (`map_fits`)."""
     if not folds:
         return {k: e for k, e in zip(fit_idx, res.nrmse)}
-    out: dict[int, float] = {}
-    for train, test in folds:
+
+    def fold(train_test: tuple[list[int], list[int]]) -> dict[int, float]:
+        train, test = train_test
         model = res.model
         if list(train) != list(fit_idx) and res.params:
             model = calibrate(sim, res.params, res.model, train, z0=res.z, max_nfev=nfev, on_iter=on_iter).model
-        for k, s in zip(test, sim.run([model], test)[0]):
-            out[k] = nrmse(sim.logs[k].p_meas, s) if s is not None else 1.0
+        return {
+            k: nrmse(sim.logs[k].p_meas, s) if s is not None else 1.0 for k, s in zip(test, sim.run([model], test)[0])
+        }
+
+    out: dict[int, float] = {}
+    for held in map_fits(fold, list(folds), jobs):
+        out.update(held)
     return out
 
 
@@ -1453,6 +1468,7 @@ def _search_one(
                 screen,
                 opt.profile_nfev,
                 on_iter=lambda: bar.note("profile starts"),
+                jobs=opt.jobs,
             )
             if screen_models
             else {}
@@ -1462,43 +1478,53 @@ def _search_one(
         bar.tick("screened")
         # ---- 3b. polish from the best two starts of every candidate, then refine the leading few --
         order = sorted(best_screen, key=lambda c: min(v[0] for v in best_screen[c].values()))
+
+        def polish(task: tuple[str, dict[str, float], np.ndarray]) -> FitResult:
+            c, start, zu = task
+            fixed_eff = dict(base_effects)
+            fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
+            fixed = Model(dict(base_fit.model.params), fixed_eff)
+            z0 = np.array([p.to_unit(start[p.name]) for p in fps_of[c]] + list(zu))
+            return calibrate(
+                sim,
+                fps_of[c] + unc,
+                fixed,
+                fit_idx,
+                z0=z0,
+                max_nfev=opt.polish_nfev,
+                on_iter=partial(bar.note, f"polish {c}"),
+            )
+
+        polish_tasks = [
+            (c, start, zu)
+            for c in order[: opt.polish_top]
+            for _cost, start, zu in sorted(best_screen[c].values(), key=lambda v: v[0])[:POLISH_STARTS]
+        ]
         fitted: dict[str, FitResult] = {}
-        for c in order[: opt.polish_top]:
-            fps = fps_of[c]
-            for cost0, start, zu in sorted(best_screen[c].values(), key=lambda v: v[0])[:POLISH_STARTS]:
-                fixed_eff = dict(base_effects)
-                fixed_eff[c] = dict(start)  # unfitted parameters stay at their typical values
-                fixed = Model(dict(base_fit.model.params), fixed_eff)
-                z0 = np.array([p.to_unit(start[p.name]) for p in fps] + list(zu))
-                res = calibrate(
-                    sim,
-                    fps + unc,
-                    fixed,
-                    fit_idx,
-                    z0=z0,
-                    max_nfev=opt.polish_nfev,
-                    on_iter=partial(bar.note, f"polish {c}"),
-                )
-                if c not in fitted or res.cost < fitted[c].cost:
-                    fitted[c] = res
-            bar.tick(f"polished {c}")
+        for (c, _start, _zu), res in zip(polish_tasks, map_fits(polish, polish_tasks, opt.jobs)):
+            if c not in fitted or res.cost < fitted[c].cost:
+                fitted[c] = res
+        bar.tick(f"polished {len(order[: opt.polish_top])} candidates", min(opt.polish_top, len(order)))
+
         # refine the leading few twice: on from the polish, and afresh from the calibrated base's uncertain
         # values with the effect at its polished values. A polish that began at a profile start can settle
         # in a neighbouring valley of the uncertain parameters (F_0 vs k_a vs the fill timing): seed 21
         # case_019's dead time stalled at 0.69 % NRMSE there, where the base's own values lead to 0.31 %.
-        for c in sorted(fitted, key=lambda c: fitted[c].cost)[: opt.refine_top]:
+        def refine(task: tuple[str, str]) -> FitResult:
+            c, how = task
             res = fitted[c]
+            if how == "on":
+                return calibrate(
+                    sim,
+                    res.params,
+                    res.model,
+                    fit_idx,
+                    z0=res.z,
+                    max_nfev=opt.refine_nfev,
+                    on_iter=partial(bar.note, f"refine {c}"),
+                )
             n_eff_par = len(res.params) - len(unc)
-            cont = calibrate(
-                sim,
-                res.params,
-                res.model,
-                fit_idx,
-                z0=res.z,
-                max_nfev=opt.refine_nfev,
-                on_iter=partial(bar.note, f"refine {c}"),
-            )
-            fresh = calibrate(
+            return calibrate(
                 sim,
                 res.params,
                 Model(dict(base_fit.model.params), res.model.effects),
@@ -1507,10 +1533,17 @@ def _search_one(
                 max_nfev=opt.refine_nfev,
                 on_iter=partial(bar.note, f"refine {c}"),
             )
-            fitted[c] = min((cont, fresh, res), key=lambda r: r.cost)
-            fitted[c] = _strength_scan(
-                sim, fitted[c], c, fps_of[c][0], unc, fit_idx, on_iter=partial(bar.note, f"scan {c}")
-            )
+
+        def scan(c: str) -> FitResult:
+            return _strength_scan(sim, fitted[c], c, fps_of[c][0], unc, fit_idx, on_iter=partial(bar.note, f"scan {c}"))
+
+        leaders = sorted(fitted, key=lambda c: fitted[c].cost)[: opt.refine_top]
+        refine_tasks = [(c, how) for c in leaders for how in ("on", "afresh")]
+        refined = map_fits(refine, refine_tasks, opt.jobs)
+        for k, c in enumerate(leaders):  # (cont, fresh, polished): the first of equal costs, as ever
+            fitted[c] = min((refined[2 * k], refined[2 * k + 1], fitted[c]), key=lambda r: r.cost)
+        for c, res in zip(leaders, map_fits(scan, leaders, opt.jobs)):
+            fitted[c] = res
         # nested candidates (Effect.nests) start afresh from the richer candidate's fit reduced to them (a
         # sensor lag fitted with no lag share IS a dead time of its latency): the simpler one's own polish
         # may have ended in a worse valley, and the nested comparison in the ranking needs its best fit
@@ -1537,6 +1570,7 @@ def _search_one(
                 if simpler not in fitted or red.cost < fitted[simpler].cost:
                     fitted[simpler] = red
         bar.tick("refined")
+
         # ---- 3c. fair base: continue the base fit from the best candidates' fits --------------------
         # (a candidate's polish also keeps optimising the uncertain parameters; its gain must not be
         # mere extra convergence of the base model). The base IS the candidate at strength 0, so the
@@ -1544,7 +1578,7 @@ def _search_one(
         # refitted at each. Dropping the effect at once leaves the uncertain values compensating for it
         # (seed 2 case_003: without its 2.6 mA deadband a candidate's uncertain values fit at 1.08 %, the
         # base at 0.46 %) and the base never reaches the basin the candidate's extra freedom found.
-        for c in sorted(fitted, key=lambda c: fitted[c].cost)[:2]:
+        def fair_base(c: str) -> FitResult:
             res = fitted[c]
             zu = res.z[len(res.params) - len(unc) :]
             strength = fps_of[c][0]
@@ -1562,24 +1596,26 @@ def _search_one(
                     on_iter=lambda: bar.note("base re-check"),
                 )
                 zu = leg.z
-            alt = calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
+            return calibrate(sim, unc, nominal, fit_idx, z0=zu, max_nfev=8, on_iter=lambda: bar.note("base re-check"))
+
+        fair_from = sorted(fitted, key=lambda c: fitted[c].cost)[:2]
+        for alt in map_fits(fair_base, fair_from, opt.jobs):
             if alt.cost < base_fit.cost:
                 base_fit = alt
+
         # ---- 3d. nested guarantee: at strength 0 an effect IS the base model, so its fit may never be
         # worse than the (possibly re-checked) calibrated base. A candidate that landed worse is polished
         # again from the base's uncertain values with the effect at a small strength; if that still does
         # not beat the base, it keeps that small-strength start (no worse than the base, up to the tiny
         # strength), so it competes on what the effect itself adds.
-        for c in list(fitted):
-            if fitted[c].cost <= base_fit.cost:
-                continue
+        def from_small(c: str) -> FitResult:
             fps = fps_of[c]
             small = _small_start(c, fps)
             fixed_eff = dict(base_effects)
             fixed_eff[c] = dict(small)
             fixed = Model(dict(base_fit.model.params), fixed_eff)
             z0 = np.array([p.to_unit(small[p.name]) for p in fps] + list(base_fit.z))
-            res = calibrate(
+            return calibrate(
                 sim,
                 fps + unc,
                 fixed,
@@ -1588,6 +1624,9 @@ def _search_one(
                 max_nfev=opt.polish_nfev + 3,
                 on_iter=partial(bar.note, f"nested {c}"),
             )
+
+        worse = [c for c in fitted if fitted[c].cost > base_fit.cost]
+        for c, res in zip(worse, map_fits(from_small, worse, opt.jobs)):
             fitted[c] = res if res.cost < fitted[c].cost else fitted[c]
         # ---- 1b. the calibrated base on all logs (for the report, the windows and the final answer) --
         base_all = (
@@ -1615,9 +1654,23 @@ def _search_one(
         # in-sample first (BIC on the fit logs), then the held-out figures of the base and of the leading
         # candidates (and the simpler ones they nest), fold by fold
         def heldout(res: FitResult, what: str) -> dict[int, float]:
-            return heldout_nrmse(sim, res, folds, fit_idx, opt.loo_nfev, on_iter=lambda: bar.note(f"held out: {what}"))
+            return heldout_nrmse(
+                sim, res, folds, fit_idx, opt.loo_nfev, on_iter=lambda: bar.note(f"held out: {what}"), jobs=opt.jobs
+            )
 
-        base_held = heldout(base_fit, "base")
+        by_bic = sorted(fitted, key=lambda c: (bic(fitted[c].cost, len(fitted[c].params)), c))
+        to_validate = list(by_bic[: opt.validate_top])
+        for c in list(to_validate):
+            to_validate += [s for s in get_effect(c).nests if s in fitted and s not in to_validate]
+        # the base and the candidates validated side by side (map_fits), each as it would be alone
+        validated = ["none"] + [c for c in by_bic if c in to_validate]
+        helds = dict(
+            zip(
+                validated,
+                map_fits(lambda c: heldout(base_fit if c == "none" else fitted[c], c), validated, opt.jobs),
+            )
+        )
+        base_held = helds["none"]
         bic_base = bic(base_fit.cost, len(unc))
         base_val = float(np.mean(list(base_held.values())))
         base_cand = Candidate(
@@ -1632,17 +1685,13 @@ def _search_one(
             len(unc),
             heldout_per_log=base_held,
         )
-        by_bic = sorted(fitted, key=lambda c: (bic(fitted[c].cost, len(fitted[c].params)), c))
-        to_validate = list(by_bic[: opt.validate_top])
-        for c in list(to_validate):
-            to_validate += [s for s in get_effect(c).nests if s in fitted and s not in to_validate]
         ranking: list[Candidate] = []
         for c in by_bic:
             res = fitted[c]
             k_par = len(res.params)
             b = bic(res.cost, k_par)
             db = b - bic_base
-            held = heldout(res, c) if c in to_validate else {}
+            held = helds.get(c, {})
             v = float(np.mean(list(held.values()))) if held else float("nan")
             score = v * math.exp(max(min(db / (2.0 * n_eff), 50.0), -50.0)) if held else float("inf")
             eff_vals = _effect_values(res, c)
@@ -1697,7 +1746,7 @@ def _search_one(
             seed 86 case_011's leak 1.08x -> 0.28x)."""
             if not widened_once:
                 widened_once.append(
-                    _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev, global_search=True)
+                    _widened_fit(sim, unc, nominal, fit_idx, base_fit, opt.base_nfev, global_search=True, jobs=opt.jobs)
                 )
             return widened_once[0]
 

@@ -1057,6 +1057,7 @@ def simulate_kernel(fa, P, aug, t, U, nsub, max_halvings, tol, maxit, reuse, eto
     types.void(_I, _M, _M, _V, _M, _I, _I, _I8, _I8, _I8, _I8, _I8, _I8, _F, _I8, _I8, _F, _I, _T3, _I),
     cache=True,
     parallel=True,
+    nogil=True,  # fits run side by side on threads (analysis.batchsim.map_fits)
     error_model="numpy",
 )
 def simulate_batch_kernel(

@@ -89,3 +89,35 @@ def test_dead_time_fit_leaves_the_delay_absorbing_base_calibration(tmp_path):
     assert res.mean_nrmse < 0.4 * base.mean_nrmse
     assert res.mean_nrmse < 0.005
     assert res.values["dead_time.delay_s"] == pytest.approx(0.0045, abs=0.0005)
+
+
+def test_fits_side_by_side_give_the_results_of_fits_one_after_the_other(tmp_path):
+    """map_fits runs independent fits on threads (one numba thread each): the same results in item order as a
+    plain loop, the same simulation count, a map inside a worker runs there, and a failing fit raises."""
+    import numba
+
+    from clutch_sim_ros.analysis.batchsim import map_fits
+
+    cfg = load_config()
+    logs = load_logs(make_logs(perturbed(cfg, TRUE), str(tmp_path), noise_Pa=500.0, seed=2), 1e6)
+    unc = uncertain_fit_params(cfg)
+    nominal = Model({p.name: getattr(cfg.params, p.name) for p in unc}, {})
+    starts = [np.full(len(unc), v) for v in (0.2, 0.5, 0.8)]
+    counts, results = [], []
+    for jobs in (1, 2):
+        sim = BatchSimulator(cfg, logs)
+        sim.run([nominal])  # (a parallel launch first: numba's threading layer is known after it)
+        results.append(map_fits(lambda z0: calibrate(sim, unc, nominal, [0, 1], z0=z0, max_nfev=6), starts, jobs))
+        counts.append(sim.n_sims)
+    assert counts[0] == counts[1]
+    for a, b in zip(*results):
+        np.testing.assert_array_equal(a.z, b.z)
+        assert a.cost == b.cost
+    assert len({r.cost for r in results[0]}) == 3  # (three fits, not one thrice)
+
+    def inner(x):  # in a worker: one numba thread, and a nested map runs in that worker
+        return numba.get_num_threads(), map_fits(lambda y: y * x, [1, 2], 2)
+
+    assert map_fits(inner, [3, 4], 2) == [(1, [3, 6]), (1, [4, 8])]
+    with pytest.raises(ZeroDivisionError):
+        map_fits(lambda x: 1 // x, [1, 0], 2)
